@@ -1,0 +1,196 @@
+//! `burgeon`: run, validate and inspect growth scenes from the command line.
+//!
+//! Flags are parsed, then the scene is loaded and checked (including its mesh file) before anything is written:
+//! a bad scene exits with code 2 and a message naming the key and line, and leaves no output behind.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use burgeon_engine::Scene;
+use burgeon_engine::run::{self, Progress};
+use burgeon_engine::scene::SolverName;
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// Burgeon grows surfaces: hot spots, hot curves and painted growth expand a reference state, and a mechanical
+/// solver makes the surface follow (Combaz & Neyret, Semi-interactive morphogenesis, 2006).
+#[derive(Parser, Debug)]
+#[command(name = "burgeon", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scene and write frames (PLY), final.obj, final.glb and summary.json into a folder.
+    Run {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Output folder (created if missing; existing files of the same names are replaced atomically).
+        #[arg(short, long, default_value = "out")]
+        output: PathBuf,
+        /// Override the scene's solver.
+        #[arg(long, value_enum)]
+        solver: Option<SolverArg>,
+        /// Print nothing but errors.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Check a scene file (syntax, keys, values, referenced files) without running it.
+    Validate {
+        /// Scene file (TOML).
+        scene: PathBuf,
+    },
+    /// Print facts about a mesh file (OBJ or PLY): counts, bounds, boundary loops, properties.
+    Info {
+        /// Mesh file.
+        mesh: PathBuf,
+    },
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum SolverArg {
+    /// Nonlinear conjugate gradient (the paper's).
+    Ncg,
+    /// L-BFGS.
+    Lbfgs,
+}
+
+/// Exit code for invalid input (bad scene, bad mesh, bad flags are clap's 2 as well).
+const EXIT_INPUT: u8 = 2;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run {
+            scene,
+            output,
+            solver,
+            quiet,
+        } => cmd_run(&scene, &output, solver, quiet),
+        Command::Validate { scene } => cmd_validate(&scene),
+        Command::Info { mesh } => cmd_info(&mesh),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            let input = e.downcast_ref::<burgeon_engine::scene::SceneError>().is_some()
+                || e.downcast_ref::<InputError>().is_some();
+            ExitCode::from(if input { EXIT_INPUT } else { 1 })
+        }
+    }
+}
+
+/// An input problem found before running (mesh unreadable or invalid).
+#[derive(Debug)]
+struct InputError(String);
+
+impl std::fmt::Display for InputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
+    let mut scene = Scene::load(path)?;
+    if let Some(s) = solver {
+        scene.solver.method = match s {
+            SolverArg::Ncg => SolverName::Ncg,
+            SolverArg::Lbfgs => SolverName::Lbfgs,
+        };
+    }
+    Ok(scene)
+}
+
+fn cmd_validate(path: &Path) -> Result<()> {
+    let scene = load_scene(path, None)?;
+    let sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
+    println!(
+        "{}: ok ({} vertices, {} faces, {} growth source(s), t = {} .. {})",
+        path.display(),
+        sim.mesh().vertex_count(),
+        sim.mesh().face_count(),
+        scene.growth.len(),
+        scene.time.start,
+        scene.time.end
+    );
+    Ok(())
+}
+
+fn cmd_info(path: &Path) -> Result<()> {
+    let soup = burgeon_mesh::io::read_mesh_file(path).map_err(|e| InputError(e.to_string()))?;
+    let props: Vec<String> = soup.vertex_properties.iter().map(|(n, _)| n.clone()).collect();
+    let mesh = burgeon_mesh::Mesh::from_triangles(soup.positions, &soup.triangles)
+        .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
+    let (lo, hi) = mesh.bbox();
+    let loops = mesh.boundary_loops();
+    println!("file:        {}", path.display());
+    println!("vertices:    {}", mesh.vertex_count());
+    println!("faces:       {}", mesh.face_count());
+    println!("edges:       {}", mesh.edge_count());
+    println!("euler:       {}", mesh.euler_characteristic());
+    println!("boundaries:  {} loop(s){}", loops.len(), if loops.is_empty() { " (closed)" } else { "" });
+    println!("bbox min:    [{:.6}, {:.6}, {:.6}]", lo.x, lo.y, lo.z);
+    println!("bbox max:    [{:.6}, {:.6}, {:.6}]", hi.x, hi.y, hi.z);
+    println!("mean edge:   {:.6}", burgeon_mesh::geometry::mean_edge_length(&mesh));
+    println!("area:        {:.6}", burgeon_mesh::geometry::total_area(&mesh));
+    println!("properties:  {}", if props.is_empty() { "none".to_string() } else { props.join(", ") });
+    Ok(())
+}
+
+fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool) -> Result<()> {
+    let scene = load_scene(path, solver)?;
+    let mut sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
+    if out.exists() && !out.is_dir() {
+        bail!(InputError(format!("output path {} exists and is not a folder", out.display())));
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let started = Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let bar = (!quiet && tty).then(|| {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:30} t={msg} [{elapsed_precise} < {eta_precise}]")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let report = |p: &Progress| {
+        let frac = ((p.time - p.span.0) / (p.span.1 - p.span.0)).clamp(0.0, 1.0);
+        let line = format!(
+            "{:.3}/{:.3} frame {} vertices {} energy {:.6e}",
+            p.time, p.span.1, p.frames, p.vertices, p.energy
+        );
+        if let Some(b) = &bar {
+            b.set_position((frac * 1000.0) as u64);
+            b.set_message(line);
+        } else if !quiet {
+            let elapsed = started.elapsed().as_secs_f64();
+            let eta = if frac > 0.0 { elapsed * (1.0 - frac) / frac } else { 0.0 };
+            eprintln!("t={line} elapsed {elapsed:.1}s eta {eta:.1}s");
+        }
+    };
+    let summary = run::run(&mut sim, &scene, path, out, report)?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if !quiet {
+        println!(
+            "done: {} steps, {} frames, {} vertices, energy {:.6e}, {:.2}s (solve {:.2}s) → {}",
+            summary.steps,
+            summary.frames,
+            summary.final_state.vertices,
+            summary.final_state.energy.total,
+            summary.timing.wall_s,
+            summary.timing.solve_s,
+            out.display()
+        );
+    }
+    Ok(())
+}

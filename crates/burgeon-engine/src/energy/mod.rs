@@ -1,0 +1,312 @@
+//! The deformation energy `E = E_membrane + E_bending + E_pressure` of §3.2, with analytic gradients.
+//!
+//! House style (after libshell): the reference state is plain data ([`RestState`] + [`Topology`]), apart from the
+//! current pose `x` (a flat `[x0, y0, z0, x1, …]` slice); each term is a small per-element kernel with an optional
+//! gradient output, and [`EnergyModel::evaluate`] is the one assembler the solver calls.
+//!
+//! * [`membrane`]: constant-strain triangles, Green strain, St Venant–Kirchhoff.
+//! * [`bending`]: `k_b Σ_v Ā_v (κ_v − κ̄_v)²` with the signed discrete mean curvature and mixed Voronoi area.
+//! * [`pressure`]: the paper's normal-stress term, linear within a solver sub-step.
+
+pub mod bending;
+pub mod membrane;
+pub mod pressure;
+
+use crate::material::Stiffness;
+
+/// Connectivity of a compact triangle mesh, as the energies need it.
+///
+/// Built from a [`burgeon_mesh::Mesh`] after `compact()`, so every index is dense.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Topology {
+    /// Number of vertices `N`; poses have `3N` coordinates.
+    pub vertex_count: usize,
+    /// Number of edges.
+    pub edge_count: usize,
+    /// Triangles as counter-clockwise vertex triples.
+    pub faces: Vec<[u32; 3]>,
+    /// For each face, the edge opposite each corner: `face_edges[f][i]` joins corners `i+1` and `i+2`.
+    pub face_edges: Vec<[u32; 3]>,
+    /// Edge end points.
+    pub edges: Vec<[u32; 2]>,
+    /// Whether each vertex lies on a boundary loop.
+    pub boundary: Vec<bool>,
+}
+
+impl Topology {
+    /// Builds the connectivity of an oriented manifold triangle list: edges are numbered in order of first
+    /// appearance, and a vertex is on the boundary when one of its edges has a single face.
+    pub fn from_faces(vertex_count: usize, faces: &[[u32; 3]]) -> Self {
+        let mut index: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+        let mut edges = Vec::new();
+        let mut uses: Vec<u32> = Vec::new();
+        let mut face_edges = Vec::with_capacity(faces.len());
+        for f in faces {
+            let mut fe = [0u32; 3];
+            for i in 0..3 {
+                let (a, b) = (f[(i + 1) % 3], f[(i + 2) % 3]);
+                let key = (a.min(b), a.max(b));
+                let id = *index.entry(key).or_insert_with(|| {
+                    edges.push([key.0, key.1]);
+                    uses.push(0);
+                    (edges.len() - 1) as u32
+                });
+                uses[id as usize] += 1;
+                fe[i] = id;
+            }
+            face_edges.push(fe);
+        }
+        let mut boundary = vec![false; vertex_count];
+        for (e, &u) in edges.iter().zip(&uses) {
+            if u == 1 {
+                boundary[e[0] as usize] = true;
+                boundary[e[1] as usize] = true;
+            }
+        }
+        Self {
+            vertex_count,
+            edge_count: edges.len(),
+            faces: faces.to_vec(),
+            face_edges,
+            edges,
+            boundary,
+        }
+    }
+
+    /// Current length of every edge at pose `x`.
+    pub fn edge_lengths(&self, x: &[f64]) -> Vec<f64> {
+        self.edges
+            .iter()
+            .map(|&[a, b]| {
+                let d = sub(load(x, b), load(x, a));
+                dot(d, d).sqrt()
+            })
+            .collect()
+    }
+
+}
+
+/// The reference state of §2: rest edge lengths `l̄_e` and rest mean curvatures `κ̄_v`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RestState {
+    /// Rest length `l̄_e` of each edge.
+    pub rest_len: Vec<f64>,
+    /// Rest mean curvature `κ̄_v = (κ1 + κ2)/2` of each vertex (positive on a sphere with outward faces).
+    pub rest_curv: Vec<f64>,
+}
+
+/// Rest metric of one triangle laid out from its three rest lengths.
+///
+/// With corners 0, 1, 2 and rest lengths `l̄01, l̄02, l̄12`: `ā11 = l̄01²`, `ā22 = l̄02²`,
+/// `ā12 = (l̄01² + l̄02² − l̄12²)/2`, rest area `Ā_t = ½ √det ā`. Stores `ā⁻¹` as `[inv11, inv12, inv22]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RestTriangle {
+    /// `ā⁻¹` as `[inv11, inv12, inv22]`.
+    pub metric_inv: [f64; 3],
+    /// Rest area `Ā_t`.
+    pub area: f64,
+    /// Rest-state cotangents of the three corners, `cot_i = (l̄ij² + l̄ik² − l̄jk²)/(4 Ā_t)`.
+    pub cot: [f64; 3],
+}
+
+impl RestTriangle {
+    /// Lays out a triangle from rest lengths `l[i]` of the edges opposite corners `i`.
+    ///
+    /// A triple that violates the triangle inequality (possible after strongly anisotropic growth) is given a
+    /// tiny positive area rather than a NaN, so the energy stays finite and pushes the shape back.
+    pub fn from_lengths(l: [f64; 3]) -> Self {
+        let (l12, l02, l01) = (l[0], l[1], l[2]);
+        let a11 = l01 * l01;
+        let a22 = l02 * l02;
+        let a12 = 0.5 * (a11 + a22 - l12 * l12);
+        let det_raw = a11 * a22 - a12 * a12;
+        let floor = 1e-12 * (a11 + a22) * (a11 + a22);
+        let det = det_raw.max(floor).max(f64::MIN_POSITIVE);
+        let area = 0.5 * det.sqrt();
+        let sq = [l12 * l12, l02 * l02, l01 * l01];
+        let cot = [
+            (sq[1] + sq[2] - sq[0]) / (4.0 * area),
+            (sq[0] + sq[2] - sq[1]) / (4.0 * area),
+            (sq[0] + sq[1] - sq[2]) / (4.0 * area),
+        ];
+        Self {
+            metric_inv: [a22 / det, -a12 / det, a11 / det],
+            area,
+            cot,
+        }
+    }
+
+    /// Mixed Voronoi areas (Meyer et al. 2003) of the three corners in the rest layout.
+    pub fn mixed_areas(&self, l: [f64; 3]) -> [f64; 3] {
+        let sq = [l[0] * l[0], l[1] * l[1], l[2] * l[2]];
+        mixed_areas_from(self.cot, sq, self.area)
+    }
+}
+
+/// Mixed Voronoi areas of the corners of a triangle from its corner cotangents, the squared lengths of the edges
+/// opposite each corner and its area: circumcentric for a non-obtuse triangle
+/// (`A_i = (|e_ij|² cot_k + |e_ik|² cot_j)/8`), otherwise half the area to the obtuse corner and a quarter to the
+/// others.
+pub fn mixed_areas_from(cot: [f64; 3], sq_opp: [f64; 3], area: f64) -> [f64; 3] {
+    if cot[0] < 0.0 || cot[1] < 0.0 || cot[2] < 0.0 {
+        let mut a = [0.25 * area; 3];
+        for i in 0..3 {
+            if cot[i] < 0.0 {
+                a[i] = 0.5 * area;
+            }
+        }
+        a
+    } else {
+        // |e_ij|² is the edge opposite k.
+        [
+            (sq_opp[2] * cot[2] + sq_opp[1] * cot[1]) / 8.0,
+            (sq_opp[2] * cot[2] + sq_opp[0] * cot[0]) / 8.0,
+            (sq_opp[1] * cot[1] + sq_opp[0] * cot[0]) / 8.0,
+        ]
+    }
+}
+
+/// Energy parts, as reported in `summary.json`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyParts {
+    /// `E_membrane`.
+    pub membrane: f64,
+    /// `E_bending`.
+    pub bending: f64,
+    /// `E_pressure` (negative when the normal forces do work).
+    pub pressure: f64,
+}
+
+impl EnergyParts {
+    /// `E_membrane + E_bending + E_pressure`.
+    pub fn total(&self) -> f64 {
+        self.membrane + self.bending + self.pressure
+    }
+}
+
+/// Scratch buffers reused across evaluations (the bending term's per-vertex accumulators).
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    pub(crate) bending: bending::Accumulators,
+}
+
+/// Everything the energy needs apart from the pose: connectivity, rest triangles, rest vertex areas and rest
+/// curvatures, stiffness, and the frozen pressure load of the current sub-step.
+#[derive(Clone, Debug, Default)]
+pub struct EnergyModel {
+    /// Connectivity.
+    pub topology: Topology,
+    /// Rest layout of each face.
+    pub rest_faces: Vec<RestTriangle>,
+    /// Rest mixed Voronoi area `Ā_v` of each vertex (sum over its faces' rest layouts).
+    pub rest_vertex_area: Vec<f64>,
+    /// Rest mean curvature `κ̄_v`.
+    pub rest_curv: Vec<f64>,
+    /// Per-face multiplier of the membrane stiffness (1 = the material's).
+    pub face_stiffness: Vec<f64>,
+    /// Lamé constants and bending stiffness.
+    pub stiffness: Stiffness,
+    /// Pressure load frozen for the current sub-step, if the term is on.
+    pub pressure: Option<pressure::PressureLoad>,
+}
+
+impl EnergyModel {
+    /// Builds the model from connectivity and reference state (derived rest areas are computed here).
+    pub fn new(topology: Topology, rest: &RestState, stiffness: Stiffness) -> Self {
+        let mut m = Self {
+            face_stiffness: vec![1.0; topology.faces.len()],
+            topology,
+            stiffness,
+            ..Self::default()
+        };
+        m.update_rest(rest);
+        m
+    }
+
+    /// Recomputes the rest triangles and rest vertex areas after the rest lengths or curvatures changed.
+    pub fn update_rest(&mut self, rest: &RestState) {
+        let t = &self.topology;
+        self.rest_faces.clear();
+        self.rest_vertex_area.clear();
+        self.rest_vertex_area.resize(t.vertex_count, 0.0);
+        for (f, fe) in t.faces.iter().zip(&t.face_edges) {
+            let l = fe.map(|e| rest.rest_len[e as usize]);
+            let rt = RestTriangle::from_lengths(l);
+            let a = rt.mixed_areas(l);
+            for i in 0..3 {
+                self.rest_vertex_area[f[i] as usize] += a[i];
+            }
+            self.rest_faces.push(rt);
+        }
+        self.rest_curv.clone_from(&rest.rest_curv);
+        self.face_stiffness.resize(t.faces.len(), 1.0);
+    }
+
+    /// Number of pose coordinates, `3N`.
+    pub fn dim(&self) -> usize {
+        3 * self.topology.vertex_count
+    }
+
+    /// Evaluates the energy at pose `x`; when `grad` is given it is overwritten with `∂E/∂x`.
+    pub fn evaluate(&self, x: &[f64], mut grad: Option<&mut [f64]>, scratch: &mut Scratch) -> EnergyParts {
+        if let Some(g) = grad.as_deref_mut() {
+            g.fill(0.0);
+        }
+        let membrane = membrane::energy(self, x, grad.as_deref_mut());
+        let bending = bending::energy(self, x, grad.as_deref_mut(), &mut scratch.bending);
+        let pressure = match &self.pressure {
+            Some(p) => p.energy(x, grad.as_deref_mut()),
+            None => 0.0,
+        };
+        EnergyParts {
+            membrane,
+            bending,
+            pressure,
+        }
+    }
+}
+
+#[inline(always)]
+pub(crate) fn load(x: &[f64], i: u32) -> [f64; 3] {
+    let i = 3 * i as usize;
+    [x[i], x[i + 1], x[i + 2]]
+}
+
+#[inline(always)]
+pub(crate) fn add_to(g: &mut [f64], i: u32, v: [f64; 3]) {
+    let i = 3 * i as usize;
+    g[i] += v[0];
+    g[i + 1] += v[1];
+    g[i + 2] += v[2];
+}
+
+#[inline(always)]
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[inline(always)]
+pub(crate) fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+#[inline(always)]
+pub(crate) fn axpy(y: &mut [f64; 3], s: f64, a: [f64; 3]) {
+    y[0] += s * a[0];
+    y[1] += s * a[1];
+    y[2] += s * a[2];
+}

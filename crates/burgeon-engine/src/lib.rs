@@ -1,0 +1,26 @@
+//! # burgeon-engine
+//!
+//! The growth engine of Burgeon, after Combaz & Neyret, *Semi-interactive morphogenesis* (SMI 2006), "the paper".
+//! A triangle mesh carries a virtual **reference state** (rest edge lengths `l̄_e`, rest mean curvatures `κ̄_v`,
+//! §2); growth sources expand it over time through expansion tensors `(D1, D2, θ)` (§3.1); a quasi-static solver
+//! minimises membrane + bending + pressure energy (§3.2, §3.3) so the real surface follows; the mesh is remeshed
+//! as it grows.
+//!
+//! Modules:
+//! * [`material`]: physical constants `E, ν, h` and the stiffnesses they give;
+//! * [`energy`]: the three energy terms (small per-element kernels) and their assembler;
+//! * [`growth`]: expansion tensors, activation `I(t)`, edge growth, rest curvature, plasticity;
+//! * [`remesh`]: split / collapse / flip keeping edges within `[l_min, l_max]`;
+//! * [`sim`]: the clock and the growth → plasticity → remesh → solve loop;
+//! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
+
+pub mod energy;
+pub mod growth;
+pub mod material;
+pub mod remesh;
+pub mod run;
+pub mod scene;
+pub mod sim;
+
+pub use scene::Scene;
+pub use sim::{EngineError, SimConfig, Simulation};

@@ -1,0 +1,381 @@
+//! Batch runs of a scene: build the start state, step the clock, write frames, the final meshes and a summary.
+//!
+//! Everything that can be checked is checked before the first file is written ([`prepare`] loads and validates
+//! the mesh), and every file is written atomically (temporary name, then rename), so a failed run never leaves a
+//! half-written output behind.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burgeon_mesh::{DVec3, Mesh, MeshError, io, shapes};
+use serde::Serialize;
+
+use crate::energy::EnergyParts;
+use crate::remesh::RemeshOptions;
+use crate::scene::{Scene, ShapeSpec, SolverName, resolve};
+use crate::sim::{EngineError, SimConfig, Simulation};
+
+/// Errors of a batch run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The input mesh could not be read.
+    #[error(transparent)]
+    Io(#[from] io::IoError),
+    /// The input mesh is not a valid manifold triangle mesh.
+    #[error("{path}: {source}")]
+    Mesh {
+        /// Which file (or built-in shape).
+        path: String,
+        /// What is wrong.
+        #[source]
+        source: MeshError,
+    },
+    /// The simulation failed.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+}
+
+/// Builds the start mesh of a scene and its extra vertex properties.
+pub fn build_mesh(scene: &Scene, scene_file: &Path) -> Result<(Mesh, Vec<(String, Vec<f64>)>), RunError> {
+    let named = |name: &str, r: Result<Mesh, MeshError>| {
+        r.map(|m| (m, Vec::new())).map_err(|source| RunError::Mesh {
+            path: format!("shape `{name}`"),
+            source,
+        })
+    };
+    match &scene.shape {
+        ShapeSpec::Icosphere { radius, subdivisions } => named("icosphere", shapes::icosphere(*radius, *subdivisions)),
+        ShapeSpec::Disk { radius, rings } => named("disk", shapes::disk(*radius, *rings)),
+        ShapeSpec::Sheet { width, depth, nx, nz } => named("sheet", shapes::sheet(*width, *depth, *nx, *nz)),
+        ShapeSpec::Triangle { side, subdivisions } => named("triangle", shapes::triangle(*side, *subdivisions)),
+        ShapeSpec::Cylinder {
+            radius,
+            height,
+            around,
+            along,
+        } => named("cylinder", shapes::cylinder(*radius, *height, *around, *along)),
+        ShapeSpec::File { path, scale } => {
+            let full = resolve(scene_file, path);
+            let soup = io::read_mesh_file(&full)?;
+            let positions: Vec<DVec3> = soup.positions.iter().map(|p| *p * *scale).collect();
+            let mesh = Mesh::from_triangles(positions, &soup.triangles).map_err(|source| RunError::Mesh {
+                path: full.display().to_string(),
+                source,
+            })?;
+            Ok((mesh, soup.vertex_properties))
+        }
+    }
+}
+
+/// Deterministic pseudo-random numbers (64-bit LCG) for seeded perturbations.
+pub(crate) struct Lcg(u64);
+
+impl Lcg {
+    pub(crate) fn new(seed: u64) -> Self {
+        Self(seed ^ 0x9E37_79B9_7F4A_7C15)
+    }
+
+    /// Uniform in `[-1, 1)`.
+    pub(crate) fn sym(&mut self) -> f64 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        2.0 * ((self.0 >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+    }
+}
+
+/// Displaces every interior vertex along its normal by `amplitude · l_mean · U(−1, 1)` (seeded), so a symmetric
+/// start can buckle. Boundary vertices move too (they are free), except on flat shapes where the normal is the
+/// plane's.
+pub fn perturb(mesh: &mut Mesh, amplitude: f64, seed: u64) {
+    if amplitude <= 0.0 {
+        return;
+    }
+    let l = burgeon_mesh::geometry::mean_edge_length(mesh);
+    let mut rng = Lcg::new(seed);
+    let verts: Vec<_> = mesh.vertices().collect();
+    let normals: Vec<DVec3> = verts.iter().map(|&v| burgeon_mesh::geometry::vertex_normal(mesh, v)).collect();
+    for (v, n) in verts.into_iter().zip(normals) {
+        let p = mesh.position(v) + n * (amplitude * l * rng.sym());
+        mesh.set_position(v, p);
+    }
+}
+
+/// Turns a checked scene into a ready simulation (mesh built, perturbed, reference state initialised).
+pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError> {
+    let (mut mesh, props) = build_mesh(scene, scene_file)?;
+    perturb(&mut mesh, scene.initial.perturb, scene.initial.seed);
+    let l_mean = burgeon_mesh::geometry::mean_edge_length(&mesh);
+    let remesh = scene.remesh.enabled.then(|| {
+        let l = scene.remesh.edge_length.unwrap_or(l_mean);
+        RemeshOptions {
+            l_min: scene.remesh.min_ratio * l,
+            l_max: scene.remesh.max_ratio * l,
+            flips: scene.remesh.flips,
+        }
+    });
+    let config = SimConfig {
+        material: scene.material.clone(),
+        sources: scene.sources(),
+        pressure: scene.pressure.clone(),
+        plasticity: scene.plasticity.clone(),
+        solver: scene.solver.clone(),
+        remesh,
+        max_growth_per_substep: scene.time.max_growth_per_substep,
+        frame_axis: scene.initial.frame_axis,
+    };
+    let mut sim = Simulation::new(mesh, props, config)?;
+    sim.set_time(scene.time.start);
+    Ok(sim)
+}
+
+/// Progress of a run, reported after every step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// Simulation time.
+    pub time: f64,
+    /// Start and end of the time span.
+    pub span: (f64, f64),
+    /// Frames written so far.
+    pub frames: usize,
+    /// Vertex count.
+    pub vertices: usize,
+    /// Total energy after the step.
+    pub energy: f64,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Burgeon version.
+    pub version: &'static str,
+    /// Scene file.
+    pub scene: String,
+    /// Steps taken.
+    pub steps: usize,
+    /// Sub-steps (one solve each).
+    pub substeps: usize,
+    /// Frames written.
+    pub frames: usize,
+    /// Final time.
+    pub time: f64,
+    /// Final state.
+    #[serde(rename = "final")]
+    pub final_state: FinalState,
+    /// Solver totals.
+    pub solver: SolverSummary,
+    /// Remeshing totals.
+    pub remesh: RemeshSummary,
+    /// Wall-clock split.
+    pub timing: Timing,
+}
+
+/// Final mesh figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct FinalState {
+    /// Vertex count.
+    pub vertices: usize,
+    /// Face count.
+    pub faces: usize,
+    /// Energy parts and total.
+    pub energy: EnergySummary,
+    /// Bounding box.
+    pub bbox: BBox,
+}
+
+/// Energy parts.
+#[derive(Clone, Debug, Serialize)]
+pub struct EnergySummary {
+    /// `E_membrane`.
+    pub membrane: f64,
+    /// `E_bending`.
+    pub bending: f64,
+    /// `E_pressure`.
+    pub pressure: f64,
+    /// Sum.
+    pub total: f64,
+}
+
+impl From<EnergyParts> for EnergySummary {
+    fn from(e: EnergyParts) -> Self {
+        Self {
+            membrane: e.membrane,
+            bending: e.bending,
+            pressure: e.pressure,
+            total: e.total(),
+        }
+    }
+}
+
+/// Axis-aligned bounding box.
+#[derive(Clone, Debug, Serialize)]
+pub struct BBox {
+    /// Lower corner.
+    pub min: [f64; 3],
+    /// Upper corner.
+    pub max: [f64; 3],
+}
+
+/// Solver totals.
+#[derive(Clone, Debug, Serialize)]
+pub struct SolverSummary {
+    /// `ncg` or `lbfgs`.
+    pub name: &'static str,
+    /// Iterations over all solves.
+    pub iterations_total: usize,
+    /// Energy+gradient evaluations over all solves.
+    pub evaluations_total: usize,
+    /// Solves stopped by the iteration cap or a failed line search.
+    pub unconverged_solves: usize,
+}
+
+/// Remeshing totals.
+#[derive(Clone, Debug, Serialize)]
+pub struct RemeshSummary {
+    /// Splits.
+    pub splits: usize,
+    /// Collapses.
+    pub collapses: usize,
+    /// Flips.
+    pub flips: usize,
+}
+
+/// Seconds spent.
+#[derive(Clone, Debug, Serialize)]
+pub struct Timing {
+    /// Whole run.
+    pub wall_s: f64,
+    /// In the solver.
+    pub solve_s: f64,
+    /// Remeshing.
+    pub remesh_s: f64,
+    /// Growth and plasticity.
+    pub growth_s: f64,
+    /// Writing files.
+    pub output_s: f64,
+}
+
+/// Writes the current state as a binary PLY frame with the per-vertex properties.
+pub fn write_frame(sim: &mut Simulation, path: &Path) -> Result<(), io::IoError> {
+    let props = sim.vertex_properties();
+    let mesh = sim.mesh();
+    let n = mesh.vertex_count();
+    let refs: Vec<(&str, &[f64])> = props.iter().map(|(k, v)| (*k, v.as_slice())).collect();
+    io::write_ply(path, &mesh.positions()[..n], &mesh.triangles(), &refs)
+}
+
+fn normals(mesh: &Mesh) -> Vec<DVec3> {
+    mesh.vertices().map(|v| burgeon_mesh::geometry::vertex_normal(mesh, v)).collect()
+}
+
+/// Writes `final.obj` / `final.glb` as the scene asks.
+pub fn write_final(sim: &Simulation, scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, io::IoError> {
+    let mesh = sim.mesh();
+    let n = mesh.vertex_count();
+    let nrm = normals(mesh);
+    let tris = mesh.triangles();
+    let mut out = Vec::new();
+    if scene.output.obj {
+        let p = dir.join("final.obj");
+        io::write_obj(&p, &mesh.positions()[..n], &tris, Some(&nrm))?;
+        out.push(p);
+    }
+    if scene.output.glb {
+        let p = dir.join("final.glb");
+        io::write_glb(&p, &mesh.positions()[..n], &tris, &nrm)?;
+        out.push(p);
+    }
+    Ok(out)
+}
+
+/// Runs a prepared simulation to the scene's end time, writing frames into `dir` (which must exist), the final
+/// meshes and `summary.json`. `on_progress` is called after every step.
+pub fn run(
+    sim: &mut Simulation,
+    scene: &Scene,
+    scene_file: &Path,
+    dir: &Path,
+    mut on_progress: impl FnMut(&Progress),
+) -> Result<Summary, RunError> {
+    let wall = Instant::now();
+    let mut output_s = 0.0;
+    let (t0, t_end) = (scene.time.start, scene.time.end);
+    let dt = scene.dt();
+    let interval = scene.frame_interval();
+    let eps = 1e-9 * (t_end - t0).abs().max(1.0);
+    let mut frames = 0usize;
+    let write = |sim: &mut Simulation, frames: &mut usize, output_s: &mut f64| -> Result<(), RunError> {
+        if scene.output.frames {
+            let started = Instant::now();
+            write_frame(sim, &dir.join(format!("frame_{:04}.ply", *frames)))?;
+            *output_s += started.elapsed().as_secs_f64();
+        }
+        *frames += 1;
+        Ok(())
+    };
+    write(sim, &mut frames, &mut output_s)?;
+    let mut next_frame = t0 + interval;
+    while sim.time() < t_end - eps {
+        // Land exactly on frame times and the end time.
+        let target = (sim.time() + dt).min(t_end).min(next_frame);
+        let target = if (t_end - target).abs() < eps { t_end } else { target };
+        sim.step_to(target)?;
+        if sim.time() >= next_frame - eps || sim.time() >= t_end - eps {
+            write(sim, &mut frames, &mut output_s)?;
+            next_frame += interval;
+        }
+        let energy = sim.energy().total();
+        on_progress(&Progress {
+            time: sim.time(),
+            span: (t0, t_end),
+            frames,
+            vertices: sim.mesh().vertex_count(),
+            energy,
+        });
+    }
+    let started = Instant::now();
+    write_final(sim, scene, dir)?;
+    output_s += started.elapsed().as_secs_f64();
+    let energy = sim.energy();
+    let (lo, hi) = sim.mesh().bbox();
+    let st = *sim.stats();
+    let summary = Summary {
+        version: env!("CARGO_PKG_VERSION"),
+        scene: scene_file.display().to_string(),
+        steps: st.steps,
+        substeps: st.substeps,
+        frames,
+        time: sim.time(),
+        final_state: FinalState {
+            vertices: sim.mesh().vertex_count(),
+            faces: sim.mesh().face_count(),
+            energy: energy.into(),
+            bbox: BBox {
+                min: lo.to_array(),
+                max: hi.to_array(),
+            },
+        },
+        solver: SolverSummary {
+            name: match scene.solver.method {
+                SolverName::Ncg => "ncg",
+                SolverName::Lbfgs => "lbfgs",
+            },
+            iterations_total: st.iterations_total,
+            evaluations_total: st.evaluations_total,
+            unconverged_solves: st.unconverged_solves,
+        },
+        remesh: RemeshSummary {
+            splits: st.splits,
+            collapses: st.collapses,
+            flips: st.flips,
+        },
+        timing: Timing {
+            wall_s: wall.elapsed().as_secs_f64(),
+            solve_s: st.solve_s,
+            remesh_s: st.remesh_s,
+            growth_s: st.growth_s,
+            output_s,
+        },
+    };
+    let json = serde_json::to_vec_pretty(&summary).unwrap_or_default();
+    io::write_atomic(&dir.join("summary.json"), |w| w.write_all(&json))?;
+    Ok(summary)
+}

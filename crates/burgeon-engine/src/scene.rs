@@ -1,0 +1,637 @@
+//! Scene files (TOML): what to grow, how, for how long, and what to write.
+//!
+//! Parsing is strict: unknown keys are rejected, and every error names the key and the line. A parsed
+//! [`Scene`] is checked by [`Scene::check`] (ranges, files) before any work starts, so a bad scene exits before
+//! a single output file is created.
+//!
+//! ```toml
+//! [shape]                      # built-in (icosphere, disk, sheet, triangle, cylinder) or kind = "file"
+//! kind = "icosphere"
+//! radius = 1.0
+//! subdivisions = 4
+//!
+//! [material]                   # E, ν, thickness h (sets the bending/membrane ratio)
+//! young = 1000.0
+//! poisson = 0.3
+//! thickness = 0.01
+//!
+//! [[growth]]                   # any number of growth sources; they compose by adding log-rates
+//! region = { kind = "sphere", center = [0.0, 1.0, 0.0], radius = 0.4 }
+//! d1 = 1.2                     # length stretch per unit time along the first direction
+//! d2 = 1.2
+//! angle_deg = 0.0              # θ, from the tangent frame axis
+//! activation = { kind = "constant", start = 0.0, duration = 2.0 }
+//!
+//! [time]
+//! end = 2.0
+//! dt = 0.1
+//! frame_interval = 0.5
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::energy::pressure::Side;
+use crate::growth::{Activation, GrowthSource, Region, Tensor};
+use crate::material::Material;
+
+/// A whole scene file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// The starting surface.
+    pub shape: ShapeSpec,
+    /// Set-up of the start state (perturbation, tangent frames).
+    #[serde(default)]
+    pub initial: InitialSpec,
+    /// Elastic constants.
+    #[serde(default)]
+    pub material: Material,
+    /// Growth sources.
+    #[serde(default)]
+    pub growth: Vec<GrowthSpec>,
+    /// The pressure (normal-stress) term.
+    #[serde(default)]
+    pub pressure: PressureSpec,
+    /// Plasticity (§3.1).
+    #[serde(default)]
+    pub plasticity: PlasticitySpec,
+    /// Solver choice and stopping rules (§3.3).
+    #[serde(default)]
+    pub solver: SolverSpec,
+    /// Remeshing bounds.
+    #[serde(default)]
+    pub remesh: RemeshSpec,
+    /// Time span and stepping.
+    pub time: TimeSpec,
+    /// What to write.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// The starting surface: a built-in shape with its resolution, or a mesh file (OBJ or PLY).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ShapeSpec {
+    /// Icosahedron subdivided `subdivisions` times (10·4^s + 2 vertices), projected to a sphere.
+    Icosphere {
+        /// Radius.
+        radius: f64,
+        /// Subdivision level, 0–8.
+        subdivisions: u32,
+    },
+    /// Flat disk in the XZ plane with `rings` concentric rings.
+    Disk {
+        /// Radius.
+        radius: f64,
+        /// Number of rings, ≥ 1.
+        rings: u32,
+    },
+    /// Rectangular sheet in the XZ plane.
+    Sheet {
+        /// Size along X.
+        width: f64,
+        /// Size along Z.
+        depth: f64,
+        /// Cells along X.
+        nx: u32,
+        /// Cells along Z.
+        nz: u32,
+    },
+    /// Equilateral triangle in the XZ plane, subdivided.
+    Triangle {
+        /// Side length.
+        side: f64,
+        /// Subdivisions per side.
+        subdivisions: u32,
+    },
+    /// Open cylinder along +Y.
+    Cylinder {
+        /// Radius.
+        radius: f64,
+        /// Height.
+        height: f64,
+        /// Vertices around.
+        around: u32,
+        /// Rows along the axis.
+        along: u32,
+    },
+    /// A mesh file, relative to the scene file's folder.
+    File {
+        /// Path to an OBJ or PLY file.
+        path: PathBuf,
+        /// Uniform scale applied on load, default 1.
+        #[serde(default = "one")]
+        scale: f64,
+    },
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Start-state options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitialSpec {
+    /// Amplitude of a seeded random displacement along the normals, in units of the mean edge length (default
+    /// 0). A perfectly symmetric start stays on an unstable equilibrium; a tiny perturbation lets it buckle.
+    pub perturb: f64,
+    /// Seed of every random choice in the scene (default 1).
+    pub seed: u64,
+    /// Axis projected on the tangent planes to make the initial frames `t1` (default `[1, 0, 0]`).
+    pub frame_axis: [f64; 3],
+}
+
+impl Default for InitialSpec {
+    fn default() -> Self {
+        Self {
+            perturb: 0.0,
+            seed: 1,
+            frame_axis: [1.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// One growth source of the scene.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GrowthSpec {
+    /// Where it acts (default everywhere).
+    #[serde(default = "everywhere")]
+    pub region: Region,
+    /// Isotropic shortcut: `d1 = d2 = rate`.
+    #[serde(default)]
+    pub rate: Option<f64>,
+    /// Stretch per unit time along the first principal direction.
+    #[serde(default)]
+    pub d1: Option<f64>,
+    /// Stretch per unit time along the second principal direction (default `d1`).
+    #[serde(default)]
+    pub d2: Option<f64>,
+    /// Angle θ of the first principal direction from the frame axis, degrees (default 0).
+    #[serde(default)]
+    pub angle_deg: f64,
+    /// When it acts (default: constant 1 forever).
+    #[serde(default)]
+    pub activation: Activation,
+}
+
+fn everywhere() -> Region {
+    Region::Everywhere
+}
+
+/// Pressure term options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PressureSpec {
+    /// Dimensionless strength `p` (default 0: off).
+    pub strength: f64,
+    /// Preferred side (default outward).
+    pub side: Side,
+}
+
+impl Default for PressureSpec {
+    fn default() -> Self {
+        Self {
+            strength: 0.0,
+            side: Side::Outward,
+        }
+    }
+}
+
+/// Plasticity options (§3.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlasticitySpec {
+    /// Threshold `α_plast` on `|l̄_e / l_e − 1|` (default 0.05).
+    pub alpha: f64,
+    /// Relaxation rate `k_plast` in `[0, 1]` per sub-step (default 0: off).
+    pub k: f64,
+}
+
+impl Default for PlasticitySpec {
+    fn default() -> Self {
+        Self { alpha: 0.05, k: 0.0 }
+    }
+}
+
+/// Which minimiser.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverName {
+    /// Nonlinear conjugate gradient (the paper's, §3.3).
+    Ncg,
+    /// Limited-memory BFGS.
+    Lbfgs,
+}
+
+/// Solver options and stopping rules.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSpec {
+    /// Minimiser (default `lbfgs`).
+    pub method: SolverName,
+    /// Iteration cap per sub-step (default 5000).
+    pub max_iterations: usize,
+    /// Stop when the energy changes by less than this fraction between iterations (default 1e-12).
+    pub rel_energy_change: f64,
+    /// Stop when the largest vertex force is below `max_stress · Y · l̄_mean` (the paper's "maximum stress",
+    /// dimensionless: a residual strain; default 1e-7).
+    pub max_stress: f64,
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        Self {
+            method: SolverName::Lbfgs,
+            max_iterations: 5000,
+            rel_energy_change: 1e-12,
+            max_stress: 1e-7,
+        }
+    }
+}
+
+/// Remeshing options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RemeshSpec {
+    /// On by default.
+    pub enabled: bool,
+    /// Target edge length `L` (default: the input's mean edge length).
+    pub edge_length: Option<f64>,
+    /// `l_min = min_ratio · L` (default 0.6).
+    pub min_ratio: f64,
+    /// `l_max = max_ratio · L` (default 1.5).
+    pub max_ratio: f64,
+    /// Flip edges for triangle quality around the modified regions (default true).
+    pub flips: bool,
+}
+
+impl Default for RemeshSpec {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            edge_length: None,
+            min_ratio: 0.6,
+            max_ratio: 1.5,
+            flips: true,
+        }
+    }
+}
+
+/// Time span and stepping.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// Start time (default 0).
+    #[serde(default)]
+    pub start: f64,
+    /// End time.
+    pub end: f64,
+    /// Step `Δt` (default `(end − start)/20`).
+    #[serde(default)]
+    pub dt: Option<f64>,
+    /// Time between written frames (default: every step).
+    #[serde(default)]
+    pub frame_interval: Option<f64>,
+    /// Largest relative change of any rest length within one sub-step (default 0.02): steps are subdivided
+    /// automatically so that huge growth stays stable (§4.3).
+    #[serde(default = "default_max_growth")]
+    pub max_growth_per_substep: f64,
+}
+
+fn default_max_growth() -> f64 {
+    0.02
+}
+
+/// Output options.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSpec {
+    /// Write `frame_NNNN.ply` frames (default true).
+    pub frames: bool,
+    /// Write `final.obj` (default true).
+    pub obj: bool,
+    /// Write `final.glb` (default true).
+    pub glb: bool,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self {
+            frames: true,
+            obj: true,
+            glb: true,
+        }
+    }
+}
+
+/// A scene error: what is wrong, at which key, on which line.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[error("{}{}: {message}", file.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct SceneError {
+    /// The scene file.
+    pub file: PathBuf,
+    /// 1-based line of the offending key, when known.
+    pub line: Option<usize>,
+    /// Dotted key path, e.g. `material.thickness` (empty for syntax errors).
+    pub key: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl Scene {
+    /// Parses scene text (`file` is only used in messages).
+    pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
+        toml::from_str::<Scene>(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            let message = e.message().trim().to_string();
+            let key = key_in_message(&message).unwrap_or_default();
+            SceneError {
+                file: file.to_path_buf(),
+                line,
+                key,
+                message,
+            }
+        })
+    }
+
+    /// Reads and parses a scene file.
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            file: path.to_path_buf(),
+            line: None,
+            key: String::new(),
+            message: format!("cannot read scene file: {e}"),
+        })?;
+        let scene = Scene::parse(&text, path)?;
+        scene.check(&text, path)?;
+        Ok(scene)
+    }
+
+    /// Checks values and referenced files; errors name the key and, when it can be found, its line.
+    pub fn check(&self, text: &str, file: &Path) -> Result<(), SceneError> {
+        let fail = |key: &str, message: String| SceneError {
+            file: file.to_path_buf(),
+            line: locate_key(text, key),
+            key: key.to_string(),
+            message: format!("{key}: {message}"),
+        };
+        let pos = |key: &str, v: f64| -> Result<(), SceneError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(fail(key, format!("must be a positive number, got {v}")))
+            }
+        };
+        match &self.shape {
+            ShapeSpec::Icosphere { radius, subdivisions } => {
+                pos("shape.radius", *radius)?;
+                if *subdivisions > 8 {
+                    return Err(fail("shape.subdivisions", format!("must be at most 8, got {subdivisions}")));
+                }
+            }
+            ShapeSpec::Disk { radius, rings } => {
+                pos("shape.radius", *radius)?;
+                if *rings == 0 || *rings > 2000 {
+                    return Err(fail("shape.rings", format!("must be in 1..=2000, got {rings}")));
+                }
+            }
+            ShapeSpec::Sheet { width, depth, nx, nz } => {
+                pos("shape.width", *width)?;
+                pos("shape.depth", *depth)?;
+                for (k, n) in [("shape.nx", nx), ("shape.nz", nz)] {
+                    if *n == 0 || *n > 4000 {
+                        return Err(fail(k, format!("must be in 1..=4000, got {n}")));
+                    }
+                }
+            }
+            ShapeSpec::Triangle { side, subdivisions } => {
+                pos("shape.side", *side)?;
+                if *subdivisions == 0 || *subdivisions > 4000 {
+                    return Err(fail("shape.subdivisions", format!("must be in 1..=4000, got {subdivisions}")));
+                }
+            }
+            ShapeSpec::Cylinder {
+                radius,
+                height,
+                around,
+                along,
+            } => {
+                pos("shape.radius", *radius)?;
+                pos("shape.height", *height)?;
+                if *around < 3 {
+                    return Err(fail("shape.around", format!("must be at least 3, got {around}")));
+                }
+                if *along == 0 {
+                    return Err(fail("shape.along", "must be at least 1".into()));
+                }
+            }
+            ShapeSpec::File { path, scale } => {
+                pos("shape.scale", *scale)?;
+                let full = resolve(file, path);
+                if !full.is_file() {
+                    return Err(fail("shape.path", format!("mesh file {} does not exist", full.display())));
+                }
+            }
+        }
+        if !(self.initial.perturb.is_finite() && self.initial.perturb >= 0.0) {
+            return Err(fail("initial.perturb", "must be ≥ 0".into()));
+        }
+        if self.initial.frame_axis.iter().all(|v| *v == 0.0) || self.initial.frame_axis.iter().any(|v| !v.is_finite()) {
+            return Err(fail("initial.frame_axis", "must be a non-zero finite vector".into()));
+        }
+        self.material.check().map_err(|m| {
+            let field = m.split_whitespace().next().unwrap_or("");
+            fail(&format!("material.{field}"), m.clone())
+        })?;
+        for (i, g) in self.growth.iter().enumerate() {
+            let key = |k: &str| format!("growth[{i}].{k}");
+            if g.rate.is_some() && (g.d1.is_some() || g.d2.is_some()) {
+                return Err(fail(&key("rate"), "give either `rate` or `d1`/`d2`, not both".into()));
+            }
+            if g.rate.is_none() && g.d1.is_none() {
+                return Err(fail(&key("d1"), "a growth source needs `rate` or `d1`".into()));
+            }
+            for (k, v) in [("rate", g.rate), ("d1", g.d1), ("d2", g.d2)] {
+                if let Some(v) = v {
+                    pos(&key(k), v)?;
+                }
+            }
+            if !g.angle_deg.is_finite() {
+                return Err(fail(&key("angle_deg"), "must be finite".into()));
+            }
+            g.activation.check().map_err(|m| fail(&key("activation"), m))?;
+            match &g.region {
+                Region::Sphere { radius, falloff, .. } => {
+                    pos(&key("region.radius"), *radius)?;
+                    if *falloff < 0.0 {
+                        return Err(fail(&key("region.falloff"), "must be ≥ 0".into()));
+                    }
+                }
+                Region::Box { min, max, falloff } => {
+                    if (0..3).any(|k| min[k] > max[k]) {
+                        return Err(fail(&key("region.min"), "min must be ≤ max on every axis".into()));
+                    }
+                    if *falloff < 0.0 {
+                        return Err(fail(&key("region.falloff"), "must be ≥ 0".into()));
+                    }
+                }
+                Region::Property { name, .. } => {
+                    if !matches!(self.shape, ShapeSpec::File { .. }) {
+                        return Err(fail(
+                            &key("region.name"),
+                            format!("property `{name}` needs a shape read from a file"),
+                        ));
+                    }
+                }
+                Region::Everywhere => {}
+            }
+        }
+        if !(self.pressure.strength.is_finite() && self.pressure.strength >= 0.0) {
+            return Err(fail("pressure.strength", "must be ≥ 0".into()));
+        }
+        if !(self.plasticity.alpha >= 0.0 && self.plasticity.alpha < 1.0) {
+            return Err(fail("plasticity.alpha", "must be in [0, 1)".into()));
+        }
+        if !(0.0..=1.0).contains(&self.plasticity.k) {
+            return Err(fail("plasticity.k", "must be in [0, 1]".into()));
+        }
+        if self.solver.max_iterations == 0 {
+            return Err(fail("solver.max_iterations", "must be at least 1".into()));
+        }
+        for (k, v) in [
+            ("solver.rel_energy_change", self.solver.rel_energy_change),
+            ("solver.max_stress", self.solver.max_stress),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(fail(k, format!("must be ≥ 0, got {v}")));
+            }
+        }
+        if let Some(l) = self.remesh.edge_length {
+            pos("remesh.edge_length", l)?;
+        }
+        pos("remesh.min_ratio", self.remesh.min_ratio)?;
+        if !(self.remesh.max_ratio > 2.0 * self.remesh.min_ratio) {
+            return Err(fail(
+                "remesh.max_ratio",
+                "must exceed twice min_ratio, or splits and collapses would undo each other".into(),
+            ));
+        }
+        let t = &self.time;
+        if !(t.start.is_finite() && t.end.is_finite() && t.end > t.start) {
+            return Err(fail("time.end", format!("must be after time.start ({})", t.start)));
+        }
+        if let Some(dt) = t.dt {
+            pos("time.dt", dt)?;
+        }
+        if let Some(f) = t.frame_interval {
+            pos("time.frame_interval", f)?;
+        }
+        if !(t.max_growth_per_substep > 0.0 && t.max_growth_per_substep < 1.0) {
+            return Err(fail("time.max_growth_per_substep", "must be in (0, 1)".into()));
+        }
+        Ok(())
+    }
+
+    /// The growth sources, with tensors in radians and isotropic shortcuts expanded.
+    pub fn sources(&self) -> Vec<GrowthSource> {
+        self.growth
+            .iter()
+            .map(|g| {
+                let d1 = g.rate.or(g.d1).unwrap_or(1.0);
+                let d2 = g.rate.or(g.d2).unwrap_or(d1);
+                GrowthSource {
+                    region: g.region.clone(),
+                    tensor: Tensor {
+                        d1,
+                        d2,
+                        theta: g.angle_deg.to_radians(),
+                    },
+                    activation: g.activation.clone(),
+                }
+            })
+            .collect()
+    }
+
+    /// Step `Δt`.
+    pub fn dt(&self) -> f64 {
+        self.time.dt.unwrap_or((self.time.end - self.time.start) / 20.0)
+    }
+
+    /// Frame interval.
+    pub fn frame_interval(&self) -> f64 {
+        self.time.frame_interval.unwrap_or_else(|| self.dt())
+    }
+}
+
+/// Resolves a path written in a scene file relative to the scene file's folder.
+pub fn resolve(scene_file: &Path, p: &Path) -> PathBuf {
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        scene_file.parent().unwrap_or(Path::new(".")).join(p)
+    }
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+fn key_in_message(msg: &str) -> Option<String> {
+    let start = msg.find('`')? + 1;
+    let end = start + msg[start..].find('`')?;
+    Some(msg[start..end].to_string())
+}
+
+/// Finds the line of a dotted key such as `material.thickness` or `growth[1].d1` by scanning table headers;
+/// `None` when the key is not written explicitly (a default) or sits in an inline table.
+pub fn locate_key(text: &str, key: &str) -> Option<usize> {
+    let (table, leaf) = match key.rsplit_once('.') {
+        Some((t, l)) => (t.to_string(), l.to_string()),
+        None => (String::new(), key.to_string()),
+    };
+    // growth[1].region.radius → table "growth", index 1, leaf "region" (inline table line).
+    let mut parts = table.split('.');
+    let head = parts.next().unwrap_or("");
+    let (head_name, index) = match head.split_once('[') {
+        Some((n, rest)) => (n.to_string(), rest.trim_end_matches(']').parse::<usize>().ok()),
+        None => (head.to_string(), None),
+    };
+    let leaf = parts.next().map(str::to_string).unwrap_or(leaf);
+    let mut current = String::new();
+    let mut counts: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    let mut current_index = None;
+    let mut header_line = None;
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
+            current = name.trim().to_string();
+            let c = counts.entry(current.clone()).or_insert(0);
+            current_index = Some(*c);
+            *c += 1;
+            if current == head_name && current_index == index && leaf.is_empty() {
+                return Some(i + 1);
+            }
+            header_line = Some(i + 1);
+            continue;
+        }
+        if let Some(name) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
+            current = name.trim().to_string();
+            current_index = None;
+            header_line = Some(i + 1);
+            continue;
+        }
+        if current == head_name && current_index == index {
+            if let Some((k, _)) = line.split_once('=')
+                && k.trim() == leaf
+            {
+                return Some(i + 1);
+            }
+        }
+    }
+    let _ = header_line;
+    None
+}

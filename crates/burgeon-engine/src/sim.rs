@@ -1,0 +1,566 @@
+//! The simulation loop: clock, sub-stepping, growth → plasticity → remesh → solve, warm-started.
+//!
+//! The mesh is the owner of all per-element data; the reference state lives in its columns (`rest_len` as a
+//! `Metric` edge column, `rest_curv`, material coordinates and tangent frames as vertex columns), so it survives
+//! every split, flip and collapse. Before each solve the columns are read into a plain [`EnergyModel`].
+//!
+//! **Sub-stepping** (§4.3 asks that huge growth stay stable): a step `[t1, t2]` is cut into `n` equal sub-steps
+//! with `n = ⌈max_e |Δ ln l̄_e| / ln(1 + max_growth_per_substep)⌉`, so no rest length changes by more than the
+//! set fraction between two equilibria; each sub-step is warm-started from the previous equilibrium.
+
+use std::time::Instant;
+
+use burgeon_mesh::{DVec3, EdgeAttr, EdgeTransfer, Mesh, VertexAttr, VertexTransfer};
+use burgeon_solver::{Method, Options, Report, StopReason, Workspace, minimize};
+
+use crate::energy::pressure::PressureLoad;
+use crate::energy::{EnergyModel, EnergyParts, RestState, Scratch, Topology, bending, membrane};
+use crate::growth::{self, GrowthInputs, GrowthSource};
+use crate::material::Material;
+use crate::remesh::{RemeshOptions, RemeshReport, remesh};
+use crate::scene::{PlasticitySpec, PressureSpec, SolverName, SolverSpec};
+
+/// Engine errors.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The solver refused its input (non-finite energy: the state blew up).
+    #[error("solver failed at t = {time}: {source}")]
+    Solver {
+        /// Simulation time.
+        time: f64,
+        /// Cause.
+        #[source]
+        source: burgeon_solver::SolverError,
+    },
+    /// Invalid configuration.
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    /// A per-vertex property named by a growth region is missing.
+    #[error("growth region uses vertex property `{0}`, which the input mesh does not have")]
+    MissingProperty(String),
+}
+
+/// Everything that drives a simulation apart from the mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimConfig {
+    /// Elastic constants.
+    pub material: Material,
+    /// Growth sources.
+    pub sources: Vec<GrowthSource>,
+    /// Pressure term.
+    pub pressure: PressureSpec,
+    /// Plasticity.
+    pub plasticity: PlasticitySpec,
+    /// Solver.
+    pub solver: SolverSpec,
+    /// Remeshing bounds, or `None` to keep the mesh.
+    pub remesh: Option<RemeshOptions>,
+    /// Largest relative rest-length change per sub-step.
+    pub max_growth_per_substep: f64,
+    /// Axis projected to make the initial tangent frames.
+    pub frame_axis: [f64; 3],
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            material: Material::default(),
+            sources: Vec::new(),
+            pressure: PressureSpec::default(),
+            plasticity: PlasticitySpec::default(),
+            solver: SolverSpec::default(),
+            remesh: None,
+            max_growth_per_substep: 0.02,
+            frame_axis: [1.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// Running totals.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Steps taken.
+    pub steps: usize,
+    /// Sub-steps (solves) taken.
+    pub substeps: usize,
+    /// Solver iterations over all solves.
+    pub iterations_total: usize,
+    /// Energy evaluations over all solves.
+    pub evaluations_total: usize,
+    /// Solves that stopped on the iteration cap or a failed line search.
+    pub unconverged_solves: usize,
+    /// Remeshing totals.
+    pub splits: usize,
+    /// Collapses.
+    pub collapses: usize,
+    /// Flips.
+    pub flips: usize,
+    /// Seconds in the solver.
+    pub solve_s: f64,
+    /// Seconds remeshing.
+    pub remesh_s: f64,
+    /// Seconds applying growth and plasticity.
+    pub growth_s: f64,
+}
+
+/// Handles of the mesh columns that hold the reference state and growth data.
+#[derive(Clone, Debug)]
+struct Columns {
+    rest_len: EdgeAttr,
+    rest_curv: VertexAttr,
+    material: VertexAttr,
+    frame: VertexAttr,
+    props: Vec<(String, VertexAttr)>,
+}
+
+/// A growing surface.
+pub struct Simulation {
+    mesh: Mesh,
+    cols: Columns,
+    config: SimConfig,
+    time: f64,
+    model: EnergyModel,
+    topology_dirty: bool,
+    scratch: Scratch,
+    workspace: Workspace,
+    stats: Stats,
+    last_report: Option<Report>,
+    /// Mean edge length of the start, the force scale's length.
+    length_scale: f64,
+}
+
+/// Name of the rest-length edge column (`l̄_e`).
+pub const REST_LEN: &str = "rest_len";
+/// Name of the rest-curvature vertex column (`κ̄_v`).
+pub const REST_CURV: &str = "rest_curv";
+/// Name of the material-coordinates vertex column.
+pub const MATERIAL: &str = "material";
+/// Name of the tangent-frame vertex column (`t1`).
+pub const FRAME: &str = "frame";
+
+fn flat(p: &[DVec3]) -> Vec<f64> {
+    p.iter().flat_map(|v| [v.x, v.y, v.z]).collect()
+}
+
+impl Simulation {
+    /// Starts a simulation on `mesh` (which must be compact, as `Mesh::from_triangles` returns it) with extra
+    /// per-vertex properties (e.g. read from a PLY file). The reference state is initialised from the input so
+    /// the start is stress-free: `l̄_e` = current lengths, `κ̄_v` = current mean curvature.
+    pub fn new(mut mesh: Mesh, properties: Vec<(String, Vec<f64>)>, config: SimConfig) -> Result<Self, EngineError> {
+        config.material.check().map_err(EngineError::Config)?;
+        mesh.compact();
+        let n = mesh.vertex_count();
+        for src in &config.sources {
+            if let growth::Region::Property { name, .. } = &src.region
+                && !properties.iter().any(|(p, _)| p == name)
+            {
+                return Err(EngineError::MissingProperty(name.clone()));
+            }
+        }
+        let rest_len = mesh.add_edge_attr(REST_LEN, 1, EdgeTransfer::Metric, &[0.0]);
+        let rest_curv = mesh.add_vertex_attr(REST_CURV, 1, VertexTransfer::Interpolate, &[0.0]);
+        let material = mesh.add_vertex_attr(MATERIAL, 3, VertexTransfer::Interpolate, &[0.0; 3]);
+        let frame = mesh.add_vertex_attr(FRAME, 3, VertexTransfer::UnitVector, &[1.0, 0.0, 0.0]);
+        let mut props = Vec::new();
+        for (name, values) in properties {
+            if values.len() != n {
+                return Err(EngineError::Config(format!(
+                    "vertex property `{name}` has {} values for {n} vertices",
+                    values.len()
+                )));
+            }
+            let a = mesh.add_vertex_attr(&format!("prop:{name}"), 1, VertexTransfer::Interpolate, &[0.0]);
+            mesh.vertex_attr_mut(a)[..n].copy_from_slice(&values);
+            props.push((name, a));
+        }
+        let x = flat(&mesh.positions()[..n]);
+        let topology = Topology::from_mesh(&mesh);
+        let lengths = topology.edge_lengths(&x);
+        let length_scale = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
+        mesh.edge_attr_mut(rest_len)[..lengths.len()].copy_from_slice(&lengths);
+        let mut sim = Self {
+            cols: Columns {
+                rest_len,
+                rest_curv,
+                material,
+                frame,
+                props,
+            },
+            model: EnergyModel::new(
+                topology,
+                &RestState {
+                    rest_len: lengths,
+                    rest_curv: vec![0.0; n],
+                },
+                config.material.stiffness(),
+            ),
+            config,
+            time: 0.0,
+            topology_dirty: false,
+            scratch: Scratch::default(),
+            workspace: Workspace::new(),
+            stats: Stats::default(),
+            last_report: None,
+            length_scale,
+            mesh,
+        };
+        let (h, _) = bending::curvature_and_area(&sim.model, &x, &mut sim.scratch.bending);
+        sim.mesh.vertex_attr_mut(rest_curv)[..n].copy_from_slice(&h);
+        let normals = sim.vertex_normals();
+        let axis = sim.config.frame_axis;
+        for v in 0..n {
+            let p = sim.mesh.positions()[v];
+            sim.mesh.vertex_attr_mut(material)[3 * v..3 * v + 3].copy_from_slice(&[p.x, p.y, p.z]);
+            let t = growth::initial_frame(normals[v], axis);
+            sim.mesh.vertex_attr_mut(frame)[3 * v..3 * v + 3].copy_from_slice(&t);
+        }
+        sim.sync_model();
+        Ok(sim)
+    }
+
+    /// The current mesh (compact between steps).
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    /// The simulation clock `t`.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Sets the clock (e.g. to a scene's start time) without growing.
+    pub fn set_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
+    /// Running totals.
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The report of the last solve.
+    pub fn last_report(&self) -> Option<&Report> {
+        self.last_report.as_ref()
+    }
+
+    /// The reference state as plain data (rest lengths by edge, rest curvatures by vertex).
+    pub fn rest_state(&self) -> RestState {
+        RestState {
+            rest_len: self.mesh.edge_attr(self.cols.rest_len)[..self.mesh.edge_count()].to_vec(),
+            rest_curv: self.mesh.vertex_attr(self.cols.rest_curv)[..self.mesh.vertex_count()].to_vec(),
+        }
+    }
+
+    /// Mutable access to the rest lengths (indexed by edge index), for tools and tests.
+    pub fn rest_len_mut(&mut self) -> &mut [f64] {
+        self.mesh.edge_attr_mut(self.cols.rest_len)
+    }
+
+    /// The energy model as of the last sync (connectivity, rest triangles and areas).
+    pub fn model(&self) -> &EnergyModel {
+        &self.model
+    }
+
+    /// The pose as a flat `[x0, y0, z0, …]` vector.
+    pub fn pose(&self) -> Vec<f64> {
+        flat(&self.mesh.positions()[..self.mesh.vertex_count()])
+    }
+
+    /// Energy parts at the current pose (pressure as frozen for the last sub-step).
+    pub fn energy(&mut self) -> EnergyParts {
+        self.sync_model();
+        let x = self.pose();
+        self.model.evaluate(&x, None, &mut self.scratch)
+    }
+
+    fn vertex_normals(&self) -> Vec<[f64; 3]> {
+        let n = self.mesh.vertex_count();
+        let mut out = vec![DVec3::ZERO; n];
+        let pos = self.mesh.positions();
+        for f in &self.model.topology.faces {
+            let (a, b, c) = (pos[f[0] as usize], pos[f[1] as usize], pos[f[2] as usize]);
+            let nf = (b - a).cross(c - a);
+            for &v in f {
+                out[v as usize] += nf;
+            }
+        }
+        out.into_iter()
+            .map(|v| v.normalize_or_zero().to_array())
+            .collect()
+    }
+
+    /// Re-reads connectivity (after remeshing) and the rest state from the mesh columns into the model.
+    fn sync_model(&mut self) {
+        if self.topology_dirty {
+            self.mesh.compact();
+            self.model.topology = Topology::from_mesh(&self.mesh);
+            self.topology_dirty = false;
+        }
+        let rest = self.rest_state();
+        self.model.stiffness = self.config.material.stiffness();
+        self.model.update_rest(&rest);
+    }
+
+    fn source_weights(&self) -> Vec<Vec<f64>> {
+        let n = self.mesh.vertex_count();
+        let mat = self.mesh.vertex_attr(self.cols.material);
+        self.config
+            .sources
+            .iter()
+            .map(|s| {
+                let prop = match &s.region {
+                    growth::Region::Property { name, .. } => self
+                        .cols
+                        .props
+                        .iter()
+                        .find(|(p, _)| p == name)
+                        .map(|(_, a)| self.mesh.vertex_attr(*a)),
+                    _ => None,
+                };
+                (0..n)
+                    .map(|v| s.region.weight([mat[3 * v], mat[3 * v + 1], mat[3 * v + 2]], prop.map(|p| p[v])))
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn edge_rates(&self, weights: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        let x = self.pose();
+        let normals: Vec<f64> = self.vertex_normals().into_iter().flatten().collect();
+        let inputs = GrowthInputs {
+            positions: &x,
+            normals: &normals,
+            frames: self.mesh.vertex_attr(self.cols.frame),
+            edges: &self.model.topology.edges,
+            weights,
+        };
+        growth::edge_log_rates(&inputs, &self.config.sources)
+    }
+
+    /// Grows the reference state over `[t1, t2]` with the current geometry and frames, without solving.
+    /// Returns the largest `|Δ ln l̄_e|`.
+    pub fn grow_rest_state(&mut self, t1: f64, t2: f64) -> f64 {
+        self.sync_model();
+        let weights = self.source_weights();
+        let rates = self.edge_rates(&weights);
+        let ne = self.mesh.edge_count();
+        let nv = self.mesh.vertex_count();
+        let mut rest = self.rest_state();
+        let change = growth::apply(
+            &rates,
+            &self.config.sources,
+            &weights,
+            t1,
+            t2,
+            &mut rest.rest_len,
+            &mut rest.rest_curv,
+        );
+        self.mesh.edge_attr_mut(self.cols.rest_len)[..ne].copy_from_slice(&rest.rest_len);
+        self.mesh.vertex_attr_mut(self.cols.rest_curv)[..nv].copy_from_slice(&rest.rest_curv);
+        change
+    }
+
+    /// Advances the clock by one step to `t2`: sub-steps of growth → plasticity → remesh → solve.
+    pub fn step_to(&mut self, t2: f64) -> Result<(), EngineError> {
+        let t1 = self.time;
+        if t2 <= t1 {
+            return Ok(());
+        }
+        self.sync_model();
+        let weights = self.source_weights();
+        let rates = self.edge_rates(&weights);
+        let max = growth::max_log_change(&rates, &self.config.sources, t1, t2);
+        let per = (1.0 + self.config.max_growth_per_substep).ln();
+        let n = ((max / per).ceil() as usize).clamp(1, 100_000);
+        for k in 0..n {
+            let a = t1 + (t2 - t1) * k as f64 / n as f64;
+            let b = if k + 1 == n { t2 } else { t1 + (t2 - t1) * (k + 1) as f64 / n as f64 };
+            self.substep(a, b)?;
+        }
+        self.time = t2;
+        self.stats.steps += 1;
+        Ok(())
+    }
+
+    fn substep(&mut self, a: f64, b: f64) -> Result<(), EngineError> {
+        let started = Instant::now();
+        self.grow_rest_state(a, b);
+        if self.config.plasticity.k > 0.0 {
+            let x = self.pose();
+            let lengths = self.model.topology.edge_lengths(&x);
+            let ne = lengths.len();
+            let rest = &mut self.mesh.edge_attr_mut(self.cols.rest_len)[..ne];
+            growth::plasticity(self.config.plasticity.alpha, self.config.plasticity.k, &lengths, rest);
+        }
+        self.stats.growth_s += started.elapsed().as_secs_f64();
+        if let Some(opts) = self.config.remesh {
+            let started = Instant::now();
+            let r = remesh(&mut self.mesh, self.cols.rest_len, self.cols.rest_curv, &opts);
+            self.record_remesh(r);
+            self.stats.remesh_s += started.elapsed().as_secs_f64();
+        }
+        self.solve()?;
+        self.transport_frames();
+        self.time = b;
+        self.stats.substeps += 1;
+        Ok(())
+    }
+
+    fn record_remesh(&mut self, r: RemeshReport) {
+        if r.changed() {
+            self.topology_dirty = true;
+        }
+        self.stats.splits += r.splits;
+        self.stats.collapses += r.collapses;
+        self.stats.flips += r.flips;
+    }
+
+    /// Runs one remeshing pass now (outside the loop), returning what it did.
+    pub fn remesh_now(&mut self, opts: &RemeshOptions) -> RemeshReport {
+        let r = remesh(&mut self.mesh, self.cols.rest_len, self.cols.rest_curv, opts);
+        self.record_remesh(r);
+        self.sync_model();
+        r
+    }
+
+    /// Solver options for the current model (the force tolerance scales with `Y · l̄_mean`).
+    fn solver_options(&self) -> Options {
+        let spec = &self.config.solver;
+        let y = self.config.material.young * self.config.material.thickness;
+        let area: f64 = self.model.rest_faces.iter().map(|r| r.area).sum();
+        let method = match spec.method {
+            SolverName::Ncg => Method::Ncg,
+            SolverName::Lbfgs => Method::Lbfgs,
+        };
+        let mut o = Options::with_method(method);
+        o.line_search = burgeon_solver::LineSearchOptions::for_method(method);
+        o.stop.max_iterations = spec.max_iterations;
+        o.stop.rel_energy_change = spec.rel_energy_change;
+        o.stop.energy_scale = 1e-18 * y * area;
+        o.stop.max_force = spec.max_stress * y * self.length_scale;
+        o.stop.block_size = 3;
+        o.line_search.initial_step = 0.1 * self.length_scale;
+        o
+    }
+
+    /// Minimises the energy from the current pose (warm start) and stores the result.
+    pub fn solve(&mut self) -> Result<Report, EngineError> {
+        let started = Instant::now();
+        self.sync_model();
+        let mut x = self.pose();
+        self.model.pressure = (self.config.pressure.strength > 0.0).then(|| {
+            PressureLoad::compute(&self.model, &x, self.config.pressure.strength, self.config.pressure.side)
+        });
+        let options = self.solver_options();
+        let model = &self.model;
+        let scratch = &mut self.scratch;
+        let report = minimize(
+            &mut x,
+            |x, g| model.evaluate(x, Some(g), scratch).total(),
+            &options,
+            &mut self.workspace,
+        )
+        .map_err(|source| EngineError::Solver {
+            time: self.time,
+            source,
+        })?;
+        for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
+            *p = DVec3::new(c[0], c[1], c[2]);
+        }
+        self.stats.iterations_total += report.iterations;
+        self.stats.evaluations_total += report.evaluations;
+        if matches!(report.reason, StopReason::IterationCap | StopReason::LineSearchFailed) {
+            self.stats.unconverged_solves += 1;
+        }
+        self.stats.solve_s += started.elapsed().as_secs_f64();
+        self.last_report = Some(report.clone());
+        Ok(report)
+    }
+
+    fn transport_frames(&mut self) {
+        let normals = self.vertex_normals();
+        let fr = self.mesh.vertex_attr_mut(self.cols.frame);
+        for (v, n) in normals.iter().enumerate() {
+            let t = growth::transport_frame([fr[3 * v], fr[3 * v + 1], fr[3 * v + 2]], *n);
+            fr[3 * v..3 * v + 3].copy_from_slice(&t);
+        }
+    }
+
+    /// Per-vertex output properties at the current state: `growth_rate` (isotropic log rate per unit time at
+    /// `t`), `mean_curvature` (H, 0 on the boundary), `voronoi_area` (current mixed area), `membrane_stress`
+    /// (rest-area-weighted mean of the faces' `|S|`), `rest_curvature` (κ̄).
+    pub fn vertex_properties(&mut self) -> Vec<(&'static str, Vec<f64>)> {
+        self.sync_model();
+        let x = self.pose();
+        let n = self.mesh.vertex_count();
+        let weights = self.source_weights();
+        let rate = growth::vertex_growth_rate(&self.config.sources, &weights, self.time, n);
+        let (h, area) = bending::curvature_and_area(&self.model, &x, &mut self.scratch.bending);
+        let mut stress = vec![0.0; n];
+        let mut wsum = vec![0.0; n];
+        let (lambda, mu) = (self.model.stiffness.lambda, self.model.stiffness.mu);
+        for (f, rest) in self.model.topology.faces.iter().zip(&self.model.rest_faces) {
+            let p = |i: usize| {
+                let k = 3 * f[i] as usize;
+                [x[k], x[k + 1], x[k + 2]]
+            };
+            let s = membrane::triangle_strain(rest, lambda, mu, p(0), p(1), p(2));
+            for &v in f {
+                stress[v as usize] += rest.area * s.stress_norm;
+                wsum[v as usize] += rest.area;
+            }
+        }
+        for (s, w) in stress.iter_mut().zip(&wsum) {
+            if *w > 0.0 {
+                *s /= w;
+            }
+        }
+        let rest_curv = self.mesh.vertex_attr(self.cols.rest_curv)[..n].to_vec();
+        vec![
+            ("growth_rate", rate),
+            ("mean_curvature", h),
+            ("voronoi_area", area),
+            ("membrane_stress", stress),
+            ("rest_curvature", rest_curv),
+        ]
+    }
+}
+
+impl Topology {
+    /// Reads the connectivity of `mesh`, which must be compact (dense ids, as after `Mesh::compact`).
+    pub fn from_mesh(mesh: &Mesh) -> Self {
+        let faces: Vec<[u32; 3]> = mesh
+            .faces()
+            .map(|f| mesh.face_vertices(f).map(|v| v.index() as u32))
+            .collect();
+        let face_edges = mesh
+            .faces()
+            .map(|f| {
+                let fv = mesh.face_vertices(f);
+                // Edge opposite corner i joins corners i+1 and i+2.
+                [0, 1, 2].map(|i| {
+                    mesh.find_edge(fv[(i + 1) % 3], fv[(i + 2) % 3])
+                        .map_or(u32::MAX, |e| e.index() as u32)
+                })
+            })
+            .collect();
+        let edges = mesh
+            .edges()
+            .map(|e| mesh.edge_vertices(e).map(|v| v.index() as u32))
+            .collect();
+        let boundary = mesh.vertices().map(|v| mesh.is_boundary_vertex(v)).collect();
+        Self {
+            vertex_count: mesh.vertex_count(),
+            edge_count: mesh.edge_count(),
+            faces,
+            face_edges,
+            edges,
+            boundary,
+        }
+    }
+}
