@@ -4,8 +4,13 @@
 //! * **Expansion tensor.** A growth region carries `(D1, D2, θ)`. `D1` and `D2` are *length stretch factors per
 //!   unit time* along the two principal directions: `D1 = 2` doubles lengths along the first direction in one time
 //!   unit. `θ` (radians) is the angle of the first principal direction from the vertex's tangent frame vector
-//!   `t1`, turning toward `t2 = n̂ × t1`. The paper's tensor is `𝒟 = R(θ) diag(D1², D2²) R(θ)ᵀ`, so that the
-//!   expansion of a unit tangent direction `u` is `𝒢_𝒟(u) = √(uᵀ 𝒟 u)` (§2), and `𝒢 = D1` along the first direction.
+//!   `t1`, turning toward `t2 = n̂ × t1`. With the length-stretch tensor `𝒰 = R(θ) diag(D1, D2) R(θ)ᵀ` (the paper's
+//!   `𝒟` is `𝒰²`, §2), the expansion per unit time of a unit tangent direction `u` is taken in log-Euclidean form,
+//!   `ln 𝒢(u) = uᵀ (ln 𝒰) u = ln D1 cos²φ + ln D2 sin²φ` (φ the angle of `u` from the first principal direction).
+//!   It equals the paper's `𝒢_𝒟(u) = √(uᵀ 𝒟 u)` along the principal directions and for isotropic growth; off-axis it
+//!   is the *rate* of which `√(uᵀ 𝒟 u)` is the finite stretch: integrated over sub-steps with the edge directions
+//!   updated as the surface deforms, it reproduces exactly the uniform stretch `x ↦ 𝒰^t x`, where the literal
+//!   formula would over-stretch diagonal edges at every sub-step and leave residual stress.
 //! * **Tangent frames** (§3.1) are per-vertex unit vectors `t1` stored on the mesh, initialised by projecting a
 //!   scene axis onto the tangent plane, and carried along with the surface: after every solve each `t1` is
 //!   re-projected onto the new tangent plane and renormalised (a discrete parallel transport, no global (u, v)).
@@ -44,15 +49,14 @@ impl Tensor {
         }
     }
 
-    /// `ln 𝒢` of unit tangent direction `(c, s)` (cosine and sine of its angle from `t1`) under `𝒟^w`.
+    /// `ln 𝒢` per unit time of unit tangent direction `(c, s)` (cosine and sine of its angle from `t1`) under
+    /// `𝒰^w`: `w (ln D1 cos²φ + ln D2 sin²φ)`, φ measured from the first principal direction.
     #[inline]
     pub fn log_stretch(&self, c: f64, s: f64, w: f64) -> f64 {
         let (st, ct) = self.theta.sin_cos();
         let c1 = c * ct + s * st;
         let s1 = -c * st + s * ct;
-        let a = self.d1.powf(2.0 * w);
-        let b = self.d2.powf(2.0 * w);
-        0.5 * (a * c1 * c1 + b * s1 * s1).ln()
+        w * (self.d1.ln() * c1 * c1 + self.d2.ln() * s1 * s1)
     }
 
     /// Log of the isotropic part per unit time, `(ln D1 + ln D2)/2`.
@@ -449,7 +453,8 @@ mod tests {
         assert!((a.integral(0.0, 3.0) - 3.0).abs() < 1e-14);
         let parts: f64 = (0..30).map(|i| a.integral(i as f64 * 0.1, (i + 1) as f64 * 0.1)).sum();
         assert!((parts - 3.0).abs() < 1e-13);
-        assert!((a.integral(0.5, 2.0) - (0.5 * 0.5 * 1.5 + 0.5 * (2.0 + 1.0))).abs() < 1e-14);
+        // [0.5, 1]: I from 1 to 2 (mean 1.5) over 0.5; [1, 2]: I from 2 to 1 (mean 1.5) over 1.
+        assert!((a.integral(0.5, 2.0) - (0.5 * 1.5 + 1.0 * 1.5)).abs() < 1e-14);
     }
 
     #[test]

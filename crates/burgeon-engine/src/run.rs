@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::energy::EnergyParts;
 use crate::remesh::RemeshOptions;
-use crate::scene::{Scene, ShapeSpec, SolverName, resolve};
+use crate::scene::{Scene, ShapeKind, SolverName, resolve};
 use crate::sim::{EngineError, SimConfig, Simulation};
 
 /// Errors of a batch run.
@@ -43,21 +43,24 @@ pub fn build_mesh(scene: &Scene, scene_file: &Path) -> Result<(Mesh, Vec<(String
             source,
         })
     };
-    match &scene.shape {
-        ShapeSpec::Icosphere { radius, subdivisions } => named("icosphere", shapes::icosphere(*radius, *subdivisions)),
-        ShapeSpec::Disk { radius, rings } => named("disk", shapes::disk(*radius, *rings)),
-        ShapeSpec::Sheet { width, depth, nx, nz } => named("sheet", shapes::sheet(*width, *depth, *nx, *nz)),
-        ShapeSpec::Triangle { side, subdivisions } => named("triangle", shapes::triangle(*side, *subdivisions)),
-        ShapeSpec::Cylinder {
-            radius,
-            height,
-            around,
-            along,
-        } => named("cylinder", shapes::cylinder(*radius, *height, *around, *along)),
-        ShapeSpec::File { path, scale } => {
-            let full = resolve(scene_file, path);
+    let sh = &scene.shape;
+    let num = |v: Option<f64>| v.unwrap_or(1.0);
+    let int = |v: Option<u32>| v.unwrap_or(1);
+    let kind = sh.kind.unwrap_or(ShapeKind::Icosphere);
+    match kind {
+        ShapeKind::Icosphere => named("icosphere", shapes::icosphere(num(sh.radius), sh.subdivisions.unwrap_or(0))),
+        ShapeKind::Disk => named("disk", shapes::disk(num(sh.radius), int(sh.rings))),
+        ShapeKind::Sheet => named("sheet", shapes::sheet(num(sh.width), num(sh.depth), int(sh.nx), int(sh.nz))),
+        ShapeKind::Triangle => named("triangle", shapes::triangle(num(sh.side), int(sh.subdivisions))),
+        ShapeKind::Cylinder => named(
+            "cylinder",
+            shapes::cylinder(num(sh.radius), num(sh.height), sh.around.unwrap_or(3), int(sh.along)),
+        ),
+        ShapeKind::File => {
+            let full = resolve(scene_file, sh.path.as_deref().unwrap_or(Path::new("")));
+            let scale = num(sh.scale);
             let soup = io::read_mesh_file(&full)?;
-            let positions: Vec<DVec3> = soup.positions.iter().map(|p| *p * *scale).collect();
+            let positions: Vec<DVec3> = soup.positions.iter().map(|p| *p * scale).collect();
             let mesh = Mesh::from_triangles(positions, &soup.triangles).map_err(|source| RunError::Mesh {
                 path: full.display().to_string(),
                 source,

@@ -70,65 +70,109 @@ pub struct Scene {
     pub output: OutputSpec,
 }
 
-/// The starting surface: a built-in shape with its resolution, or a mesh file (OBJ or PLY).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ShapeSpec {
-    /// Icosahedron subdivided `subdivisions` times (10·4^s + 2 vertices), projected to a sphere.
-    Icosphere {
-        /// Radius.
-        radius: f64,
-        /// Subdivision level, 0–8.
-        subdivisions: u32,
-    },
-    /// Flat disk in the XZ plane with `rings` concentric rings.
-    Disk {
-        /// Radius.
-        radius: f64,
-        /// Number of rings, ≥ 1.
-        rings: u32,
-    },
-    /// Rectangular sheet in the XZ plane.
-    Sheet {
-        /// Size along X.
-        width: f64,
-        /// Size along Z.
-        depth: f64,
-        /// Cells along X.
-        nx: u32,
-        /// Cells along Z.
-        nz: u32,
-    },
-    /// Equilateral triangle in the XZ plane, subdivided.
-    Triangle {
-        /// Side length.
-        side: f64,
-        /// Subdivisions per side.
-        subdivisions: u32,
-    },
-    /// Open cylinder along +Y.
-    Cylinder {
-        /// Radius.
-        radius: f64,
-        /// Height.
-        height: f64,
-        /// Vertices around.
-        around: u32,
-        /// Rows along the axis.
-        along: u32,
-    },
-    /// A mesh file, relative to the scene file's folder.
-    File {
-        /// Path to an OBJ or PLY file.
-        path: PathBuf,
-        /// Uniform scale applied on load, default 1.
-        #[serde(default = "one")]
-        scale: f64,
-    },
+/// Kind of starting surface.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeKind {
+    /// Icosahedron subdivided `subdivisions` times (10·4^s + 2 vertices), projected to a sphere of `radius`.
+    Icosphere,
+    /// Flat disk of `radius` in the XZ plane with `rings` concentric rings.
+    Disk,
+    /// Rectangular sheet `width × depth` in the XZ plane with `nx × nz` cells.
+    Sheet,
+    /// Equilateral triangle of `side` in the XZ plane, `subdivisions` per side.
+    Triangle,
+    /// Open cylinder of `radius` and `height` along +Y, `around` vertices per row, `along` rows.
+    Cylinder,
+    /// A mesh file (`path`, OBJ or PLY, relative to the scene file), scaled by `scale`.
+    File,
 }
 
-fn one() -> f64 {
-    1.0
+impl ShapeKind {
+    fn name(self) -> &'static str {
+        match self {
+            ShapeKind::Icosphere => "icosphere",
+            ShapeKind::Disk => "disk",
+            ShapeKind::Sheet => "sheet",
+            ShapeKind::Triangle => "triangle",
+            ShapeKind::Cylinder => "cylinder",
+            ShapeKind::File => "file",
+        }
+    }
+
+    /// The keys this kind needs (all of them) and accepts.
+    fn keys(self) -> (&'static [&'static str], &'static [&'static str]) {
+        match self {
+            ShapeKind::Icosphere => (&["radius", "subdivisions"], &[]),
+            ShapeKind::Disk => (&["radius", "rings"], &[]),
+            ShapeKind::Sheet => (&["width", "depth", "nx", "nz"], &[]),
+            ShapeKind::Triangle => (&["side", "subdivisions"], &[]),
+            ShapeKind::Cylinder => (&["radius", "height", "around", "along"], &[]),
+            ShapeKind::File => (&["path"], &["scale"]),
+        }
+    }
+}
+
+/// The starting surface: `kind` and the parameters that kind takes (a flat table, so every error points at the
+/// exact key; keys that do not apply to the kind are rejected by [`Scene::check`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeSpec {
+    /// Which surface.
+    pub kind: Option<ShapeKind>,
+    /// Radius (icosphere, disk, cylinder).
+    pub radius: Option<f64>,
+    /// Subdivision level (icosphere: 0–8; triangle: per side).
+    pub subdivisions: Option<u32>,
+    /// Rings (disk).
+    pub rings: Option<u32>,
+    /// Size along X (sheet).
+    pub width: Option<f64>,
+    /// Size along Z (sheet).
+    pub depth: Option<f64>,
+    /// Cells along X (sheet).
+    pub nx: Option<u32>,
+    /// Cells along Z (sheet).
+    pub nz: Option<u32>,
+    /// Side length (triangle).
+    pub side: Option<f64>,
+    /// Height (cylinder).
+    pub height: Option<f64>,
+    /// Vertices around (cylinder).
+    pub around: Option<u32>,
+    /// Rows along the axis (cylinder).
+    pub along: Option<u32>,
+    /// Mesh file (file).
+    pub path: Option<PathBuf>,
+    /// Uniform scale on load (file), default 1.
+    pub scale: Option<f64>,
+}
+
+impl ShapeSpec {
+    fn present(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        let opts: [(&'static str, bool); 13] = [
+            ("radius", self.radius.is_some()),
+            ("subdivisions", self.subdivisions.is_some()),
+            ("rings", self.rings.is_some()),
+            ("width", self.width.is_some()),
+            ("depth", self.depth.is_some()),
+            ("nx", self.nx.is_some()),
+            ("nz", self.nz.is_some()),
+            ("side", self.side.is_some()),
+            ("height", self.height.is_some()),
+            ("around", self.around.is_some()),
+            ("along", self.along.is_some()),
+            ("path", self.path.is_some()),
+            ("scale", self.scale.is_some()),
+        ];
+        for (k, p) in opts {
+            if p {
+                v.push(k);
+            }
+        }
+        v
+    }
 }
 
 /// Start-state options.
@@ -346,9 +390,20 @@ impl Scene {
     /// Parses scene text (`file` is only used in messages).
     pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
         toml::from_str::<Scene>(text).map_err(|e| {
-            let line = e.span().map(|s| line_of(text, s.start));
-            let message = e.message().trim().to_string();
-            let key = key_in_message(&message).unwrap_or_default();
+            let start = e.span().map(|s| s.start);
+            let line = start.map(|s| line_of(text, s));
+            let mut message = e.message().trim().to_string();
+            let key = key_in_message(&message)
+                .or_else(|| start.and_then(|s| key_at(text, s)))
+                .unwrap_or_default();
+            if !key.is_empty() && !message.contains(&format!("`{key}`")) {
+                message = format!("{key}: {message}");
+            }
+            if let Some(l) = line
+                && let Some(src) = text.lines().nth(l - 1)
+            {
+                message = format!("{message}\n    {l} | {}", src.trim_end());
+            }
             SceneError {
                 file: file.to_path_buf(),
                 line,
@@ -386,55 +441,54 @@ impl Scene {
                 Err(fail(key, format!("must be a positive number, got {v}")))
             }
         };
-        match &self.shape {
-            ShapeSpec::Icosphere { radius, subdivisions } => {
-                pos("shape.radius", *radius)?;
-                if *subdivisions > 8 {
-                    return Err(fail("shape.subdivisions", format!("must be at most 8, got {subdivisions}")));
-                }
+        let sh = &self.shape;
+        let Some(kind) = sh.kind else {
+            return Err(fail(
+                "shape.kind",
+                "missing: one of icosphere, disk, sheet, triangle, cylinder, file".into(),
+            ));
+        };
+        let (needed, optional) = kind.keys();
+        for k in sh.present() {
+            if !needed.contains(&k) && !optional.contains(&k) {
+                return Err(fail(&format!("shape.{k}"), format!("does not apply to kind \"{}\"", kind.name())));
             }
-            ShapeSpec::Disk { radius, rings } => {
-                pos("shape.radius", *radius)?;
-                if *rings == 0 || *rings > 2000 {
-                    return Err(fail("shape.rings", format!("must be in 1..=2000, got {rings}")));
-                }
+        }
+        for k in needed {
+            if !sh.present().contains(k) {
+                return Err(fail(&format!("shape.{k}"), format!("missing: kind \"{}\" needs it", kind.name())));
             }
-            ShapeSpec::Sheet { width, depth, nx, nz } => {
-                pos("shape.width", *width)?;
-                pos("shape.depth", *depth)?;
-                for (k, n) in [("shape.nx", nx), ("shape.nz", nz)] {
-                    if *n == 0 || *n > 4000 {
-                        return Err(fail(k, format!("must be in 1..=4000, got {n}")));
-                    }
-                }
+        }
+        let count = |key: &str, v: Option<u32>, lo: u32, hi: u32| -> Result<(), SceneError> {
+            match v {
+                Some(n) if n < lo || n > hi => Err(fail(key, format!("must be in {lo}..={hi}, got {n}"))),
+                _ => Ok(()),
             }
-            ShapeSpec::Triangle { side, subdivisions } => {
-                pos("shape.side", *side)?;
-                if *subdivisions == 0 || *subdivisions > 4000 {
-                    return Err(fail("shape.subdivisions", format!("must be in 1..=4000, got {subdivisions}")));
-                }
+        };
+        for (k, v) in [
+            ("shape.radius", sh.radius),
+            ("shape.width", sh.width),
+            ("shape.depth", sh.depth),
+            ("shape.side", sh.side),
+            ("shape.height", sh.height),
+            ("shape.scale", sh.scale),
+        ] {
+            if let Some(v) = v {
+                pos(k, v)?;
             }
-            ShapeSpec::Cylinder {
-                radius,
-                height,
-                around,
-                along,
-            } => {
-                pos("shape.radius", *radius)?;
-                pos("shape.height", *height)?;
-                if *around < 3 {
-                    return Err(fail("shape.around", format!("must be at least 3, got {around}")));
-                }
-                if *along == 0 {
-                    return Err(fail("shape.along", "must be at least 1".into()));
-                }
-            }
-            ShapeSpec::File { path, scale } => {
-                pos("shape.scale", *scale)?;
-                let full = resolve(file, path);
-                if !full.is_file() {
-                    return Err(fail("shape.path", format!("mesh file {} does not exist", full.display())));
-                }
+        }
+        let max_sub = if kind == ShapeKind::Icosphere { 8 } else { 4000 };
+        let min_sub = if kind == ShapeKind::Icosphere { 0 } else { 1 };
+        count("shape.subdivisions", sh.subdivisions, min_sub, max_sub)?;
+        count("shape.rings", sh.rings, 1, 2000)?;
+        count("shape.nx", sh.nx, 1, 4000)?;
+        count("shape.nz", sh.nz, 1, 4000)?;
+        count("shape.around", sh.around, 3, 100_000)?;
+        count("shape.along", sh.along, 1, 100_000)?;
+        if let Some(path) = &sh.path {
+            let full = resolve(file, path);
+            if !full.is_file() {
+                return Err(fail("shape.path", format!("mesh file {} does not exist", full.display())));
             }
         }
         if !(self.initial.perturb.is_finite() && self.initial.perturb >= 0.0) {
@@ -480,7 +534,7 @@ impl Scene {
                     }
                 }
                 Region::Property { name, .. } => {
-                    if !matches!(self.shape, ShapeSpec::File { .. }) {
+                    if self.shape.kind != Some(ShapeKind::File) {
                         return Err(fail(
                             &key("region.name"),
                             format!("property `{name}` needs a shape read from a file"),
@@ -578,6 +632,28 @@ pub fn resolve(scene_file: &Path, p: &Path) -> PathBuf {
 
 fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// The dotted key written on the line containing byte `offset` (`table.key`), if that line is `key = …`.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[line_start..].lines().next()?.trim();
+    let (k, _) = line.split_once('=')?;
+    let k = k.trim();
+    if k.starts_with('[') {
+        return None;
+    }
+    let table = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    Some(match table {
+        Some(t) => format!("{t}.{k}"),
+        None => k.to_string(),
+    })
 }
 
 fn key_in_message(msg: &str) -> Option<String> {

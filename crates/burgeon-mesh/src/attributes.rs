@@ -106,7 +106,13 @@ impl<T> Column<T> {
     ///
     /// # Panics
     /// Panics if `default` is neither empty nor of length `dim` (a programming error).
-    pub(crate) fn new(name: &str, dim: usize, transfer: T, default: &[f64], capacity: usize) -> Self {
+    pub(crate) fn new(
+        name: &str,
+        dim: usize,
+        transfer: T,
+        default: &[f64],
+        capacity: usize,
+    ) -> Self {
         assert!(
             default.is_empty() || default.len() == dim,
             "attribute column {name:?}: default has {} values but dim is {dim}",
@@ -172,7 +178,12 @@ pub(crate) enum Blend {
 }
 
 /// Combines two parent values according to a vertex transfer rule (see [`VertexTransfer`]).
-pub(crate) fn blend_vertex(transfer: VertexTransfer, a: &[f64], b: &[f64], blend: Blend) -> Vec<f64> {
+pub(crate) fn blend_vertex(
+    transfer: VertexTransfer,
+    a: &[f64],
+    b: &[f64],
+    blend: Blend,
+) -> Vec<f64> {
     match (transfer, blend) {
         (VertexTransfer::Keep, _) | (_, Blend::First) => a.to_vec(),
         (VertexTransfer::Interpolate, Blend::Half) => {

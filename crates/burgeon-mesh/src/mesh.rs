@@ -16,7 +16,9 @@ use std::collections::{HashMap, HashSet};
 
 use glam::DVec3;
 
-use crate::attributes::{Column, EdgeAttr, EdgeTransfer, FaceAttr, FaceTransfer, VertexAttr, VertexTransfer};
+use crate::attributes::{
+    Column, EdgeAttr, EdgeTransfer, FaceAttr, FaceTransfer, VertexAttr, VertexTransfer,
+};
 use crate::error::MeshError;
 use crate::ids::{EdgeId, FaceId, HalfedgeId, NONE, VertexId};
 
@@ -134,7 +136,10 @@ impl Mesh {
     ///
     /// Vertex `i` of the result is `positions[i]`, face `j` is `triangles[j]` with the same first vertex
     /// (`face_vertices` returns the triangle unchanged). Edge ids follow the first appearance of each edge.
-    pub fn from_triangles(positions: Vec<DVec3>, triangles: &[[u32; 3]]) -> Result<Mesh, MeshError> {
+    pub fn from_triangles(
+        positions: Vec<DVec3>,
+        triangles: &[[u32; 3]],
+    ) -> Result<Mesh, MeshError> {
         if triangles.is_empty() {
             return Err(MeshError::Empty);
         }
@@ -178,7 +183,8 @@ impl Mesh {
             }
         }
         // Non-manifold edges.
-        let mut undirected: HashMap<(u32, u32), usize> = HashMap::with_capacity(triangles.len() * 2);
+        let mut undirected: HashMap<(u32, u32), usize> =
+            HashMap::with_capacity(triangles.len() * 2);
         for t in triangles {
             for i in 0..3 {
                 *undirected.entry(sorted(t[i], t[(i + 1) % 3])).or_insert(0) += 1;
@@ -332,7 +338,9 @@ impl Mesh {
     }
     /// Whether `e` is a live edge of this mesh (false for dead or out-of-range slots).
     pub fn is_edge_live(&self, e: EdgeId) -> bool {
-        self.he_origin.get(2 * e.index()).is_some_and(|&v| v != NONE)
+        self.he_origin
+            .get(2 * e.index())
+            .is_some_and(|&v| v != NONE)
     }
     /// Whether `f` is a live face of this mesh (false for dead or out-of-range slots).
     pub fn is_face_live(&self, f: FaceId) -> bool {
@@ -463,9 +471,13 @@ impl Mesh {
         self.he_face[h] == NONE || self.he_face[h + 1] == NONE
     }
 
-    /// Whether vertex `v` lies on a boundary loop (O(1): its stored half-edge is the boundary one).
+    /// Whether vertex `v` lies on a boundary loop (O(1): its stored half-edge is the boundary one). False for
+    /// dead or out-of-range vertices.
     pub fn is_boundary_vertex(&self, v: VertexId) -> bool {
-        self.he_face[self.v_he[v.index()] as usize] == NONE
+        self.v_he
+            .get(v.index())
+            .and_then(|&h| self.he_face.get(h as usize))
+            .is_some_and(|&f| f == NONE)
     }
 
     /// Outgoing half-edges of `v` in counter-clockwise order (the orientation of the faces). For a boundary
@@ -594,7 +606,10 @@ impl Mesh {
             HalfedgeId(self.he_next[self.he_next[h.index()] as usize])
         } else {
             // The boundary half-edge entering origin(h) is the twin of the last clockwise out-half-edge.
-            let last = self.out_halfedges(self.he_origin[h.index()]).last().unwrap_or(h.raw());
+            let last = self
+                .out_halfedges(self.he_origin[h.index()])
+                .last()
+                .unwrap_or(h.raw());
             HalfedgeId(last ^ 1)
         }
     }
@@ -829,19 +844,58 @@ macro_rules! attr_api {
 }
 
 attr_api!(
-    "vertex", VertexAttr, VertexTransfer, vertex_cols, vertex_capacity, add_vertex_attr, vertex_attr,
-    vertex_attr_mut, vertex_attr_by_name, vertex_attrs, vertex_attr_name, vertex_attr_dim,
-    vertex_attr_transfer, vertex_value, vertex_value_mut, VertexId
+    "vertex",
+    VertexAttr,
+    VertexTransfer,
+    vertex_cols,
+    vertex_capacity,
+    add_vertex_attr,
+    vertex_attr,
+    vertex_attr_mut,
+    vertex_attr_by_name,
+    vertex_attrs,
+    vertex_attr_name,
+    vertex_attr_dim,
+    vertex_attr_transfer,
+    vertex_value,
+    vertex_value_mut,
+    VertexId
 );
 attr_api!(
-    "edge", EdgeAttr, EdgeTransfer, edge_cols, edge_capacity, add_edge_attr, edge_attr, edge_attr_mut,
-    edge_attr_by_name, edge_attrs, edge_attr_name, edge_attr_dim, edge_attr_transfer, edge_value,
-    edge_value_mut, EdgeId
+    "edge",
+    EdgeAttr,
+    EdgeTransfer,
+    edge_cols,
+    edge_capacity,
+    add_edge_attr,
+    edge_attr,
+    edge_attr_mut,
+    edge_attr_by_name,
+    edge_attrs,
+    edge_attr_name,
+    edge_attr_dim,
+    edge_attr_transfer,
+    edge_value,
+    edge_value_mut,
+    EdgeId
 );
 attr_api!(
-    "face", FaceAttr, FaceTransfer, face_cols, face_capacity, add_face_attr, face_attr, face_attr_mut,
-    face_attr_by_name, face_attrs, face_attr_name, face_attr_dim, face_attr_transfer, face_value,
-    face_value_mut, FaceId
+    "face",
+    FaceAttr,
+    FaceTransfer,
+    face_cols,
+    face_capacity,
+    add_face_attr,
+    face_attr,
+    face_attr_mut,
+    face_attr_by_name,
+    face_attrs,
+    face_attr_name,
+    face_attr_dim,
+    face_attr_transfer,
+    face_value,
+    face_value_mut,
+    FaceId
 );
 
 fn sorted(a: u32, b: u32) -> (u32, u32) {

@@ -137,12 +137,13 @@ impl Mesh {
             match col.transfer {
                 EdgeTransfer::Metric => {
                     let l_ab = col.value(eu).to_vec();
-                    let median = |col: &crate::attributes::Column<EdgeTransfer>, e1: u32, e2: u32| {
-                        let (l1, l2) = (col.value(e1 as usize), col.value(e2 as usize));
-                        (0..col.dim)
-                            .map(|k| cevian_length(l_ab[k], l1[k], l2[k], 0.5))
-                            .collect::<Vec<f64>>()
-                    };
+                    let median =
+                        |col: &crate::attributes::Column<EdgeTransfer>, e1: u32, e2: u32| {
+                            let (l1, l2) = (col.value(e1 as usize), col.value(e2 as usize));
+                            (0..col.dim)
+                                .map(|k| cevian_length(l_ab[k], l1[k], l2[k], 0.5))
+                                .collect::<Vec<f64>>()
+                        };
                     if let (Some((hn, hp, _)), Some(ec)) = (side_h, new_ec) {
                         // triangle (a, b, c): L_ac = edge(hp), L_bc = edge(hn)
                         let v = median(col, hp >> 1, hn >> 1);
@@ -452,21 +453,46 @@ impl Mesh {
 
         // ---- transfers computed before rewiring
         let (pk, pr) = (self.pos(k), self.pos(r));
-        let blend = if tpar == 0.0 { Blend::First } else { Blend::Half };
+        let blend = if tpar == 0.0 {
+            Blend::First
+        } else {
+            Blend::Half
+        };
         let vertex_vals: Vec<Vec<f64>> = self
             .vertex_cols
             .iter()
-            .map(|col| blend_vertex(col.transfer, col.value(k as usize), col.value(r as usize), blend))
+            .map(|col| {
+                blend_vertex(
+                    col.transfer,
+                    col.value(k as usize),
+                    col.value(r as usize),
+                    blend,
+                )
+            })
             .collect();
         // For each opposite vertex: (kept merged edge, removed merged edge, the three current lengths).
         let mut merges: Vec<(u32, u32, f64, f64, f64, DVec3)> = Vec::new();
         if let Some((hn, hp, c)) = side_k {
             let pc = self.pos(c);
-            merges.push((hp >> 1, hn >> 1, pc.distance(pk), pc.distance(pr), pc.distance(p), pc));
+            merges.push((
+                hp >> 1,
+                hn >> 1,
+                pc.distance(pk),
+                pc.distance(pr),
+                pc.distance(p),
+                pc,
+            ));
         }
         if let Some((tn, tp, d)) = side_r {
             let pd = self.pos(d);
-            merges.push((tn >> 1, tp >> 1, pd.distance(pk), pd.distance(pr), pd.distance(p), pd));
+            merges.push((
+                tn >> 1,
+                tp >> 1,
+                pd.distance(pk),
+                pd.distance(pr),
+                pd.distance(p),
+                pd,
+            ));
         }
         let removed_edges: Vec<u32> = merges.iter().map(|m| m.1).collect();
         let kept_merged: Vec<u32> = merges.iter().map(|m| m.0).collect();
@@ -607,7 +633,12 @@ impl Mesh {
         }
         for (ci, g, v) in face_adds {
             let col = &mut self.face_cols[ci];
-            let sum: Vec<f64> = col.value(g as usize).iter().zip(&v).map(|(x, y)| x + y).collect();
+            let sum: Vec<f64> = col
+                .value(g as usize)
+                .iter()
+                .zip(&v)
+                .map(|(x, y)| x + y)
+                .collect();
             col.set(g as usize, &sum);
         }
         Ok(VertexId(k))
@@ -633,4 +664,3 @@ impl Mesh {
         }
     }
 }
-

@@ -145,8 +145,8 @@ pub fn icosphere(radius: f64, subdivisions: u32) -> Result<Mesh, MeshError> {
 
 /// Flat disk of the given radius in the XZ plane at `y = 0`, normals +Y, made of concentric rings: a centre
 /// vertex and rings `k = 1..=rings` of `6k` vertices evenly spaced on the circle of radius `radius·k/rings`.
-/// Consecutive rings are stitched by merging their vertices by angle, which gives near-equilateral triangles
-/// (the first ring is a regular hexagon of equilateral triangles). The boundary is the outer ring.
+/// Consecutive rings are stitched by always closing the next triangle with the shorter diagonal, which gives
+/// near-equilateral triangles (the first ring is a regular hexagon of equilateral triangles). The boundary is the outer ring.
 ///
 /// Counts: `1 + 3 n (n + 1)` vertices, `6 n²` faces; Euler characteristic 1. `rings ≥ 1`.
 pub fn disk(radius: f64, rings: u32) -> Result<Mesh, MeshError> {
@@ -171,16 +171,31 @@ pub fn disk(radius: f64, rings: u32) -> Result<Mesh, MeshError> {
         let m_out = 6 * k;
         if k == 1 {
             for j in 0..m_out {
-                tris.push(oriented(&pos, [0, outer + j, outer + (j + 1) % m_out], DVec3::Y));
+                tris.push(oriented(
+                    &pos,
+                    [0, outer + j, outer + (j + 1) % m_out],
+                    DVec3::Y,
+                ));
             }
             continue;
         }
         let inner = ring_start[k as usize - 1];
         let m_in = 6 * (k - 1);
-        // Walk both rings by angle: next inner vertex at (i+1)/m_in, next outer at (j+1)/m_out.
+        // Walk both rings together, each step closing a triangle with the shorter of the two candidate
+        // diagonals (the classic shortest-diagonal strip stitching).
         let (mut i, mut j) = (0u32, 0u32);
         while i < m_in || j < m_out {
-            let advance_outer = j < m_out && (i >= m_in || u64::from(j + 1) * u64::from(m_in) <= u64::from(i + 1) * u64::from(m_out));
+            let advance_outer = if i >= m_in {
+                true
+            } else if j >= m_out {
+                false
+            } else {
+                let d_outer = pos[(inner + i % m_in) as usize]
+                    .distance(pos[(outer + (j + 1) % m_out) as usize]);
+                let d_inner = pos[(inner + (i + 1) % m_in) as usize]
+                    .distance(pos[(outer + j % m_out) as usize]);
+                d_outer <= d_inner
+            };
             let a = inner + i % m_in;
             let b = outer + j % m_out;
             if advance_outer {
@@ -247,10 +262,7 @@ pub fn triangle(side: f64, subdivisions: u32) -> Result<Mesh, MeshError> {
     check_size("triangle side", side)?;
     check_min("triangle subdivisions", subdivisions, 1)?;
     let s = subdivisions;
-    check_vertex_budget(
-        "triangle",
-        (u64::from(s) + 1) * (u64::from(s) + 2) / 2,
-    )?;
+    check_vertex_budget("triangle", (u64::from(s) + 1) * (u64::from(s) + 2) / 2)?;
     let circum = side / 3f64.sqrt();
     let corner = |deg: f64| {
         let t = deg.to_radians();
@@ -271,7 +283,11 @@ pub fn triangle(side: f64, subdivisions: u32) -> Result<Mesh, MeshError> {
     let mut tris = Vec::with_capacity((s * s) as usize);
     for j in 0..s {
         for i in 0..(s - j) {
-            tris.push(oriented(&pos, [id(i, j), id(i + 1, j), id(i, j + 1)], DVec3::Y));
+            tris.push(oriented(
+                &pos,
+                [id(i, j), id(i + 1, j), id(i, j + 1)],
+                DVec3::Y,
+            ));
             if i + j + 1 < s {
                 tris.push(oriented(
                     &pos,

@@ -32,7 +32,7 @@ impl Mesh {
                 self.positions.len()
             ));
         }
-        if nh % 2 != 0 || self.he_next.len() != nh || self.he_face.len() != nh {
+        if !nh.is_multiple_of(2) || self.he_next.len() != nh || self.he_face.len() != nh {
             return invalid(format!(
                 "half-edge arrays have lengths {} / {} / {}",
                 nh,
@@ -75,7 +75,12 @@ impl Mesh {
             }
         }
         let live_v = self.v_he.iter().filter(|&&h| h != NONE).count();
-        let live_e = self.he_origin.iter().step_by(2).filter(|&&v| v != NONE).count();
+        let live_e = self
+            .he_origin
+            .iter()
+            .step_by(2)
+            .filter(|&&v| v != NONE)
+            .count();
         let live_f = self.f_he.iter().filter(|&&h| h != NONE).count();
         if (live_v, live_e, live_f) != (self.n_vertices, self.n_edges, self.n_faces) {
             return invalid(format!(

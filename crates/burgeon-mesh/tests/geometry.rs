@@ -82,7 +82,11 @@ fn cotangent_formulas_are_consistent_on_an_icosphere() {
     for v in m.vertices() {
         let k = geometry::mean_curvature_normal(&m, v);
         let n = m.position(v) / r;
-        assert!((k.length() - 2.0 / r).abs() < 0.02 * 2.0 / r, "|K| = {}", k.length());
+        assert!(
+            (k.length() - 2.0 / r).abs() < 0.02 * 2.0 / r,
+            "|K| = {}",
+            k.length()
+        );
         assert!(k.normalize().dot(n) > 0.999);
         assert!(geometry::vertex_normal(&m, v).dot(n) > 0.999);
     }

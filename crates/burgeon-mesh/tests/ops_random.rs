@@ -42,7 +42,8 @@ fn setup(m: &mut Mesh) -> Cols {
         let l = geometry::edge_length(m, e);
         m.edge_value_mut(rest, e)[0] = l;
         m.edge_value_mut(strained, e)[0] = STRAIN * l;
-        m.edge_value_mut(edge_label, e).copy_from_slice(&[e.index() as f64, 7.0]);
+        m.edge_value_mut(edge_label, e)
+            .copy_from_slice(&[e.index() as f64, 7.0]);
     }
     for f in m.faces().collect::<Vec<_>>() {
         m.face_value_mut(face_label, f)[0] = f.index() as f64;
@@ -75,7 +76,7 @@ fn worst_edge(m: &Mesh, a: EdgeAttr, scale: f64) -> String {
     for e in m.edges() {
         let l = geometry::edge_length(m, e);
         let r = (m.edge_value(a, e)[0] - scale * l).abs() / (scale * l);
-        if !(r <= worst.0) {
+        if r > worst.0 || r.is_nan() {
             worst = (r, Some(e));
         }
     }
@@ -120,9 +121,16 @@ fn check_columns(m: &Mesh, c: &Cols, lim: &Limits, metric_tol: f64) {
         assert!(l >= 0.0 && l < lim.initial_faces as f64 && l.fract() == 0.0);
     }
     let err = metric_error(m, c.rest, 1.0);
-    assert!(err <= metric_tol, "unstressed metric drifted: {err:e} ({})", worst_edge(m, c.rest, 1.0));
+    assert!(
+        err <= metric_tol,
+        "unstressed metric drifted: {err:e} ({})",
+        worst_edge(m, c.rest, 1.0)
+    );
     let err = metric_error(m, c.strained, STRAIN);
-    assert!(err <= metric_tol, "strained metric lost its strain: {err:e}");
+    assert!(
+        err <= metric_tol,
+        "strained metric lost its strain: {err:e}"
+    );
     let mass: f64 = m.faces().map(|f| m.face_value(c.mass, f)[0]).sum();
     assert!(
         (mass - lim.mass).abs() <= 1e-12 * lim.mass,
@@ -201,7 +209,12 @@ fn check_compact(m: &mut Mesh, c: &Cols) {
         .map(|t| t.map(|v| remap.vertices[v as usize].map_or(u32::MAX, |n| n.raw())))
         .collect();
     assert_eq!(mapped, m.triangles());
-    assert!(m.triangles().iter().flatten().all(|&v| (v as usize) < m.vertex_count()));
+    assert!(
+        m.triangles()
+            .iter()
+            .flatten()
+            .all(|&v| (v as usize) < m.vertex_count())
+    );
 }
 
 #[derive(Default, Debug)]
@@ -234,7 +247,11 @@ fn run(mut m: Mesh, seed: u64, steps: usize, metric_tol: f64) -> Stats {
         let before = m.clone();
         let roll = rng.below(100);
         // Keep the mesh from growing without bound: split less when it got large.
-        let split_share = if m.face_count() > 3 * lim.initial_faces { 20 } else { 40 };
+        let split_share = if m.face_count() > 3 * lim.initial_faces {
+            20
+        } else {
+            40
+        };
         let (kind, result) = if roll < split_share {
             ("split", m.split_edge(e).map(|_| ()))
         } else if roll < 70 {
@@ -268,7 +285,10 @@ fn run(mut m: Mesh, seed: u64, steps: usize, metric_tol: f64) -> Stats {
                     ("collapse", true) => -1,
                     _ => 0,
                 };
-                assert_eq!(delta, expected, "step {step}: {kind} changed the boundary by {delta}");
+                assert_eq!(
+                    delta, expected,
+                    "step {step}: {kind} changed the boundary by {delta}"
+                );
                 assert_eq!(m.euler_characteristic(), chi);
                 check_columns(&m, &cols, &lim, metric_tol);
                 match kind {
@@ -305,14 +325,22 @@ fn assert_busy(st: &Stats, boundary: bool) {
     assert!(st.flips >= 30, "{st:?}");
     assert!(st.collapses >= 30, "{st:?}");
     if boundary {
-        assert!(st.boundary_splits >= 3 && st.boundary_collapses >= 1, "{st:?}");
+        assert!(
+            st.boundary_splits >= 3 && st.boundary_collapses >= 1,
+            "{st:?}"
+        );
     }
 }
 
 #[test]
 fn random_ops_on_a_flat_sheet() {
     for seed in [1, 2, 3] {
-        let st = run(shapes::sheet(2.0, 1.5, 8, 6).expect("sheet"), seed, 1000, 1e-12);
+        let st = run(
+            shapes::sheet(2.0, 1.5, 8, 6).expect("sheet"),
+            seed,
+            1000,
+            1e-12,
+        );
         assert_busy(&st, true);
     }
 }
@@ -329,14 +357,24 @@ fn random_ops_on_a_disk() {
 fn random_ops_on_an_icosphere() {
     // Every triangle is planar, so the layout rules are exact on curved meshes too.
     for seed in [21, 22] {
-        let st = run(shapes::icosphere(1.0, 2).expect("sphere"), seed, 1000, 1e-12);
+        let st = run(
+            shapes::icosphere(1.0, 2).expect("sphere"),
+            seed,
+            1000,
+            1e-12,
+        );
         assert_busy(&st, false);
     }
 }
 
 #[test]
 fn random_ops_on_a_cylinder() {
-    let st = run(shapes::cylinder(1.0, 2.0, 12, 6).expect("tube"), 31, 500, 1e-12);
+    let st = run(
+        shapes::cylinder(1.0, 2.0, 12, 6).expect("tube"),
+        31,
+        500,
+        1e-12,
+    );
     assert_busy(&st, true);
 }
 

@@ -190,7 +190,9 @@ fn collapse_refusals() {
     let interior: Vec<EdgeId> = s.edges().filter(|&e| !s.is_boundary_edge(e)).collect();
     assert_eq!(interior.len(), 5);
     for e in interior {
-        assert_refused(&mut s, "both endpoints are on the boundary", |m| m.collapse_edge(e));
+        assert_refused(&mut s, "both endpoints are on the boundary", |m| {
+            m.collapse_edge(e)
+        });
     }
 
     // Collapsing into the boundary would flip a face: pull ring vertex 2 of the fan towards the centre.
@@ -225,11 +227,8 @@ fn collapse_refusals() {
         DVec3::new(-1.0, 0.5, 0.0),
         DVec3::new(0.5, -1.0, 0.0),
     ];
-    let mut q = Mesh::from_triangles(
-        p,
-        &[[0, 1, 2], [0, 2, 3], [1, 4, 2], [3, 5, 0], [1, 0, 6]],
-    )
-    .expect("square with three ears");
+    let mut q = Mesh::from_triangles(p, &[[0, 1, 2], [0, 2, 3], [1, 4, 2], [3, 5, 0], [1, 0, 6]])
+        .expect("square with three ears");
     decorate(&mut q);
     let e = edge(&q, 1, 4);
     let nb = common::boundary_vertex_count(&q);
@@ -239,19 +238,15 @@ fn collapse_refusals() {
 
     // A lone triangle next to a closed tetrahedron: collapsing one of its edges would leave its third
     // vertex on a dangling edge (and its boundary loop with 2 vertices).
-    let mut p: Vec<DVec3> = (0..4)
-        .map(|i| tetra().position(VertexId::new(i)))
-        .collect();
+    let mut p: Vec<DVec3> = (0..4).map(|i| tetra().position(VertexId::new(i))).collect();
     p.extend([
         DVec3::new(5.0, 0.0, 0.0),
         DVec3::new(6.0, 0.0, 0.0),
         DVec3::new(5.0, 1.0, 0.0),
     ]);
-    let mut lone = Mesh::from_triangles(
-        p,
-        &[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [4, 5, 6]],
-    )
-    .expect("tetra + triangle");
+    let mut lone =
+        Mesh::from_triangles(p, &[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [4, 5, 6]])
+            .expect("tetra + triangle");
     decorate(&mut lone);
     for (a, b) in [(4, 5), (5, 6), (6, 4)] {
         let e = edge(&lone, a, b);
@@ -282,7 +277,9 @@ fn collapse_failing_the_link_condition_is_refused() {
             let nb = m.vertex_neighbors(v);
             for i in 0..3 {
                 let (x, y) = (nb[i], nb[(i + 1) % 3]);
-                let Some(exy) = m.find_edge(x, y) else { continue };
+                let Some(exy) = m.find_edge(x, y) else {
+                    continue;
+                };
                 // v is opposite exy on one side; the third neighbour is a common neighbour of x and y.
                 let before = m.clone();
                 match m.collapse_edge(exy) {
@@ -292,7 +289,9 @@ fn collapse_failing_the_link_condition_is_refused() {
                             found += 1;
                         }
                     }
-                    other => panic!("collapse next to a valence-3 vertex must be refused, got {other:?}"),
+                    other => {
+                        panic!("collapse next to a valence-3 vertex must be refused, got {other:?}")
+                    }
                 }
             }
         }

@@ -152,7 +152,9 @@ fn invalid_parameters_are_refused() {
     ];
     for (r, word) in cases {
         match r {
-            Err(MeshError::Invalid(msg)) => assert!(msg.contains(word), "{msg:?} should mention {word}"),
+            Err(MeshError::Invalid(msg)) => {
+                assert!(msg.contains(word), "{msg:?} should mention {word}")
+            }
             other => panic!("expected Invalid mentioning {word}, got {other:?}"),
         }
     }

@@ -35,7 +35,9 @@ impl Lcg {
 
 /// Number of boundary vertices.
 pub fn boundary_vertex_count(mesh: &Mesh) -> usize {
-    mesh.vertices().filter(|&v| mesh.is_boundary_vertex(v)).count()
+    mesh.vertices()
+        .filter(|&v| mesh.is_boundary_vertex(v))
+        .count()
 }
 
 /// Minimum and maximum edge length.

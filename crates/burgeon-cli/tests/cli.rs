@@ -1,0 +1,249 @@
+//! CLI tests: they run the real `burgeon` binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_burgeon"))
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("burgeon runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const SMALL: &str = r#"
+[shape]
+kind = "icosphere"
+radius = 1.0
+subdivisions = 2
+
+[[growth]]
+region = { kind = "sphere", center = [0.0, 1.0, 0.0], radius = 0.5 }
+rate = 1.2
+
+[time]
+end = 0.5
+dt = 0.25
+"#;
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write scene");
+    p
+}
+
+#[test]
+fn bundled_example_produces_frames_meshes_and_summary() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let scene = root().join("examples/bulge.toml");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8")]);
+    assert!(o.status.success(), "run failed: {}", stderr(&o));
+    for f in ["frame_0000.ply", "frame_0004.ply", "final.obj", "final.glb", "summary.json"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    for key in [
+        "/steps",
+        "/frames",
+        "/final/vertices",
+        "/final/faces",
+        "/final/energy/membrane",
+        "/final/energy/bending",
+        "/final/energy/pressure",
+        "/final/energy/total",
+        "/final/bbox/min",
+        "/final/bbox/max",
+        "/solver/name",
+        "/solver/iterations_total",
+        "/timing/wall_s",
+        "/timing/solve_s",
+        "/timing/remesh_s",
+    ] {
+        assert!(s.pointer(key).is_some(), "summary.json lacks {key}: {s}");
+    }
+    assert_eq!(s["frames"], 5);
+    assert_eq!(s["steps"], 8);
+    assert!(s["final"]["vertices"].as_u64().expect("count") >= 2562);
+    // The bulge grew: the top of the bounding box rose above the unit sphere.
+    assert!(s["final"]["bbox"]["max"][1].as_f64().expect("y") > 1.1);
+    // Frames are binary PLY with the per-vertex properties.
+    let ply = std::fs::read(out.join("frame_0004.ply")).expect("ply");
+    let header = String::from_utf8_lossy(&ply[..ply.len().min(600)]).into_owned();
+    assert!(header.starts_with("ply\nformat binary_little_endian 1.0"), "{header}");
+    for p in ["growth_rate", "mean_curvature", "voronoi_area", "membrane_stress"] {
+        assert!(header.contains(&format!("property float {p}")), "frame lacks {p}: {header}");
+    }
+    // No temporary files are left behind.
+    for e in std::fs::read_dir(&out).expect("read out") {
+        let name = e.expect("entry").file_name().to_string_lossy().into_owned();
+        assert!(!name.ends_with(".tmp"), "left {name}");
+    }
+    // The GLB passes the Khronos validator (installed by `npm ci --prefix tools/gltf-validate`).
+    let validator = root().join("tools/gltf-validate");
+    assert!(
+        validator.join("node_modules").is_dir(),
+        "the glTF validator is not installed: run `npm ci --prefix tools/gltf-validate`"
+    );
+    let v = Command::new("node")
+        .arg(validator.join("validate.mjs"))
+        .arg(out.join("final.glb"))
+        .output()
+        .expect("node runs (install Node.js)");
+    assert!(v.status.success(), "glTF validator: {}{}", String::from_utf8_lossy(&v.stdout), stderr(&v));
+}
+
+#[test]
+fn same_scene_gives_identical_outputs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write(dir.path(), "s.toml", SMALL);
+    let mut outs = Vec::new();
+    for k in 0..2 {
+        let out = dir.path().join(format!("out{k}"));
+        let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        outs.push(out);
+    }
+    for f in ["final.obj", "final.glb", "frame_0002.ply"] {
+        let a = std::fs::read(outs[0].join(f)).expect("a");
+        let b = std::fs::read(outs[1].join(f)).expect("b");
+        assert!(a == b, "{f} differs between runs");
+    }
+}
+
+#[test]
+fn progress_is_plain_lines_when_not_a_terminal() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write(dir.path(), "s.toml", SMALL);
+    let out = dir.path().join("out");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8")]);
+    assert!(o.status.success());
+    let err = stderr(&o);
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("t=")).collect();
+    assert_eq!(lines.len(), 2, "{err}");
+    for l in &lines {
+        for w in ["frame", "vertices", "energy", "eta"] {
+            assert!(l.contains(w), "progress line lacks {w}: {l}");
+        }
+    }
+}
+
+#[test]
+fn solver_flag_overrides_the_scene() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write(dir.path(), "s.toml", SMALL);
+    let out = dir.path().join("out");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "--solver", "ncg", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    assert_eq!(s["solver"]["name"], "ncg");
+    let o = run(&["run", scene.to_str().expect("utf8"), "--solver", "newtonish"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+/// A bad scene must fail with exit code 2, a message containing every `needle`, and no output folder.
+fn assert_bad_scene(text: &str, needles: &[&str]) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write(dir.path(), "bad.toml", text);
+    let out = dir.path().join("out");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8")]);
+    assert_eq!(o.status.code(), Some(2), "exit code for {needles:?}: {}", stderr(&o));
+    let err = stderr(&o);
+    for n in needles {
+        assert!(err.contains(n), "message lacks {n:?}: {err}");
+    }
+    assert!(!out.exists(), "a failed run must not create its output folder");
+    let v = run(&["validate", scene.to_str().expect("utf8")]);
+    assert_eq!(v.status.code(), Some(2));
+    assert!(stderr(&v).contains(needles[0]));
+}
+
+#[test]
+fn unknown_key_is_rejected_with_key_and_line() {
+    let text = SMALL.replace("rate = 1.2", "rate = 1.2\nspeed = 3.0");
+    assert_bad_scene(&text, &["speed", "bad.toml:10"]);
+}
+
+#[test]
+fn wrong_type_is_rejected_with_line() {
+    let text = SMALL.replace("subdivisions = 2", "subdivisions = \"two\"");
+    assert_bad_scene(&text, &["shape.subdivisions", "bad.toml:5", "invalid type"]);
+}
+
+#[test]
+fn missing_mesh_file_is_rejected() {
+    let text = r#"
+[shape]
+kind = "file"
+path = "no/such/mesh.obj"
+[time]
+end = 1.0
+"#;
+    assert_bad_scene(text, &["shape.path", "no/such/mesh.obj", "does not exist", "bad.toml:4"]);
+}
+
+#[test]
+fn negative_thickness_is_rejected() {
+    let text = format!("{SMALL}\n[material]\nthickness = -0.01\n");
+    assert_bad_scene(&text, &["material.thickness", "positive", "bad.toml:16"]);
+}
+
+#[test]
+fn non_manifold_mesh_file_is_rejected_naming_the_edge() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let asset = root().join("tests/assets/nonmanifold.obj");
+    let text = format!("[shape]\nkind = \"file\"\npath = \"{}\"\n[time]\nend = 1.0\n", asset.display());
+    let scene = write(dir.path(), "bad.toml", &text);
+    let out = dir.path().join("out");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8")]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("non-manifold"), "{}", stderr(&o));
+    assert!(!out.exists());
+    let o = run(&["info", asset.to_str().expect("utf8")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("shared by 3 faces"), "{}", stderr(&o));
+}
+
+#[test]
+fn validate_accepts_the_bundled_example() {
+    let o = run(&["validate", root().join("examples/bulge.toml").to_str().expect("utf8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("ok (2562 vertices"));
+}
+
+#[test]
+fn info_reports_counts_and_properties() {
+    let o = run(&["info", root().join("tests/assets/growth_disk.ply").to_str().expect("utf8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("vertices:    7"), "{s}");
+    assert!(s.contains("growth"), "{s}");
+    assert!(s.contains("1 loop"), "{s}");
+}
+
+#[test]
+fn existing_outputs_are_replaced_whole() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write(dir.path(), "s.toml", SMALL);
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).expect("mkdir");
+    std::fs::write(out.join("final.obj"), "old content").expect("old");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q"]);
+    assert!(o.status.success());
+    let text = std::fs::read_to_string(out.join("final.obj")).expect("obj");
+    assert!(text.contains("\nv ") || text.starts_with("v ") || text.contains("v "), "final.obj replaced");
+    assert!(!text.contains("old content"));
+    // An output path that is a file is refused before anything runs.
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.join("final.obj").to_str().expect("utf8")]);
+    assert_eq!(o.status.code(), Some(2));
+}
