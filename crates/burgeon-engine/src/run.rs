@@ -35,8 +35,11 @@ pub enum RunError {
     Engine(#[from] EngineError),
 }
 
+/// Extra per-vertex scalar properties of an input mesh, by name.
+pub type VertexProperties = Vec<(String, Vec<f64>)>;
+
 /// Builds the start mesh of a scene and its extra vertex properties.
-pub fn build_mesh(scene: &Scene, scene_file: &Path) -> Result<(Mesh, Vec<(String, Vec<f64>)>), RunError> {
+pub fn build_mesh(scene: &Scene, scene_file: &Path) -> Result<(Mesh, VertexProperties), RunError> {
     let named = |name: &str, r: Result<Mesh, MeshError>| {
         r.map(|m| (m, Vec::new())).map_err(|source| RunError::Mesh {
             path: format!("shape `{name}`"),

@@ -700,12 +700,12 @@ pub fn locate_key(text: &str, key: &str) -> Option<usize> {
             header_line = Some(i + 1);
             continue;
         }
-        if current == head_name && current_index == index {
-            if let Some((k, _)) = line.split_once('=')
-                && k.trim() == leaf
-            {
-                return Some(i + 1);
-            }
+        if current == head_name
+            && current_index == index
+            && let Some((k, _)) = line.split_once('=')
+            && k.trim() == leaf
+        {
+            return Some(i + 1);
         }
     }
     let _ = header_line;

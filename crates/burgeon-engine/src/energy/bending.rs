@@ -12,192 +12,221 @@
 //!
 //! The gradient is computed in reverse mode: a first pass over faces accumulates `S_v`, `N_v` (unnormalised
 //! normal) and `A_v`; a pass over vertices forms `H_v`, the energy and the adjoints `∂E/∂S_v`, `∂E/∂N_v`,
-//! `∂E/∂A_v`; a second pass over faces pulls the adjoints back through each face's cotangents, normal and area.
+//! `∂E/∂A_v` (in place of the sums); a second pass over faces pulls the adjoints back through each face's
+//! cotangents, normal and area. The per-element kernels here are shared with the fused
+//! [`EnergyModel::evaluate`], which runs the membrane term inside the same face passes.
 
-use super::{EnergyModel, add_to, axpy, cross, dot, load, scale, sub};
+use super::{EdgeGrad, EnergyModel, FaceEdges, VertexData, axpy, cross, dot, scale, sub};
 
-/// Per-vertex accumulators and adjoints, kept between evaluations to avoid allocation.
+/// Per-vertex sums and adjoints (one interleaved record per vertex), kept between evaluations to avoid allocation.
 #[derive(Clone, Debug, Default)]
 pub struct Accumulators {
-    s: Vec<[f64; 3]>,
-    n: Vec<[f64; 3]>,
-    area: Vec<f64>,
-    gs: Vec<[f64; 3]>,
-    gn: Vec<[f64; 3]>,
-    ga: Vec<f64>,
+    v: Vec<VertexData>,
 }
 
 impl Accumulators {
-    fn reset(&mut self, n: usize) {
-        for v in [&mut self.s, &mut self.n, &mut self.gs, &mut self.gn] {
-            v.clear();
-            v.resize(n, [0.0; 3]);
-        }
-        for v in [&mut self.area, &mut self.ga] {
-            v.clear();
-            v.resize(n, 0.0);
-        }
+    /// Zeroes `n` records for a forward pass.
+    pub(crate) fn reset(&mut self, n: usize) {
+        self.v.clear();
+        self.v.resize(n, VertexData::default());
+    }
+
+    pub(crate) fn vertices(&self) -> &[VertexData] {
+        &self.v
+    }
+
+    pub(crate) fn vertices_mut(&mut self) -> &mut [VertexData] {
+        &mut self.v
     }
 }
 
-/// Geometry of one face needed by both passes.
-struct FaceGeom {
-    p: [[f64; 3]; 3],
-    /// Unnormalised normal `N_f = (x1 − x0) × (x2 − x0)`, `|N_f| = 2 A_f`.
+/// Bending geometry of one non-degenerate face.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FaceBend {
+    /// Unnormalised normal `N_f = (x1 − x0) × (x2 − x0) = E_1 × E_2`, `|N_f| = 2 A_f`.
     nf: [f64; 3],
+    /// `|N_f|` and its inverse.
     nlen: f64,
+    inv: f64,
+    /// Corner cotangents `d_i / |N_f|`.
     cot: [f64; 3],
-    /// Squared length of the edge opposite each corner.
-    sq: [f64; 3],
 }
 
+/// The face's normal and cotangents, or `None` for a degenerate face (skipped by the bending term).
 #[inline(always)]
-fn face_geom(x: &[f64], f: &[u32; 3]) -> Option<FaceGeom> {
-    let p = [load(x, f[0]), load(x, f[1]), load(x, f[2])];
-    let nf = cross(sub(p[1], p[0]), sub(p[2], p[0]));
+pub(crate) fn face_bend(fe: &FaceEdges) -> Option<FaceBend> {
+    let nf = cross(fe.e[1], fe.e[2]);
     let nlen = dot(nf, nf).sqrt();
     if !(nlen > 0.0) {
         return None;
     }
-    let mut cot = [0.0; 3];
-    let mut sq = [0.0; 3];
-    for i in 0..3 {
-        let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-        let u = sub(p[j], p[i]);
-        let w = sub(p[k], p[i]);
-        cot[i] = dot(u, w) / nlen;
-        let d = sub(p[j], p[k]);
-        sq[i] = dot(d, d);
-    }
-    Some(FaceGeom { p, nf, nlen, cot, sq })
+    let inv = 1.0 / nlen;
+    Some(FaceBend {
+        nf,
+        nlen,
+        inv,
+        cot: [fe.d[0] * inv, fe.d[1] * inv, fe.d[2] * inv],
+    })
 }
 
-/// First pass: cotangent vectors, normals and mixed areas at every vertex.
-fn accumulate(model: &EnergyModel, x: &[f64], acc: &mut Accumulators) {
-    acc.reset(model.topology.vertex_count);
-    for f in &model.topology.faces {
-        let Some(g) = face_geom(x, f) else { continue };
-        let areas = super::mixed_areas_from(g.cot, g.sq, 0.5 * g.nlen);
-        for i in 0..3 {
-            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-            let t = scale(sub(g.p[j], g.p[k]), g.cot[i]);
-            axpy(&mut acc.s[f[j] as usize], 1.0, t);
-            axpy(&mut acc.s[f[k] as usize], -1.0, t);
-            axpy(&mut acc.n[f[i] as usize], 1.0, g.nf);
-            acc.area[f[i] as usize] += areas[i];
+/// Forward kernel: the face's contributions to `S_v`, `N_v` and `A_v` of its three corners. Corner `i` puts
+/// `t_i = cot_i E_i` into `S_{i+1}` and `−t_i` into `S_{i+2}`.
+#[inline(always)]
+pub(crate) fn face_sums(fe: &FaceEdges, fb: &FaceBend) -> [VertexData; 3] {
+    let t = [
+        scale(fe.e[0], fb.cot[0]),
+        scale(fe.e[1], fb.cot[1]),
+        scale(fe.e[2], fb.cot[2]),
+    ];
+    let area = super::mixed_areas_from(fb.cot, fe.sq, 0.5 * fb.nlen);
+    [
+        VertexData {
+            s: sub(t[2], t[1]),
+            n: fb.nf,
+            a: area[0],
+        },
+        VertexData {
+            s: sub(t[0], t[2]),
+            n: fb.nf,
+            a: area[1],
+        },
+        VertexData {
+            s: sub(t[1], t[0]),
+            n: fb.nf,
+            a: area[2],
+        },
+    ]
+}
+
+/// Vertex kernel: the energy `k_b Ā_v (H_v − H̄_v)²` of one vertex from its sums, and the adjoints of the sums
+/// (all zero at excluded vertices).
+#[inline(always)]
+fn vertex_term(sum: &VertexData, excluded: bool, rest_curv: f64, rest_area: f64, kb: f64) -> (f64, VertexData) {
+    let nn = dot(sum.n, sum.n).sqrt();
+    let a = sum.a;
+    if excluded || !(a > 0.0) || !(nn > 0.0) {
+        return (0.0, VertexData::default());
+    }
+    let inv_n = 1.0 / nn;
+    let q = 0.25 / a;
+    let nhat = scale(sum.n, inv_n);
+    let s = dot(sum.s, nhat);
+    let h = s * q;
+    let diff = h - rest_curv;
+    let c = 2.0 * kb * rest_area * diff;
+    let cq = c * q;
+    let tangential = sub(sum.s, scale(nhat, s));
+    let adj = VertexData {
+        s: scale(nhat, cq),
+        n: scale(tangential, cq * inv_n),
+        a: -4.0 * cq * h,
+    };
+    (kb * rest_area * diff * diff, adj)
+}
+
+/// Vertex pass over the sums of a forward pass: returns `E_bending`; with `ADJ` every record is overwritten
+/// with its adjoints.
+#[inline(always)]
+pub(crate) fn vertex_pass<const ADJ: bool>(model: &EnergyModel, acc: &mut [VertexData]) -> f64 {
+    let n = acc.len();
+    let kb = model.stiffness.k_bend;
+    let boundary = &model.topology.boundary[..n];
+    let rest_curv = &model.rest_curv[..n];
+    let rest_area = &model.rest_vertex_area[..n];
+    let mut total = 0.0;
+    for (((v, &b), &hb), &ab) in acc.iter_mut().zip(boundary).zip(rest_curv).zip(rest_area) {
+        let (e, adj) = vertex_term(v, b, hb, ab, kb);
+        total += e;
+        if ADJ {
+            *v = adj;
         }
     }
+    total
+}
+
+/// Backward kernel: pulls the corner adjoints `adj` back through the face's cotangent vectors, mixed areas and
+/// normal, adding the result into `eg` in edge form.
+///
+/// Corner `i`'s cotangent-vector term gives `∂E/∂E_i += cot_i (gS_{i+1} − gS_{i+2})` and
+/// `∂E/∂cot_i += (gS_{i+1} − gS_{i+2})·E_i`. In a non-obtuse face edge `E_i` adds `sq_i cot_i / 8` to both of
+/// its end points' areas, so with `w_i = (gA_{i+1} + gA_{i+2})/8`: `∂E/∂sq_i += w_i cot_i`,
+/// `∂E/∂cot_i += w_i sq_i`; in an obtuse one the areas are fixed fractions of `|N_f|/2`. Finally
+/// `cot_i = d_i / |N_f|` and `N_f = E_1 × E_2`.
+#[inline(always)]
+pub(crate) fn face_backprop(fe: &FaceEdges, fb: &FaceBend, adj: [&VertexData; 3], eg: &mut EdgeGrad) {
+    let mut gnf = [0.0; 3];
+    for a in adj {
+        axpy(&mut gnf, 1.0, a.n);
+    }
+    let mut gcot = [0.0; 3];
+    for i in 0..3 {
+        let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+        let ds = sub(adj[j].s, adj[k].s);
+        axpy(&mut eg.v[i], fb.cot[i], ds);
+        gcot[i] = dot(ds, fe.e[i]);
+    }
+    // Coefficient of N_f in ∂E/∂N_f (apart from the normals' adjoints), times |N_f|²: the obtuse area
+    // `A = |N_f|/2` gives `|N_f| gA/2`, and `cot_i = d_i/|N_f|` gives `−gcot_i cot_i`.
+    let mut c = 0.0;
+    if fb.cot[0] < 0.0 || fb.cot[1] < 0.0 || fb.cot[2] < 0.0 {
+        let mut gaf = 0.0;
+        for i in 0..3 {
+            gaf += if fb.cot[i] < 0.0 { 0.5 } else { 0.25 } * adj[i].a;
+        }
+        c = 0.5 * gaf * fb.nlen;
+    } else {
+        for i in 0..3 {
+            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+            let w = 0.125 * (adj[j].a + adj[k].a);
+            gcot[i] += w * fe.sq[i];
+            eg.sq[i] += w * fb.cot[i];
+        }
+    }
+    for i in 0..3 {
+        c -= gcot[i] * fb.cot[i];
+        eg.d[i] += gcot[i] * fb.inv;
+    }
+    axpy(&mut gnf, c * fb.inv * fb.inv, fb.nf);
+    let d1 = cross(fe.e[2], gnf);
+    let d2 = cross(gnf, fe.e[1]);
+    axpy(&mut eg.v[1], 1.0, d1);
+    axpy(&mut eg.v[2], 1.0, d2);
 }
 
 /// Current mean curvature `H_v` (0 at boundary vertices) and mixed Voronoi area `A_v` of every vertex.
 pub fn curvature_and_area(model: &EnergyModel, x: &[f64], acc: &mut Accumulators) -> (Vec<f64>, Vec<f64>) {
-    accumulate(model, x, acc);
-    let h = (0..model.topology.vertex_count)
-        .map(|v| {
-            let nn = dot(acc.n[v], acc.n[v]).sqrt();
-            if model.topology.boundary[v] || !(acc.area[v] > 0.0) || !(nn > 0.0) {
+    let n = model.topology.vertex_count;
+    acc.reset(n);
+    model.forward::<false, true>(x, &mut acc.v);
+    let h = acc
+        .v
+        .iter()
+        .zip(&model.topology.boundary[..n])
+        .map(|(v, &b)| {
+            let nn = dot(v.n, v.n).sqrt();
+            if b || !(v.a > 0.0) || !(nn > 0.0) {
                 0.0
             } else {
-                dot(acc.s[v], acc.n[v]) / (nn * 4.0 * acc.area[v])
+                dot(v.s, v.n) / (nn * 4.0 * v.a)
             }
         })
         .collect();
-    (h, acc.area.clone())
+    (h, acc.v.iter().map(|v| v.a).collect())
 }
 
 /// `E_bending` at pose `x`; adds `∂E/∂x` into `grad` when given.
 pub fn energy(model: &EnergyModel, x: &[f64], grad: Option<&mut [f64]>, acc: &mut Accumulators) -> f64 {
-    let kb = model.stiffness.k_bend;
-    if kb == 0.0 {
+    if model.stiffness.k_bend == 0.0 {
         return 0.0;
     }
-    accumulate(model, x, acc);
-    let mut total = 0.0;
-    for v in 0..model.topology.vertex_count {
-        let nn = dot(acc.n[v], acc.n[v]).sqrt();
-        let a = acc.area[v];
-        if model.topology.boundary[v] || !(a > 0.0) || !(nn > 0.0) {
-            continue;
-        }
-        let nhat = scale(acc.n[v], 1.0 / nn);
-        let s = dot(acc.s[v], nhat);
-        let h = s / (4.0 * a);
-        let diff = h - model.rest_curv[v];
-        let abar = model.rest_vertex_area[v];
-        total += kb * abar * diff * diff;
-        let c = 2.0 * kb * abar * diff;
-        acc.gs[v] = scale(nhat, c / (4.0 * a));
-        let tangential = sub(acc.s[v], scale(nhat, s));
-        acc.gn[v] = scale(tangential, c / (4.0 * a * nn));
-        acc.ga[v] = -c * h / a;
-    }
-    let Some(grad) = grad else { return total };
-    for f in &model.topology.faces {
-        let Some(g) = face_geom(x, f) else { continue };
-        let idx = [f[0] as usize, f[1] as usize, f[2] as usize];
-        let mut gp = [[0.0; 3]; 3];
-        let mut gcot = [0.0; 3];
-        let mut gnf = [0.0; 3];
-        for i in 0..3 {
-            axpy(&mut gnf, 1.0, acc.gn[idx[i]]);
-        }
-        // Cotangent vectors: corner i puts cot_i (p_j − p_k) into S_j and its negative into S_k.
-        for i in 0..3 {
-            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-            let d = sub(acc.gs[idx[j]], acc.gs[idx[k]]);
-            axpy(&mut gp[j], g.cot[i], d);
-            axpy(&mut gp[k], -g.cot[i], d);
-            gcot[i] += dot(d, sub(g.p[j], g.p[k]));
-        }
-        // Mixed areas.
-        let ga = [acc.ga[idx[0]], acc.ga[idx[1]], acc.ga[idx[2]]];
-        let obtuse = g.cot.iter().any(|&c| c < 0.0);
-        let nfhat = scale(g.nf, 1.0 / g.nlen);
-        if obtuse {
-            let mut gaf = 0.0;
-            for i in 0..3 {
-                gaf += if g.cot[i] < 0.0 { 0.5 } else { 0.25 } * ga[i];
-            }
-            axpy(&mut gnf, 0.5 * gaf, nfhat);
-        } else {
-            for i in 0..3 {
-                let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-                // A_i = (|p_i − p_j|² cot_k + |p_i − p_k|² cot_j) / 8.
-                gcot[k] += ga[i] * g.sq[k] / 8.0;
-                gcot[j] += ga[i] * g.sq[j] / 8.0;
-                let dij = scale(sub(g.p[i], g.p[j]), ga[i] * g.cot[k] / 4.0);
-                let dik = scale(sub(g.p[i], g.p[k]), ga[i] * g.cot[j] / 4.0);
-                axpy(&mut gp[i], 1.0, dij);
-                axpy(&mut gp[j], -1.0, dij);
-                axpy(&mut gp[i], 1.0, dik);
-                axpy(&mut gp[k], -1.0, dik);
-            }
-        }
-        // cot_i = (u·w)/|N_f| with u = p_j − p_i, w = p_k − p_i.
-        for i in 0..3 {
-            if gcot[i] == 0.0 {
-                continue;
-            }
-            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-            let u = sub(g.p[j], g.p[i]);
-            let w = sub(g.p[k], g.p[i]);
-            let s = gcot[i] / g.nlen;
-            axpy(&mut gp[j], s, w);
-            axpy(&mut gp[k], s, u);
-            axpy(&mut gp[i], -s, [u[0] + w[0], u[1] + w[1], u[2] + w[2]]);
-            axpy(&mut gnf, -gcot[i] * g.cot[i] / g.nlen, nfhat);
-        }
-        // N_f = e1 × e2.
-        let e1 = sub(g.p[1], g.p[0]);
-        let e2 = sub(g.p[2], g.p[0]);
-        let d1 = cross(e2, gnf);
-        let d2 = cross(gnf, e1);
-        axpy(&mut gp[1], 1.0, d1);
-        axpy(&mut gp[2], 1.0, d2);
-        axpy(&mut gp[0], -1.0, [d1[0] + d2[0], d1[1] + d2[1], d1[2] + d2[2]]);
-        for i in 0..3 {
-            add_to(grad, f[i], gp[i]);
+    acc.reset(model.topology.vertex_count);
+    model.forward::<false, true>(x, &mut acc.v);
+    match grad {
+        None => vertex_pass::<false>(model, &mut acc.v),
+        Some(g) => {
+            let total = vertex_pass::<true>(model, &mut acc.v);
+            model.backward::<false, true>(x, &acc.v, g);
+            total
         }
     }
-    total
 }

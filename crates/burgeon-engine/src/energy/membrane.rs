@@ -6,9 +6,11 @@
 //! `W = λ/2 (tr ε)² + μ tr(ε²)`, and `E_membrane = Σ_t Ā_t W_t` (the paper's `Ā_t · ½ σ:ε`).
 //!
 //! Gradient: `P = ∂W/∂a = (λ tr ε / 2) ā⁻¹ + (μ/2)(ā⁻¹ a ā⁻¹ − ā⁻¹)`, then
-//! `∂W/∂e1 = 2(P11 e1 + P12 e2)`, `∂W/∂e2 = 2(P12 e1 + P22 e2)` and `∂W/∂x0 = −∂W/∂e1 − ∂W/∂e2`.
+//! `∂W/∂e1 = 2(P11 e1 + P12 e2)`, `∂W/∂e2 = 2(P12 e1 + P22 e2)` and `∂W/∂x0 = −∂W/∂e1 − ∂W/∂e2`; the kernel
+//! returns it as `∂E/∂a` (`w P11`, `2 w P12`, `w P22`), which the assembler maps to the corners together with the
+//! bending term's edge gradients.
 
-use super::{EnergyModel, RestTriangle, add_to, dot, load, sub};
+use super::{EdgeGrad, EnergyModel, RestTriangle, dot, sub};
 
 /// Strain invariants and energy density of one triangle at the current pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,48 +73,46 @@ pub fn triangle_strain(
     }
 }
 
+/// Energy `Ā_t k_t W_t` of one triangle with rest layout `rest`, stiffness multiplier `k` and current metric `a`.
+#[inline(always)]
+pub(crate) fn face_energy(rest: &RestTriangle, k: f64, lambda: f64, mu: f64, a: [f64; 3]) -> f64 {
+    let (tr, tr2, _) = invariants(rest.metric_inv, a);
+    rest.area * k * (0.5 * lambda * tr * tr + mu * tr2)
+}
+
+/// [`face_energy`] and its gradient with respect to the metric entries, added into `eg` in edge form
+/// (`a11 = sq_2`, `a12 = d_0`, `a22 = sq_1`): `∂E/∂a11 = w P11`, `∂E/∂a12 = 2 w P12`, `∂E/∂a22 = w P22`.
+#[inline(always)]
+pub(crate) fn face_energy_grad(
+    rest: &RestTriangle,
+    k: f64,
+    lambda: f64,
+    mu: f64,
+    a: [f64; 3],
+    eg: &mut EdgeGrad,
+) -> f64 {
+    let inv = rest.metric_inv;
+    let (tr, tr2, b) = invariants(inv, a);
+    let w = rest.area * k;
+    // ā⁻¹ a ā⁻¹ = B ā⁻¹ (symmetric).
+    let q11 = b[0] * inv[0] + b[1] * inv[1];
+    let q12 = b[0] * inv[1] + b[1] * inv[2];
+    let q22 = b[2] * inv[1] + b[3] * inv[2];
+    let c1 = 0.5 * lambda * tr;
+    let c2 = 0.5 * mu;
+    let p11 = c1 * inv[0] + c2 * (q11 - inv[0]);
+    let p12 = c1 * inv[1] + c2 * (q12 - inv[1]);
+    let p22 = c1 * inv[2] + c2 * (q22 - inv[2]);
+    eg.sq[2] += w * p11;
+    eg.d[0] += 2.0 * w * p12;
+    eg.sq[1] += w * p22;
+    w * (0.5 * lambda * tr * tr + mu * tr2)
+}
+
 /// `E_membrane` at pose `x`; adds `∂E/∂x` into `grad` when given.
-pub fn energy(model: &EnergyModel, x: &[f64], mut grad: Option<&mut [f64]>) -> f64 {
-    let (lambda, mu) = (model.stiffness.lambda, model.stiffness.mu);
-    let mut total = 0.0;
-    for ((f, rest), k) in model
-        .topology
-        .faces
-        .iter()
-        .zip(&model.rest_faces)
-        .zip(&model.face_stiffness)
-    {
-        let (x0, x1, x2) = (load(x, f[0]), load(x, f[1]), load(x, f[2]));
-        let (e1, e2, a) = current_metric(x0, x1, x2);
-        let inv = rest.metric_inv;
-        let (tr, tr2, b) = invariants(inv, a);
-        let w = rest.area * k;
-        total += w * (0.5 * lambda * tr * tr + mu * tr2);
-        if let Some(g) = grad.as_deref_mut() {
-            // ā⁻¹ a ā⁻¹ = B ā⁻¹ (symmetric).
-            let q11 = b[0] * inv[0] + b[1] * inv[1];
-            let q12 = b[0] * inv[1] + b[1] * inv[2];
-            let q22 = b[2] * inv[1] + b[3] * inv[2];
-            let c1 = 0.5 * lambda * tr;
-            let c2 = 0.5 * mu;
-            let p11 = c1 * inv[0] + c2 * (q11 - inv[0]);
-            let p12 = c1 * inv[1] + c2 * (q12 - inv[1]);
-            let p22 = c1 * inv[2] + c2 * (q22 - inv[2]);
-            let s = 2.0 * w;
-            let g1 = [
-                s * (p11 * e1[0] + p12 * e2[0]),
-                s * (p11 * e1[1] + p12 * e2[1]),
-                s * (p11 * e1[2] + p12 * e2[2]),
-            ];
-            let g2 = [
-                s * (p12 * e1[0] + p22 * e2[0]),
-                s * (p12 * e1[1] + p22 * e2[1]),
-                s * (p12 * e1[2] + p22 * e2[2]),
-            ];
-            add_to(g, f[1], g1);
-            add_to(g, f[2], g2);
-            add_to(g, f[0], [-g1[0] - g2[0], -g1[1] - g2[1], -g1[2] - g2[2]]);
-        }
+pub fn energy(model: &EnergyModel, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
+    match grad {
+        Some(g) => model.backward::<true, false>(x, &[], g),
+        None => model.forward::<true, false>(x, &mut []),
     }
-    total
 }

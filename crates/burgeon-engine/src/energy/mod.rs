@@ -184,7 +184,7 @@ impl EnergyParts {
     }
 }
 
-/// Scratch buffers reused across evaluations (the bending term's per-vertex accumulators).
+/// Scratch buffers reused across evaluations (the bending term's per-vertex accumulators and adjoints).
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     pub(crate) bending: bending::Accumulators,
@@ -248,12 +248,33 @@ impl EnergyModel {
     }
 
     /// Evaluates the energy at pose `x`; when `grad` is given it is overwritten with `∂E/∂x`.
+    ///
+    /// Fused assembly (same kernels as [`membrane::energy`] and [`bending::energy`]): with a gradient, one face
+    /// pass accumulates the bending sums, a vertex pass turns them into adjoints in place, and a second face pass
+    /// computes the membrane energy and gradient and back-propagates the bending adjoints, scattering each face's
+    /// total gradient once. Without a gradient, one face pass does both energies' forward work.
     pub fn evaluate(&self, x: &[f64], mut grad: Option<&mut [f64]>, scratch: &mut Scratch) -> EnergyParts {
-        if let Some(g) = grad.as_deref_mut() {
-            g.fill(0.0);
-        }
-        let membrane = membrane::energy(self, x, grad.as_deref_mut());
-        let bending = bending::energy(self, x, grad.as_deref_mut(), &mut scratch.bending);
+        let bend = self.stiffness.k_bend != 0.0;
+        let acc = &mut scratch.bending;
+        let (membrane, bending) = match grad.as_deref_mut() {
+            None if bend => {
+                acc.reset(self.topology.vertex_count);
+                let m = self.forward::<true, true>(x, acc.vertices_mut());
+                (m, bending::vertex_pass::<false>(self, acc.vertices_mut()))
+            }
+            None => (self.forward::<true, false>(x, &mut []), 0.0),
+            Some(g) => {
+                g.fill(0.0);
+                if bend {
+                    acc.reset(self.topology.vertex_count);
+                    self.forward::<false, true>(x, acc.vertices_mut());
+                    let b = bending::vertex_pass::<true>(self, acc.vertices_mut());
+                    (self.backward::<true, true>(x, acc.vertices(), g), b)
+                } else {
+                    (self.backward::<true, false>(x, &[], g), 0.0)
+                }
+            }
+        };
         let pressure = match &self.pressure {
             Some(p) => p.energy(x, grad.as_deref_mut()),
             None => 0.0,
@@ -264,20 +285,164 @@ impl EnergyModel {
             pressure,
         }
     }
+
+    /// The per-face membrane data, checked against the face count once so the face loops index it freely.
+    #[inline(always)]
+    fn membrane_data<const MEM: bool>(&self) -> (&[RestTriangle], &[f64]) {
+        if MEM {
+            let n = self.topology.faces.len();
+            assert!(
+                self.rest_faces.len() >= n && self.face_stiffness.len() >= n,
+                "EnergyModel: rest data out of date with the topology (call update_rest)"
+            );
+            (&self.rest_faces[..n], &self.face_stiffness[..n])
+        } else {
+            (&[], &[])
+        }
+    }
+
+    /// Forward face pass: the membrane energy (returned) when `MEM`, and the bending sums added into `acc`
+    /// (zeroed by the caller, one entry per vertex) when `BEND`.
+    #[inline(always)]
+    pub(crate) fn forward<const MEM: bool, const BEND: bool>(&self, x: &[f64], acc: &mut [VertexData]) -> f64 {
+        let (xs, _) = x.as_chunks::<3>();
+        let (rest, stiff) = self.membrane_data::<MEM>();
+        let (lambda, mu) = (self.stiffness.lambda, self.stiffness.mu);
+        let mut total = 0.0;
+        for (i, f) in self.topology.faces.iter().enumerate() {
+            let fe = face_edges(xs, f);
+            if MEM {
+                total += membrane::face_energy(&rest[i], stiff[i], lambda, mu, fe.metric());
+            }
+            if BEND && let Some(fb) = bending::face_bend(&fe) {
+                let c = bending::face_sums(&fe, &fb);
+                for k in 0..3 {
+                    acc[f[k] as usize].add(&c[k]);
+                }
+            }
+        }
+        total
+    }
+
+    /// Backward face pass: the membrane energy (returned) and gradient when `MEM`, and the back-propagation of
+    /// the bending adjoints `adj` (from [`bending::vertex_pass`]) when `BEND`; each face's gradient is added
+    /// into `grad` once.
+    #[inline(always)]
+    pub(crate) fn backward<const MEM: bool, const BEND: bool>(
+        &self,
+        x: &[f64],
+        adj: &[VertexData],
+        grad: &mut [f64],
+    ) -> f64 {
+        let (xs, _) = x.as_chunks::<3>();
+        let (gs, _) = grad.as_chunks_mut::<3>();
+        let (rest, stiff) = self.membrane_data::<MEM>();
+        let (lambda, mu) = (self.stiffness.lambda, self.stiffness.mu);
+        let mut total = 0.0;
+        for (i, f) in self.topology.faces.iter().enumerate() {
+            let fe = face_edges(xs, f);
+            let mut eg = EdgeGrad::default();
+            if MEM {
+                total += membrane::face_energy_grad(&rest[i], stiff[i], lambda, mu, fe.metric(), &mut eg);
+            }
+            if BEND && let Some(fb) = bending::face_bend(&fe) {
+                let a = [&adj[f[0] as usize], &adj[f[1] as usize], &adj[f[2] as usize]];
+                bending::face_backprop(&fe, &fb, a, &mut eg);
+            }
+            let gp = eg.to_vertices(&fe);
+            for k in 0..3 {
+                let g = &mut gs[f[k] as usize];
+                g[0] += gp[k][0];
+                g[1] += gp[k][1];
+                g[2] += gp[k][2];
+            }
+        }
+        total
+    }
+}
+
+/// Per-vertex bending record, one cache line: the forward pass accumulates the cotangent vector `S_v`, the
+/// unnormalised normal `N_v` and the mixed area `A_v`; the vertex pass overwrites them in place with the adjoints
+/// `∂E/∂S_v`, `∂E/∂N_v`, `∂E/∂A_v`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(64))]
+pub(crate) struct VertexData {
+    pub(crate) s: [f64; 3],
+    pub(crate) n: [f64; 3],
+    pub(crate) a: f64,
+}
+
+impl VertexData {
+    #[inline(always)]
+    fn add(&mut self, o: &Self) {
+        for k in 0..3 {
+            self.s[k] += o.s[k];
+            self.n[k] += o.n[k];
+        }
+        self.a += o.a;
+    }
+}
+
+/// Edge vectors of one face and their quadratic forms at the current pose.
+///
+/// `E_i = p_{i+1} − p_{i+2}` is the edge opposite corner `i`, `sq_i = |E_i|²` and
+/// `d_i = −E_{i+1}·E_{i+2} = (p_{i+1} − p_i)·(p_{i+2} − p_i)` (so `cot_i = d_i / |N_f|`). The membrane's
+/// `e1 = p1 − p0 = −E_2`, `e2 = p2 − p0 = E_1`, so its metric is `[sq_2, d_0, sq_1]`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FaceEdges {
+    pub(crate) e: [[f64; 3]; 3],
+    pub(crate) sq: [f64; 3],
+    pub(crate) d: [f64; 3],
+}
+
+impl FaceEdges {
+    /// Current metric `[a11, a12, a22]` of the membrane's frame.
+    #[inline(always)]
+    pub(crate) fn metric(&self) -> [f64; 3] {
+        [self.sq[2], self.d[0], self.sq[1]]
+    }
+}
+
+#[inline(always)]
+pub(crate) fn face_edges(xs: &[[f64; 3]], f: &[u32; 3]) -> FaceEdges {
+    let p = [xs[f[0] as usize], xs[f[1] as usize], xs[f[2] as usize]];
+    let e = [sub(p[1], p[2]), sub(p[2], p[0]), sub(p[0], p[1])];
+    FaceEdges {
+        e,
+        sq: [dot(e[0], e[0]), dot(e[1], e[1]), dot(e[2], e[2])],
+        d: [-dot(e[1], e[2]), -dot(e[2], e[0]), -dot(e[0], e[1])],
+    }
+}
+
+/// Gradient of a face's energy in edge form: `v_i` is added to `∂E/∂E_i` directly, `sq_i` and `d_i` are
+/// `∂E/∂sq_i` and `∂E/∂d_i` of the quadratic forms of [`FaceEdges`].
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct EdgeGrad {
+    pub(crate) v: [[f64; 3]; 3],
+    pub(crate) sq: [f64; 3],
+    pub(crate) d: [f64; 3],
+}
+
+impl EdgeGrad {
+    /// `∂E/∂p` of the three corners: `∂E/∂E_i = v_i + 2 sq_i E_i − d_{i+1} E_{i+2} − d_{i+2} E_{i+1}`, and
+    /// `E_i = p_{i+1} − p_{i+2}`.
+    #[inline(always)]
+    pub(crate) fn to_vertices(&self, fe: &FaceEdges) -> [[f64; 3]; 3] {
+        let mut ge = self.v;
+        for i in 0..3 {
+            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
+            axpy(&mut ge[i], 2.0 * self.sq[i], fe.e[i]);
+            axpy(&mut ge[i], -self.d[j], fe.e[k]);
+            axpy(&mut ge[i], -self.d[k], fe.e[j]);
+        }
+        [sub(ge[2], ge[1]), sub(ge[0], ge[2]), sub(ge[1], ge[0])]
+    }
 }
 
 #[inline(always)]
 pub(crate) fn load(x: &[f64], i: u32) -> [f64; 3] {
     let i = 3 * i as usize;
     [x[i], x[i + 1], x[i + 2]]
-}
-
-#[inline(always)]
-pub(crate) fn add_to(g: &mut [f64], i: u32, v: [f64; 3]) {
-    let i = 3 * i as usize;
-    g[i] += v[0];
-    g[i + 1] += v[1];
-    g[i + 2] += v[2];
 }
 
 #[inline(always)]
