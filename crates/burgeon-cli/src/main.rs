@@ -65,12 +65,7 @@ const EXIT_INPUT: u8 = 2;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run {
-            scene,
-            output,
-            solver,
-            quiet,
-        } => cmd_run(&scene, &output, solver, quiet),
+        Command::Run { scene, output, solver, quiet } => cmd_run(&scene, &output, solver, quiet),
         Command::Validate { scene } => cmd_validate(&scene),
         Command::Info { mesh } => cmd_info(&mesh),
     };
@@ -163,10 +158,8 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool) -> R
     });
     let report = |p: &Progress| {
         let frac = ((p.time - p.span.0) / (p.span.1 - p.span.0)).clamp(0.0, 1.0);
-        let line = format!(
-            "{:.3}/{:.3} frame {} vertices {} energy {:.6e}",
-            p.time, p.span.1, p.frames, p.vertices, p.energy
-        );
+        let line =
+            format!("{:.3}/{:.3} frame {} vertices {} energy {:.6e}", p.time, p.span.1, p.frames, p.vertices, p.energy);
         if let Some(b) = &bar {
             b.set_position((frac * 1000.0) as u64);
             b.set_message(line);

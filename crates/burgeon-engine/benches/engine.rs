@@ -43,18 +43,11 @@ fn hot_region_sim(subdivisions: u32) -> Simulation {
     let mesh = burgeon_mesh::shapes::icosphere(1.0, subdivisions).expect("icosphere");
     let config = SimConfig {
         sources: vec![GrowthSource {
-            region: Region::Sphere {
-                center: [0.0, 1.0, 0.0],
-                radius: 0.4,
-                falloff: 0.2,
-            },
+            region: Region::Sphere { center: [0.0, 1.0, 0.0], radius: 0.4, falloff: 0.2 },
             tensor: Tensor::isotropic(1.02),
             activation: Activation::default(),
         }],
-        material: Material {
-            thickness: 0.02,
-            ..Material::default()
-        },
+        material: Material { thickness: 0.02, ..Material::default() },
         ..SimConfig::default()
     };
     Simulation::new(mesh, Vec::new(), config).expect("simulation")
@@ -93,11 +86,7 @@ fn remesh_pass(c: &mut Criterion) {
     let n = hot_region_sim(s).mesh().vertex_count();
     // Rest lengths grown by 60 % everywhere: every edge is split once.
     let l = burgeon_mesh::geometry::mean_edge_length(hot_region_sim(s).mesh());
-    let opts = RemeshOptions {
-        l_min: 0.6 * l,
-        l_max: 1.5 * l,
-        flips: true,
-    };
+    let opts = RemeshOptions { l_min: 0.6 * l, l_max: 1.5 * l, flips: true };
     g.throughput(Throughput::Elements(n as u64));
     g.bench_function(BenchmarkId::new("split_all", n), |b| {
         b.iter_batched(

@@ -42,11 +42,7 @@ pub struct Tensor {
 impl Tensor {
     /// Isotropic tensor `D1 = D2 = g`.
     pub fn isotropic(g: f64) -> Self {
-        Self {
-            d1: g,
-            d2: g,
-            theta: 0.0,
-        }
+        Self { d1: g, d2: g, theta: 0.0 }
     }
 
     /// `ln 𝒢` per unit time of unit tangent direction `(c, s)` (cosine and sine of its angle from `t1`) under
@@ -94,11 +90,7 @@ fn one() -> f64 {
 
 impl Default for Activation {
     fn default() -> Self {
-        Activation::Constant {
-            start: 0.0,
-            duration: None,
-            intensity: 1.0,
-        }
+        Activation::Constant { start: 0.0, duration: None, intensity: 1.0 }
     }
 }
 
@@ -106,11 +98,7 @@ impl Activation {
     /// Checks the parameters; the message says what is wrong.
     pub fn check(&self) -> Result<(), String> {
         match self {
-            Activation::Constant {
-                start,
-                duration,
-                intensity,
-            } => {
+            Activation::Constant { start, duration, intensity } => {
                 if !start.is_finite() || !intensity.is_finite() {
                     return Err("start and intensity must be finite".into());
                 }
@@ -140,11 +128,7 @@ impl Activation {
     /// `I(t)`.
     pub fn intensity(&self, t: f64) -> f64 {
         match self {
-            Activation::Constant {
-                start,
-                duration,
-                intensity,
-            } => {
+            Activation::Constant { start, duration, intensity } => {
                 let end = duration.map_or(f64::INFINITY, |d| start + d);
                 if t >= *start && t < end { *intensity } else { 0.0 }
             }
@@ -174,11 +158,7 @@ impl Activation {
             return 0.0;
         }
         match self {
-            Activation::Constant {
-                start,
-                duration,
-                intensity,
-            } => {
+            Activation::Constant { start, duration, intensity } => {
                 let end = duration.map_or(f64::INFINITY, |d| start + d);
                 let a = t1.max(*start);
                 let b = t2.min(end);
@@ -189,9 +169,7 @@ impl Activation {
                 let mut ts = vec![t1];
                 ts.extend(points.iter().map(|p| p[0]).filter(|&t| t > t1 && t < t2));
                 ts.push(t2);
-                ts.windows(2)
-                    .map(|w| 0.5 * (w[1] - w[0]) * (self.intensity(w[0]) + self.intensity(w[1])))
-                    .sum()
+                ts.windows(2).map(|w| 0.5 * (w[1] - w[0]) * (self.intensity(w[0]) + self.intensity(w[1]))).sum()
             }
         }
     }
@@ -251,11 +229,7 @@ impl Region {
     pub fn weight(&self, p: [f64; 3], prop: Option<f64>) -> f64 {
         match self {
             Region::Everywhere => 1.0,
-            Region::Sphere {
-                center,
-                radius,
-                falloff,
-            } => {
+            Region::Sphere { center, radius, falloff } => {
                 let d = sub(p, *center);
                 Self::fade(dot(d, d).sqrt() - radius, *falloff)
             }
@@ -364,12 +338,7 @@ pub fn apply(
         max_change = max_change.max(d.abs());
     }
     for (v, k) in rest_curv.iter_mut().enumerate() {
-        let d: f64 = js
-            .iter()
-            .zip(sources)
-            .zip(weights)
-            .map(|((j, s), w)| j * w[v] * s.tensor.log_isotropic())
-            .sum();
+        let d: f64 = js.iter().zip(sources).zip(weights).map(|((j, s), w)| j * w[v] * s.tensor.log_isotropic()).sum();
         *k *= (-d).exp();
     }
     max_change
@@ -379,9 +348,7 @@ pub fn apply(
 pub fn max_log_change(rates: &[Vec<f64>], sources: &[GrowthSource], t1: f64, t2: f64) -> f64 {
     let js: Vec<f64> = sources.iter().map(|s| s.activation.integral(t1, t2)).collect();
     let n = rates.first().map_or(0, Vec::len);
-    (0..n)
-        .map(|e| js.iter().zip(rates).map(|(j, r)| j * r[e]).sum::<f64>().abs())
-        .fold(0.0, f64::max)
+    (0..n).map(|e| js.iter().zip(rates).map(|(j, r)| j * r[e]).sum::<f64>().abs()).fold(0.0, f64::max)
 }
 
 /// Isotropic log growth rate per unit time at time `t` of each vertex, `Σ_r I_r(t) w_r(v) (ln D1 + ln D2)/2`
@@ -389,11 +356,7 @@ pub fn max_log_change(rates: &[Vec<f64>], sources: &[GrowthSource], t1: f64, t2:
 pub fn vertex_growth_rate(sources: &[GrowthSource], weights: &[Vec<f64>], t: f64, n: usize) -> Vec<f64> {
     (0..n)
         .map(|v| {
-            sources
-                .iter()
-                .zip(weights)
-                .map(|(s, w)| s.activation.intensity(t) * w[v] * s.tensor.log_isotropic())
-                .sum()
+            sources.iter().zip(weights).map(|(s, w)| s.activation.intensity(t) * w[v] * s.tensor.log_isotropic()).sum()
         })
         .collect()
 }
@@ -434,11 +397,7 @@ pub fn initial_frame(n: [f64; 3], axis: [f64; 3]) -> [f64; 3] {
 pub fn transport_frame(t1: [f64; 3], n: [f64; 3]) -> [f64; 3] {
     let t = sub(t1, scale(n, dot(t1, n)));
     let len = dot(t, t).sqrt();
-    if len > 1e-6 {
-        scale(t, 1.0 / len)
-    } else {
-        initial_frame(n, [1.0, 0.0, 0.0])
-    }
+    if len > 1e-6 { scale(t, 1.0 / len) } else { initial_frame(n, [1.0, 0.0, 0.0]) }
 }
 
 #[cfg(test)]
@@ -447,9 +406,7 @@ mod tests {
 
     #[test]
     fn keyframe_integral_is_exact_and_additive() {
-        let a = Activation::Keyframes {
-            points: vec![[0.0, 0.0], [1.0, 2.0], [3.0, 0.0]],
-        };
+        let a = Activation::Keyframes { points: vec![[0.0, 0.0], [1.0, 2.0], [3.0, 0.0]] };
         assert!((a.integral(0.0, 3.0) - 3.0).abs() < 1e-14);
         let parts: f64 = (0..30).map(|i| a.integral(i as f64 * 0.1, (i + 1) as f64 * 0.1)).sum();
         assert!((parts - 3.0).abs() < 1e-13);
@@ -459,11 +416,7 @@ mod tests {
 
     #[test]
     fn constant_activation_with_delay_and_duration() {
-        let a = Activation::Constant {
-            start: 1.0,
-            duration: Some(2.0),
-            intensity: 0.5,
-        };
+        let a = Activation::Constant { start: 1.0, duration: Some(2.0), intensity: 0.5 };
         assert_eq!(a.intensity(0.5), 0.0);
         assert_eq!(a.intensity(1.5), 0.5);
         assert_eq!(a.intensity(3.0), 0.0);
@@ -491,11 +444,7 @@ mod tests {
 
     #[test]
     fn tensor_stretch_along_principal_directions() {
-        let t = Tensor {
-            d1: 2.0,
-            d2: 1.5,
-            theta: 0.3,
-        };
+        let t = Tensor { d1: 2.0, d2: 1.5, theta: 0.3 };
         let (s, c) = 0.3f64.sin_cos();
         assert!((t.log_stretch(c, s, 1.0) - 2f64.ln()).abs() < 1e-14);
         let (s2, c2) = (0.3f64 + std::f64::consts::FRAC_PI_2).sin_cos();
@@ -507,11 +456,7 @@ mod tests {
 
     #[test]
     fn smooth_region_fades() {
-        let r = Region::Sphere {
-            center: [0.0; 3],
-            radius: 1.0,
-            falloff: 0.5,
-        };
+        let r = Region::Sphere { center: [0.0; 3], radius: 1.0, falloff: 0.5 };
         assert_eq!(r.weight([0.5, 0.0, 0.0], None), 1.0);
         assert_eq!(r.weight([2.0, 0.0, 0.0], None), 0.0);
         let w = r.weight([1.25, 0.0, 0.0], None);

@@ -29,12 +29,7 @@ pub struct Material {
 
 impl Default for Material {
     fn default() -> Self {
-        Self {
-            young: 1000.0,
-            poisson: 0.3,
-            thickness: 0.01,
-            bending_scale: 1.0,
-        }
+        Self { young: 1000.0, poisson: 0.3, thickness: 0.01, bending_scale: 1.0 }
     }
 }
 
@@ -84,12 +79,7 @@ mod tests {
 
     #[test]
     fn bending_to_membrane_ratio_is_set_by_thickness() {
-        let m = Material {
-            young: 7.0,
-            poisson: 0.25,
-            thickness: 0.1,
-            bending_scale: 1.0,
-        };
+        let m = Material { young: 7.0, poisson: 0.25, thickness: 0.1, bending_scale: 1.0 };
         let s = m.stiffness();
         let y = m.young * m.thickness;
         let ratio = s.k_bend / y;
@@ -101,10 +91,7 @@ mod tests {
 
     #[test]
     fn check_names_the_field() {
-        let m = Material {
-            thickness: -1.0,
-            ..Material::default()
-        };
+        let m = Material { thickness: -1.0, ..Material::default() };
         assert!(m.check().unwrap_err().contains("thickness"));
     }
 }

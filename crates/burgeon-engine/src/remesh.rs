@@ -69,11 +69,8 @@ pub fn remesh(mesh: &mut Mesh, rest_len: EdgeAttr, rest_curv: VertexAttr, opts: 
 
     // Splits, longest first, repeated while halves are still too long.
     for _pass in 0..8 {
-        let mut cand: Vec<(f64, EdgeId)> = mesh
-            .edges()
-            .map(|e| (long(mesh, e), e))
-            .filter(|(l, _)| *l > opts.l_max)
-            .collect();
+        let mut cand: Vec<(f64, EdgeId)> =
+            mesh.edges().map(|e| (long(mesh, e), e)).filter(|(l, _)| *l > opts.l_max).collect();
         if cand.is_empty() {
             break;
         }
@@ -92,11 +89,8 @@ pub fn remesh(mesh: &mut Mesh, rest_len: EdgeAttr, rest_curv: VertexAttr, opts: 
     }
 
     // Collapses, shortest first, when the result keeps every neighbouring edge below l_max.
-    let mut cand: Vec<(f64, EdgeId)> = mesh
-        .edges()
-        .map(|e| (long(mesh, e), e))
-        .filter(|(l, _)| *l < opts.l_min)
-        .collect();
+    let mut cand: Vec<(f64, EdgeId)> =
+        mesh.edges().map(|e| (long(mesh, e), e)).filter(|(l, _)| *l < opts.l_min).collect();
     cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     for (_, e) in cand {
         if !mesh.is_edge_live(e) || long(mesh, e) >= opts.l_min {
@@ -105,9 +99,7 @@ pub fn remesh(mesh: &mut Mesh, rest_len: EdgeAttr, rest_curv: VertexAttr, opts: 
         let [a, b] = mesh.edge_vertices(e);
         let p = collapse_target(mesh, a, b);
         let too_long = [a, b].iter().any(|&v| {
-            mesh.vertex_neighbors(v)
-                .into_iter()
-                .any(|n| n != a && n != b && mesh.position(n).distance(p) > opts.l_max)
+            mesh.vertex_neighbors(v).into_iter().any(|n| n != a && n != b && mesh.position(n).distance(p) > opts.l_max)
         });
         if too_long {
             continue;
@@ -160,11 +152,8 @@ fn lift_new_vertex(mesh: &mut Mesh, m: VertexId, chord: f64, rest_len: EdgeAttr,
 /// Flips the edges around `seeds` whose opposite angles sum to more than π (non-Delaunay), when the two faces
 /// are nearly coplanar (so the flip does not cut across a fold). Returns the number of flips.
 fn flip_around(mesh: &mut Mesh, seeds: &[VertexId]) -> usize {
-    let mut edges: Vec<EdgeId> = seeds
-        .iter()
-        .filter(|v| mesh.is_vertex_live(**v))
-        .flat_map(|&v| mesh.vertex_edges(v))
-        .collect();
+    let mut edges: Vec<EdgeId> =
+        seeds.iter().filter(|v| mesh.is_vertex_live(**v)).flat_map(|&v| mesh.vertex_edges(v)).collect();
     edges.sort();
     edges.dedup();
     let mut flips = 0;
@@ -190,11 +179,7 @@ fn should_flip(mesh: &Mesh, e: EdgeId) -> bool {
     let [a, b] = mesh.edge_vertices(e);
     let faces = mesh.edge_faces(e);
     let (Some(f0), Some(f1)) = (faces[0], faces[1]) else { return false };
-    let opp = |f| {
-        mesh.face_vertices(f)
-            .into_iter()
-            .find(|&v| v != a && v != b)
-    };
+    let opp = |f| mesh.face_vertices(f).into_iter().find(|&v| v != a && v != b);
     let (Some(c), Some(d)) = (opp(f0), opp(f1)) else { return false };
     let (pa, pb, pc, pd) = (mesh.position(a), mesh.position(b), mesh.position(c), mesh.position(d));
     // Faces (a, b, c) and (b, a, d) are consistently oriented; near-parallel normals mean a flat hinge.

@@ -41,10 +41,7 @@ pub type VertexProperties = Vec<(String, Vec<f64>)>;
 /// Builds the start mesh of a scene and its extra vertex properties.
 pub fn build_mesh(scene: &Scene, scene_file: &Path) -> Result<(Mesh, VertexProperties), RunError> {
     let named = |name: &str, r: Result<Mesh, MeshError>| {
-        r.map(|m| (m, Vec::new())).map_err(|source| RunError::Mesh {
-            path: format!("shape `{name}`"),
-            source,
-        })
+        r.map(|m| (m, Vec::new())).map_err(|source| RunError::Mesh { path: format!("shape `{name}`"), source })
     };
     let sh = &scene.shape;
     let num = |v: Option<f64>| v.unwrap_or(1.0);
@@ -55,19 +52,16 @@ pub fn build_mesh(scene: &Scene, scene_file: &Path) -> Result<(Mesh, VertexPrope
         ShapeKind::Disk => named("disk", shapes::disk(num(sh.radius), int(sh.rings))),
         ShapeKind::Sheet => named("sheet", shapes::sheet(num(sh.width), num(sh.depth), int(sh.nx), int(sh.nz))),
         ShapeKind::Triangle => named("triangle", shapes::triangle(num(sh.side), int(sh.subdivisions))),
-        ShapeKind::Cylinder => named(
-            "cylinder",
-            shapes::cylinder(num(sh.radius), num(sh.height), sh.around.unwrap_or(3), int(sh.along)),
-        ),
+        ShapeKind::Cylinder => {
+            named("cylinder", shapes::cylinder(num(sh.radius), num(sh.height), sh.around.unwrap_or(3), int(sh.along)))
+        }
         ShapeKind::File => {
             let full = resolve(scene_file, sh.path.as_deref().unwrap_or(Path::new("")));
             let scale = num(sh.scale);
             let soup = io::read_mesh_file(&full)?;
             let positions: Vec<DVec3> = soup.positions.iter().map(|p| *p * scale).collect();
-            let mesh = Mesh::from_triangles(positions, &soup.triangles).map_err(|source| RunError::Mesh {
-                path: full.display().to_string(),
-                source,
-            })?;
+            let mesh = Mesh::from_triangles(positions, &soup.triangles)
+                .map_err(|source| RunError::Mesh { path: full.display().to_string(), source })?;
             Ok((mesh, soup.vertex_properties))
         }
     }
@@ -202,12 +196,7 @@ pub struct EnergySummary {
 
 impl From<EnergyParts> for EnergySummary {
     fn from(e: EnergyParts) -> Self {
-        Self {
-            membrane: e.membrane,
-            bending: e.bending,
-            pressure: e.pressure,
-            total: e.total(),
-        }
+        Self { membrane: e.membrane, bending: e.bending, pressure: e.pressure, total: e.total() }
     }
 }
 
@@ -231,6 +220,25 @@ pub struct SolverSummary {
     pub evaluations_total: usize,
     /// Solves stopped by the iteration cap or a failed line search.
     pub unconverged_solves: usize,
+    /// How the solves stopped.
+    pub stop_reasons: StopReasons,
+}
+
+/// Number of solves that ended for each reason (§3.3: energy change or maximum stress below a threshold).
+#[derive(Clone, Debug, Serialize)]
+pub struct StopReasons {
+    /// Relative energy change below `rel_energy_change`.
+    pub energy_change: usize,
+    /// Largest vertex force below `max_stress · Y · l̄`.
+    pub max_stress: usize,
+    /// Gradient norm below its tolerance.
+    pub gradient_norm: usize,
+    /// `max_iterations` reached.
+    pub iteration_cap: usize,
+    /// No decrease found along the search direction.
+    pub line_search_failed: usize,
+    /// The start already met the tolerance.
+    pub already_converged: usize,
 }
 
 /// Remeshing totals.
@@ -354,10 +362,7 @@ pub fn run(
             vertices: sim.mesh().vertex_count(),
             faces: sim.mesh().face_count(),
             energy: energy.into(),
-            bbox: BBox {
-                min: lo.to_array(),
-                max: hi.to_array(),
-            },
+            bbox: BBox { min: lo.to_array(), max: hi.to_array() },
         },
         solver: SolverSummary {
             name: match scene.solver.method {
@@ -367,12 +372,16 @@ pub fn run(
             iterations_total: st.iterations_total,
             evaluations_total: st.evaluations_total,
             unconverged_solves: st.unconverged_solves,
+            stop_reasons: StopReasons {
+                energy_change: st.stop_reasons[0],
+                max_stress: st.stop_reasons[1],
+                gradient_norm: st.stop_reasons[2],
+                iteration_cap: st.stop_reasons[3],
+                line_search_failed: st.stop_reasons[4],
+                already_converged: st.stop_reasons[5],
+            },
         },
-        remesh: RemeshSummary {
-            splits: st.splits,
-            collapses: st.collapses,
-            flips: st.flips,
-        },
+        remesh: RemeshSummary { splits: st.splits, collapses: st.collapses, flips: st.flips },
         timing: Timing {
             wall_s: wall.elapsed().as_secs_f64(),
             solve_s: st.solve_s,

@@ -190,11 +190,7 @@ pub struct InitialSpec {
 
 impl Default for InitialSpec {
     fn default() -> Self {
-        Self {
-            perturb: 0.0,
-            seed: 1,
-            frame_axis: [1.0, 0.0, 0.0],
-        }
+        Self { perturb: 0.0, seed: 1, frame_axis: [1.0, 0.0, 0.0] }
     }
 }
 
@@ -238,10 +234,7 @@ pub struct PressureSpec {
 
 impl Default for PressureSpec {
     fn default() -> Self {
-        Self {
-            strength: 0.0,
-            side: Side::Outward,
-        }
+        Self { strength: 0.0, side: Side::Outward }
     }
 }
 
@@ -279,21 +272,16 @@ pub struct SolverSpec {
     pub method: SolverName,
     /// Iteration cap per sub-step (default 5000).
     pub max_iterations: usize,
-    /// Stop when the energy changes by less than this fraction between iterations (default 1e-12).
+    /// Stop when the energy changes by less than this fraction between iterations (default 1e-10).
     pub rel_energy_change: f64,
     /// Stop when the largest vertex force is below `max_stress · Y · l̄_mean` (the paper's "maximum stress",
-    /// dimensionless: a residual strain; default 1e-7).
+    /// dimensionless: a residual strain; default 1e-6).
     pub max_stress: f64,
 }
 
 impl Default for SolverSpec {
     fn default() -> Self {
-        Self {
-            method: SolverName::Lbfgs,
-            max_iterations: 5000,
-            rel_energy_change: 1e-12,
-            max_stress: 1e-7,
-        }
+        Self { method: SolverName::Lbfgs, max_iterations: 5000, rel_energy_change: 1e-10, max_stress: 1e-6 }
     }
 }
 
@@ -315,13 +303,7 @@ pub struct RemeshSpec {
 
 impl Default for RemeshSpec {
     fn default() -> Self {
-        Self {
-            enabled: true,
-            edge_length: None,
-            min_ratio: 0.6,
-            max_ratio: 1.5,
-            flips: true,
-        }
+        Self { enabled: true, edge_length: None, min_ratio: 0.6, max_ratio: 1.5, flips: true }
     }
 }
 
@@ -364,11 +346,7 @@ pub struct OutputSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self {
-            frames: true,
-            obj: true,
-            glb: true,
-        }
+        Self { frames: true, obj: true, glb: true }
     }
 }
 
@@ -393,9 +371,7 @@ impl Scene {
             let start = e.span().map(|s| s.start);
             let line = start.map(|s| line_of(text, s));
             let mut message = e.message().trim().to_string();
-            let key = key_in_message(&message)
-                .or_else(|| start.and_then(|s| key_at(text, s)))
-                .unwrap_or_default();
+            let key = key_in_message(&message).or_else(|| start.and_then(|s| key_at(text, s))).unwrap_or_default();
             if !key.is_empty() && !message.contains(&format!("`{key}`")) {
                 message = format!("{key}: {message}");
             }
@@ -404,12 +380,7 @@ impl Scene {
             {
                 message = format!("{message}\n    {l} | {}", src.trim_end());
             }
-            SceneError {
-                file: file.to_path_buf(),
-                line,
-                key,
-                message,
-            }
+            SceneError { file: file.to_path_buf(), line, key, message }
         })
     }
 
@@ -443,10 +414,7 @@ impl Scene {
         };
         let sh = &self.shape;
         let Some(kind) = sh.kind else {
-            return Err(fail(
-                "shape.kind",
-                "missing: one of icosphere, disk, sheet, triangle, cylinder, file".into(),
-            ));
+            return Err(fail("shape.kind", "missing: one of icosphere, disk, sheet, triangle, cylinder, file".into()));
         };
         let (needed, optional) = kind.keys();
         for k in sh.present() {
@@ -556,10 +524,9 @@ impl Scene {
         if self.solver.max_iterations == 0 {
             return Err(fail("solver.max_iterations", "must be at least 1".into()));
         }
-        for (k, v) in [
-            ("solver.rel_energy_change", self.solver.rel_energy_change),
-            ("solver.max_stress", self.solver.max_stress),
-        ] {
+        for (k, v) in
+            [("solver.rel_energy_change", self.solver.rel_energy_change), ("solver.max_stress", self.solver.max_stress)]
+        {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(fail(k, format!("must be ≥ 0, got {v}")));
             }
@@ -599,11 +566,7 @@ impl Scene {
                 let d2 = g.rate.or(g.d2).unwrap_or(d1);
                 GrowthSource {
                     region: g.region.clone(),
-                    tensor: Tensor {
-                        d1,
-                        d2,
-                        theta: g.angle_deg.to_radians(),
-                    },
+                    tensor: Tensor { d1, d2, theta: g.angle_deg.to_radians() },
                     activation: g.activation.clone(),
                 }
             })
@@ -623,11 +586,7 @@ impl Scene {
 
 /// Resolves a path written in a scene file relative to the scene file's folder.
 pub fn resolve(scene_file: &Path, p: &Path) -> PathBuf {
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        scene_file.parent().unwrap_or(Path::new(".")).join(p)
-    }
+    if p.is_absolute() { p.to_path_buf() } else { scene_file.parent().unwrap_or(Path::new(".")).join(p) }
 }
 
 fn line_of(text: &str, offset: usize) -> usize {

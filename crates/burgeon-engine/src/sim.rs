@@ -89,6 +89,9 @@ pub struct Stats {
     pub evaluations_total: usize,
     /// Solves that stopped on the iteration cap or a failed line search.
     pub unconverged_solves: usize,
+    /// How the solves stopped: energy change, max force, gradient norm, iteration cap, failed line search,
+    /// already converged (counts, in that order).
+    pub stop_reasons: [usize; 6],
     /// Remeshing totals.
     pub splits: usize,
     /// Collapses.
@@ -179,19 +182,10 @@ impl Simulation {
         let length_scale = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
         mesh.edge_attr_mut(rest_len)[..lengths.len()].copy_from_slice(&lengths);
         let mut sim = Self {
-            cols: Columns {
-                rest_len,
-                rest_curv,
-                material,
-                frame,
-                props,
-            },
+            cols: Columns { rest_len, rest_curv, material, frame, props },
             model: EnergyModel::new(
                 topology,
-                &RestState {
-                    rest_len: lengths,
-                    rest_curv: vec![0.0; n],
-                },
+                &RestState { rest_len: lengths, rest_curv: vec![0.0; n] },
                 config.material.stiffness(),
             ),
             config,
@@ -289,9 +283,7 @@ impl Simulation {
                 out[v as usize] += nf;
             }
         }
-        out.into_iter()
-            .map(|v| v.normalize_or_zero().to_array())
-            .collect()
+        out.into_iter().map(|v| v.normalize_or_zero().to_array()).collect()
     }
 
     /// Re-reads connectivity (after remeshing) and the rest state from the mesh columns into the model.
@@ -314,12 +306,9 @@ impl Simulation {
             .iter()
             .map(|s| {
                 let prop = match &s.region {
-                    growth::Region::Property { name, .. } => self
-                        .cols
-                        .props
-                        .iter()
-                        .find(|(p, _)| p == name)
-                        .map(|(_, a)| self.mesh.vertex_attr(*a)),
+                    growth::Region::Property { name, .. } => {
+                        self.cols.props.iter().find(|(p, _)| p == name).map(|(_, a)| self.mesh.vertex_attr(*a))
+                    }
                     _ => None,
                 };
                 (0..n)
@@ -351,15 +340,8 @@ impl Simulation {
         let ne = self.mesh.edge_count();
         let nv = self.mesh.vertex_count();
         let mut rest = self.rest_state();
-        let change = growth::apply(
-            &rates,
-            &self.config.sources,
-            &weights,
-            t1,
-            t2,
-            &mut rest.rest_len,
-            &mut rest.rest_curv,
-        );
+        let change =
+            growth::apply(&rates, &self.config.sources, &weights, t1, t2, &mut rest.rest_len, &mut rest.rest_curv);
         self.mesh.edge_attr_mut(self.cols.rest_len)[..ne].copy_from_slice(&rest.rest_len);
         self.mesh.vertex_attr_mut(self.cols.rest_curv)[..nv].copy_from_slice(&rest.rest_curv);
         change
@@ -453,30 +435,31 @@ impl Simulation {
         let started = Instant::now();
         self.sync_model();
         let mut x = self.pose();
-        self.model.pressure = (self.config.pressure.strength > 0.0).then(|| {
-            PressureLoad::compute(&self.model, &x, self.config.pressure.strength, self.config.pressure.side)
-        });
+        self.model.pressure = (self.config.pressure.strength > 0.0)
+            .then(|| PressureLoad::compute(&self.model, &x, self.config.pressure.strength, self.config.pressure.side));
         let options = self.solver_options();
         let model = &self.model;
         let scratch = &mut self.scratch;
-        let report = minimize(
-            &mut x,
-            |x, g| model.evaluate(x, Some(g), scratch).total(),
-            &options,
-            &mut self.workspace,
-        )
-        .map_err(|source| EngineError::Solver {
-            time: self.time,
-            source,
-        })?;
+        let report =
+            minimize(&mut x, |x, g| model.evaluate(x, Some(g), scratch).total(), &options, &mut self.workspace)
+                .map_err(|source| EngineError::Solver { time: self.time, source })?;
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
             *p = DVec3::new(c[0], c[1], c[2]);
         }
         self.stats.iterations_total += report.iterations;
         self.stats.evaluations_total += report.evaluations;
-        if matches!(report.reason, StopReason::IterationCap | StopReason::LineSearchFailed) {
+        if !report.reason.is_converged() {
             self.stats.unconverged_solves += 1;
         }
+        let slot = match report.reason {
+            StopReason::EnergyChange => 0,
+            StopReason::MaxForce => 1,
+            StopReason::GradientNorm => 2,
+            StopReason::IterationCap => 3,
+            StopReason::LineSearchFailed => 4,
+            StopReason::AlreadyConverged => 5,
+        };
+        self.stats.stop_reasons[slot] += 1;
         self.stats.solve_s += started.elapsed().as_secs_f64();
         self.last_report = Some(report.clone());
         Ok(report)
@@ -534,33 +517,18 @@ impl Simulation {
 impl Topology {
     /// Reads the connectivity of `mesh`, which must be compact (dense ids, as after `Mesh::compact`).
     pub fn from_mesh(mesh: &Mesh) -> Self {
-        let faces: Vec<[u32; 3]> = mesh
-            .faces()
-            .map(|f| mesh.face_vertices(f).map(|v| v.index() as u32))
-            .collect();
+        let faces: Vec<[u32; 3]> = mesh.faces().map(|f| mesh.face_vertices(f).map(|v| v.index() as u32)).collect();
         let face_edges = mesh
             .faces()
             .map(|f| {
                 let fv = mesh.face_vertices(f);
                 // Edge opposite corner i joins corners i+1 and i+2.
-                [0, 1, 2].map(|i| {
-                    mesh.find_edge(fv[(i + 1) % 3], fv[(i + 2) % 3])
-                        .map_or(u32::MAX, |e| e.index() as u32)
-                })
+                [0, 1, 2]
+                    .map(|i| mesh.find_edge(fv[(i + 1) % 3], fv[(i + 2) % 3]).map_or(u32::MAX, |e| e.index() as u32))
             })
             .collect();
-        let edges = mesh
-            .edges()
-            .map(|e| mesh.edge_vertices(e).map(|v| v.index() as u32))
-            .collect();
+        let edges = mesh.edges().map(|e| mesh.edge_vertices(e).map(|v| v.index() as u32)).collect();
         let boundary = mesh.vertices().map(|v| mesh.is_boundary_vertex(v)).collect();
-        Self {
-            vertex_count: mesh.vertex_count(),
-            edge_count: mesh.edge_count(),
-            faces,
-            face_edges,
-            edges,
-            boundary,
-        }
+        Self { vertex_count: mesh.vertex_count(), edge_count: mesh.edge_count(), faces, face_edges, edges, boundary }
     }
 }

@@ -255,9 +255,10 @@ fn boundary_vertices_are_excluded_from_bending() {
     let e = bending::energy(&m, &x, None, &mut acc);
     // Lifting a corner whose only neighbours are boundary vertices gives zero bending energy.
     assert!(topo.boundary[0]);
-    let interior_neighbour = topo.edges.iter().any(|e| {
-        (e[0] == 0 && !topo.boundary[e[1] as usize]) || (e[1] == 0 && !topo.boundary[e[0] as usize])
-    });
+    let interior_neighbour = topo
+        .edges
+        .iter()
+        .any(|e| (e[0] == 0 && !topo.boundary[e[1] as usize]) || (e[1] == 0 && !topo.boundary[e[0] as usize]));
     if interior_neighbour {
         assert!(e > 0.0);
     } else {

@@ -9,44 +9,27 @@ use burgeon_engine::{SimConfig, Simulation};
 fn anisotropic_source(activation: Activation) -> Vec<GrowthSource> {
     vec![
         GrowthSource {
-            region: Region::Sphere {
-                center: [0.0, 1.0, 0.0],
-                radius: 0.6,
-                falloff: 0.3,
-            },
-            tensor: Tensor {
-                d1: 1.7,
-                d2: 1.1,
-                theta: 0.4,
-            },
+            region: Region::Sphere { center: [0.0, 1.0, 0.0], radius: 0.6, falloff: 0.3 },
+            tensor: Tensor { d1: 1.7, d2: 1.1, theta: 0.4 },
             activation,
         },
         GrowthSource {
             region: Region::Everywhere,
             tensor: Tensor::isotropic(0.9),
-            activation: Activation::Keyframes {
-                points: vec![[0.0, 0.0], [0.35, 1.0], [1.0, 0.2]],
-            },
+            activation: Activation::Keyframes { points: vec![[0.0, 0.0], [0.35, 1.0], [1.0, 0.2]] },
         },
     ]
 }
 
 fn sim(sources: Vec<GrowthSource>) -> Simulation {
     let mesh = burgeon_mesh::shapes::icosphere(1.0, 2).expect("icosphere");
-    let config = SimConfig {
-        sources,
-        ..SimConfig::default()
-    };
+    let config = SimConfig { sources, ..SimConfig::default() };
     Simulation::new(mesh, Vec::new(), config).expect("simulation")
 }
 
 #[test]
 fn growth_composes_in_time_one_step_equals_ten() {
-    let act = Activation::Constant {
-        start: 0.0,
-        duration: None,
-        intensity: 0.8,
-    };
+    let act = Activation::Constant { start: 0.0, duration: None, intensity: 0.8 };
     let mut one = sim(anisotropic_source(act.clone()));
     let mut ten = sim(anisotropic_source(act));
     one.grow_rest_state(0.0, 1.0);
@@ -95,21 +78,10 @@ fn anisotropic_sheet(max_growth: f64) -> (burgeon_mesh::DVec3, f64) {
     let config = SimConfig {
         sources: vec![GrowthSource {
             region: Region::Everywhere,
-            tensor: Tensor {
-                d1: 1.3,
-                d2: 1.0,
-                theta: 0.0,
-            },
-            activation: Activation::Constant {
-                start: 0.0,
-                duration: Some(1.0),
-                intensity: 1.0,
-            },
+            tensor: Tensor { d1: 1.3, d2: 1.0, theta: 0.0 },
+            activation: Activation::Constant { start: 0.0, duration: Some(1.0), intensity: 1.0 },
         }],
-        material: Material {
-            thickness: 0.02,
-            ..Material::default()
-        },
+        material: Material { thickness: 0.02, ..Material::default() },
         max_growth_per_substep: max_growth,
         ..SimConfig::default()
     };
@@ -146,19 +118,11 @@ fn remeshing_an_unstressed_flat_mesh_creates_no_stress() {
     let mut s = Simulation::new(mesh, Vec::new(), SimConfig::default()).expect("simulation");
     let l = burgeon_mesh::geometry::mean_edge_length(s.mesh());
     // Bounds that force splits everywhere, then collapses. "Zero" is rounding: a 0.1 % stretch has 2e-6.
-    let r = s.remesh_now(&RemeshOptions {
-        l_min: 0.3 * l,
-        l_max: 0.9 * l,
-        flips: true,
-    });
+    let r = s.remesh_now(&RemeshOptions { l_min: 0.3 * l, l_max: 0.9 * l, flips: true });
     assert!(r.splits > 50, "{r:?}");
     s.mesh().validate().expect("valid after splits");
     assert!(relative_energy(&mut s) < 1e-15, "after splits: {}", relative_energy(&mut s));
-    let r = s.remesh_now(&RemeshOptions {
-        l_min: 0.7 * l,
-        l_max: 2.0 * l,
-        flips: true,
-    });
+    let r = s.remesh_now(&RemeshOptions { l_min: 0.7 * l, l_max: 2.0 * l, flips: true });
     assert!(r.collapses > 20, "{r:?}");
     s.mesh().validate().expect("valid after collapses");
     assert!(relative_energy(&mut s) < 1e-15, "after collapses: {}", relative_energy(&mut s));
@@ -169,11 +133,7 @@ fn remeshing_an_unstressed_sphere_leaves_the_energy_near_zero() {
     let mesh = burgeon_mesh::shapes::icosphere(1.0, 3).expect("icosphere");
     let mut s = Simulation::new(mesh, Vec::new(), SimConfig::default()).expect("simulation");
     let l = burgeon_mesh::geometry::mean_edge_length(s.mesh());
-    let r = s.remesh_now(&RemeshOptions {
-        l_min: 0.3 * l,
-        l_max: 0.9 * l,
-        flips: true,
-    });
+    let r = s.remesh_now(&RemeshOptions { l_min: 0.3 * l, l_max: 0.9 * l, flips: true });
     assert!(r.splits > 100, "{r:?}");
     s.mesh().validate().expect("valid");
     let e_after = relative_energy(&mut s);

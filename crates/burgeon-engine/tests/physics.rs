@@ -170,11 +170,8 @@ fn rim_sign_changes(sim: &burgeon_engine::Simulation) -> usize {
         })
         .collect();
     let c = inner.iter().map(|&v| mesh.position(v)).sum::<burgeon_mesh::DVec3>() / inner.len() as f64;
-    let n = inner
-        .iter()
-        .map(|&v| burgeon_mesh::geometry::vertex_normal(mesh, v))
-        .sum::<burgeon_mesh::DVec3>()
-        .normalize();
+    let n =
+        inner.iter().map(|&v| burgeon_mesh::geometry::vertex_normal(mesh, v)).sum::<burgeon_mesh::DVec3>().normalize();
     let loops = mesh.boundary_loops();
     let mut rim: Vec<(f64, f64)> = loops[0]
         .iter()

@@ -106,34 +106,18 @@ impl<T> Column<T> {
     ///
     /// # Panics
     /// Panics if `default` is neither empty nor of length `dim` (a programming error).
-    pub(crate) fn new(
-        name: &str,
-        dim: usize,
-        transfer: T,
-        default: &[f64],
-        capacity: usize,
-    ) -> Self {
+    pub(crate) fn new(name: &str, dim: usize, transfer: T, default: &[f64], capacity: usize) -> Self {
         assert!(
             default.is_empty() || default.len() == dim,
             "attribute column {name:?}: default has {} values but dim is {dim}",
             default.len()
         );
-        let default = if default.is_empty() {
-            vec![0.0; dim]
-        } else {
-            default.to_vec()
-        };
+        let default = if default.is_empty() { vec![0.0; dim] } else { default.to_vec() };
         let mut data = Vec::with_capacity(capacity * dim);
         for _ in 0..capacity {
             data.extend_from_slice(&default);
         }
-        Self {
-            name: name.to_owned(),
-            dim,
-            transfer,
-            default,
-            data,
-        }
+        Self { name: name.to_owned(), dim, transfer, default, data }
     }
 
     /// The value of slot `i`.
@@ -178,27 +162,16 @@ pub(crate) enum Blend {
 }
 
 /// Combines two parent values according to a vertex transfer rule (see [`VertexTransfer`]).
-pub(crate) fn blend_vertex(
-    transfer: VertexTransfer,
-    a: &[f64],
-    b: &[f64],
-    blend: Blend,
-) -> Vec<f64> {
+pub(crate) fn blend_vertex(transfer: VertexTransfer, a: &[f64], b: &[f64], blend: Blend) -> Vec<f64> {
     match (transfer, blend) {
         (VertexTransfer::Keep, _) | (_, Blend::First) => a.to_vec(),
-        (VertexTransfer::Interpolate, Blend::Half) => {
-            a.iter().zip(b).map(|(x, y)| (x + y) * 0.5).collect()
-        }
+        (VertexTransfer::Interpolate, Blend::Half) => a.iter().zip(b).map(|(x, y)| (x + y) * 0.5).collect(),
         (VertexTransfer::UnitVector, Blend::Half) => {
             let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
             let sign = if dot < 0.0 { -1.0 } else { 1.0 };
             let sum: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + sign * y).collect();
             let norm = sum.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if norm > 0.0 && norm.is_finite() {
-                sum.iter().map(|x| x / norm).collect()
-            } else {
-                a.to_vec()
-            }
+            if norm > 0.0 && norm.is_finite() { sum.iter().map(|x| x / norm).collect() } else { a.to_vec() }
         }
     }
 }
@@ -209,37 +182,18 @@ mod tests {
 
     #[test]
     fn unit_vector_blend_aligns_sign() {
-        let v = blend_vertex(
-            VertexTransfer::UnitVector,
-            &[1.0, 0.0, 0.0],
-            &[0.0, -1.0, 0.0],
-            Blend::Half,
-        );
+        let v = blend_vertex(VertexTransfer::UnitVector, &[1.0, 0.0, 0.0], &[0.0, -1.0, 0.0], Blend::Half);
         let s = std::f64::consts::FRAC_1_SQRT_2;
         assert!((v[0] - s).abs() < 1e-15 && (v[1] + s).abs() < 1e-15);
-        let w = blend_vertex(
-            VertexTransfer::UnitVector,
-            &[1.0, 0.0],
-            &[-1.0, 0.0],
-            Blend::Half,
-        );
+        let w = blend_vertex(VertexTransfer::UnitVector, &[1.0, 0.0], &[-1.0, 0.0], Blend::Half);
         assert_eq!(w, vec![1.0, 0.0]);
     }
 
     #[test]
     fn interpolate_and_keep() {
-        assert_eq!(
-            blend_vertex(VertexTransfer::Interpolate, &[1.0], &[3.0], Blend::Half),
-            vec![2.0]
-        );
-        assert_eq!(
-            blend_vertex(VertexTransfer::Interpolate, &[1.0], &[3.0], Blend::First),
-            vec![1.0]
-        );
-        assert_eq!(
-            blend_vertex(VertexTransfer::Keep, &[1.0], &[3.0], Blend::Half),
-            vec![1.0]
-        );
+        assert_eq!(blend_vertex(VertexTransfer::Interpolate, &[1.0], &[3.0], Blend::Half), vec![2.0]);
+        assert_eq!(blend_vertex(VertexTransfer::Interpolate, &[1.0], &[3.0], Blend::First), vec![1.0]);
+        assert_eq!(blend_vertex(VertexTransfer::Keep, &[1.0], &[3.0], Blend::Half), vec![1.0]);
     }
 
     #[test]

@@ -13,9 +13,7 @@ pub enum MeshError {
     #[error("mesh has no faces")]
     Empty,
     /// A triangle refers to a vertex index that does not exist.
-    #[error(
-        "face {face} refers to vertex {index}, but there are only {vertex_count} vertices (index out of range)"
-    )]
+    #[error("face {face} refers to vertex {index}, but there are only {vertex_count} vertices (index out of range)")]
     IndexOutOfRange {
         /// Index of the triangle in the input slice.
         face: usize,

@@ -35,11 +35,7 @@ pub fn face_centroid(mesh: &Mesh, f: FaceId) -> DVec3 {
 
 /// Area-weighted vertex normal: `normalise(Σ_f∋v face_normal(f))`; zero if the sum vanishes.
 pub fn vertex_normal(mesh: &Mesh, v: VertexId) -> DVec3 {
-    mesh.vertex_faces(v)
-        .into_iter()
-        .map(|f| face_normal(mesh, f))
-        .sum::<DVec3>()
-        .normalize_or_zero()
+    mesh.vertex_faces(v).into_iter().map(|f| face_normal(mesh, f)).sum::<DVec3>().normalize_or_zero()
 }
 
 /// Current 3-D length `|x_a − x_b|` of edge `e`.
@@ -84,11 +80,7 @@ pub fn corner_cotangent(mesh: &Mesh, f: FaceId, corner: usize) -> f64 {
 /// faces. This is the weight of the standard cotangent Laplacian (Pinkall & Polthier 1993, Meyer et al. 2003).
 pub fn edge_cotan_weight(mesh: &Mesh, e: EdgeId) -> f64 {
     let [a, b] = mesh.edge_vertices(e).map(|v| mesh.position(v));
-    mesh.edge_opposite_vertices(e)
-        .into_iter()
-        .flatten()
-        .map(|c| 0.5 * cotangent(mesh.position(c), a, b))
-        .sum()
+    mesh.edge_opposite_vertices(e).into_iter().flatten().map(|c| 0.5 * cotangent(mesh.position(c), a, b)).sum()
 }
 
 /// Mixed Voronoi area of each corner of face `f`, in [`Mesh::face_vertices`] order (Meyer et al. 2003, §3.3).
@@ -99,8 +91,7 @@ pub fn edge_cotan_weight(mesh: &Mesh, e: EdgeId) -> f64 {
 pub fn face_mixed_voronoi_areas(mesh: &Mesh, f: FaceId) -> [f64; 3] {
     let p = mesh.face_vertices(f).map(|v| mesh.position(v));
     let area = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
-    let dots: [f64; 3] =
-        std::array::from_fn(|i| (p[(i + 1) % 3] - p[i]).dot(p[(i + 2) % 3] - p[i]));
+    let dots: [f64; 3] = std::array::from_fn(|i| (p[(i + 1) % 3] - p[i]).dot(p[(i + 2) % 3] - p[i]));
     if let Some(obtuse) = dots.iter().position(|&d| d < 0.0) {
         let mut out = [0.25 * area; 3];
         out[obtuse] = 0.5 * area;
@@ -125,11 +116,7 @@ pub fn mixed_voronoi_area(mesh: &Mesh, v: VertexId) -> f64 {
     mesh.vertex_faces(v)
         .into_iter()
         .map(|f| {
-            let corner = mesh
-                .face_vertices(f)
-                .iter()
-                .position(|&w| w == v)
-                .unwrap_or(0);
+            let corner = mesh.face_vertices(f).iter().position(|&w| w == v).unwrap_or(0);
             face_mixed_voronoi_areas(mesh, f)[corner]
         })
         .sum()
@@ -224,13 +211,7 @@ pub fn cevian_length(l_ab: f64, l_ac: f64, l_bc: f64, t: f64) -> f64 {
 /// on either side of their shared edge `ab`, from the five side lengths.
 ///
 /// Returns `None` if `l_ab` is not positive.
-pub fn flip_diagonal_from_lengths(
-    l_ab: f64,
-    l_bc: f64,
-    l_ca: f64,
-    l_ad: f64,
-    l_db: f64,
-) -> Option<f64> {
+pub fn flip_diagonal_from_lengths(l_ab: f64, l_bc: f64, l_ca: f64, l_ad: f64, l_db: f64) -> Option<f64> {
     let [xc, yc] = layout_apex(l_ab, l_ca, l_bc)?;
     let [xd, yd] = layout_apex(l_ab, l_ad, l_db)?;
     // d lies below the axis: (xd, -yd).

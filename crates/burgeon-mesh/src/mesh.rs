@@ -16,9 +16,7 @@ use std::collections::{HashMap, HashSet};
 
 use glam::DVec3;
 
-use crate::attributes::{
-    Column, EdgeAttr, EdgeTransfer, FaceAttr, FaceTransfer, VertexAttr, VertexTransfer,
-};
+use crate::attributes::{Column, EdgeAttr, EdgeTransfer, FaceAttr, FaceTransfer, VertexAttr, VertexTransfer};
 use crate::error::MeshError;
 use crate::ids::{EdgeId, FaceId, HalfedgeId, NONE, VertexId};
 
@@ -136,10 +134,7 @@ impl Mesh {
     ///
     /// Vertex `i` of the result is `positions[i]`, face `j` is `triangles[j]` with the same first vertex
     /// (`face_vertices` returns the triangle unchanged). Edge ids follow the first appearance of each edge.
-    pub fn from_triangles(
-        positions: Vec<DVec3>,
-        triangles: &[[u32; 3]],
-    ) -> Result<Mesh, MeshError> {
+    pub fn from_triangles(positions: Vec<DVec3>, triangles: &[[u32; 3]]) -> Result<Mesh, MeshError> {
         if triangles.is_empty() {
             return Err(MeshError::Empty);
         }
@@ -153,11 +148,7 @@ impl Mesh {
         for (face, t) in triangles.iter().enumerate() {
             for &index in t {
                 if index as usize >= nv {
-                    return Err(MeshError::IndexOutOfRange {
-                        face,
-                        index,
-                        vertex_count: nv,
-                    });
+                    return Err(MeshError::IndexOutOfRange { face, index, vertex_count: nv });
                 }
             }
         }
@@ -183,8 +174,7 @@ impl Mesh {
             }
         }
         // Non-manifold edges.
-        let mut undirected: HashMap<(u32, u32), usize> =
-            HashMap::with_capacity(triangles.len() * 2);
+        let mut undirected: HashMap<(u32, u32), usize> = HashMap::with_capacity(triangles.len() * 2);
         for t in triangles {
             for i in 0..3 {
                 *undirected.entry(sorted(t[i], t[(i + 1) % 3])).or_insert(0) += 1;
@@ -195,11 +185,7 @@ impl Mesh {
                 let key = sorted(t[i], t[(i + 1) % 3]);
                 let faces = undirected.get(&key).copied().unwrap_or(0);
                 if faces > 2 {
-                    return Err(MeshError::NonManifoldEdge {
-                        a: key.0,
-                        b: key.1,
-                        faces,
-                    });
+                    return Err(MeshError::NonManifoldEdge { a: key.0, b: key.1, faces });
                 }
             }
         }
@@ -244,11 +230,7 @@ impl Mesh {
                     mesh.he_origin[2 * e as usize + 1] = b;
                     e
                 });
-                let h = if mesh.he_origin[2 * e as usize] == a {
-                    2 * e
-                } else {
-                    2 * e + 1
-                };
+                let h = if mesh.he_origin[2 * e as usize] == a { 2 * e } else { 2 * e + 1 };
                 mesh.he_face[h as usize] = to_u32(f);
                 hs[i] = h;
             }
@@ -278,10 +260,7 @@ impl Mesh {
             if incident[v] == 0 {
                 continue;
             }
-            let fan = mesh
-                .out_halfedges(to_u32(v))
-                .filter(|&h| mesh.he_face[h as usize] != NONE)
-                .count();
+            let fan = mesh.out_halfedges(to_u32(v)).filter(|&h| mesh.he_face[h as usize] != NONE).count();
             if boundary_out[v] > 1 || fan != incident[v] {
                 return Err(MeshError::NonManifoldVertex { vertex: to_u32(v) });
             }
@@ -338,9 +317,7 @@ impl Mesh {
     }
     /// Whether `e` is a live edge of this mesh (false for dead or out-of-range slots).
     pub fn is_edge_live(&self, e: EdgeId) -> bool {
-        self.he_origin
-            .get(2 * e.index())
-            .is_some_and(|&v| v != NONE)
+        self.he_origin.get(2 * e.index()).is_some_and(|&v| v != NONE)
     }
     /// Whether `f` is a live face of this mesh (false for dead or out-of-range slots).
     pub fn is_face_live(&self, f: FaceId) -> bool {
@@ -349,36 +326,19 @@ impl Mesh {
 
     /// Live vertices in ascending id order.
     pub fn vertices(&self) -> impl Iterator<Item = VertexId> + '_ {
-        self.v_he
-            .iter()
-            .enumerate()
-            .filter(|(_, h)| **h != NONE)
-            .map(|(i, _)| VertexId::new(i))
+        self.v_he.iter().enumerate().filter(|(_, h)| **h != NONE).map(|(i, _)| VertexId::new(i))
     }
     /// Live edges in ascending id order.
     pub fn edges(&self) -> impl Iterator<Item = EdgeId> + '_ {
-        self.he_origin
-            .iter()
-            .step_by(2)
-            .enumerate()
-            .filter(|(_, v)| **v != NONE)
-            .map(|(i, _)| EdgeId::new(i))
+        self.he_origin.iter().step_by(2).enumerate().filter(|(_, v)| **v != NONE).map(|(i, _)| EdgeId::new(i))
     }
     /// Live faces in ascending id order.
     pub fn faces(&self) -> impl Iterator<Item = FaceId> + '_ {
-        self.f_he
-            .iter()
-            .enumerate()
-            .filter(|(_, h)| **h != NONE)
-            .map(|(i, _)| FaceId::new(i))
+        self.f_he.iter().enumerate().filter(|(_, h)| **h != NONE).map(|(i, _)| FaceId::new(i))
     }
     /// Live half-edges in ascending id order (both sides of every live edge).
     pub fn halfedges(&self) -> impl Iterator<Item = HalfedgeId> + '_ {
-        self.he_origin
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| **v != NONE)
-            .map(|(i, _)| HalfedgeId::new(i))
+        self.he_origin.iter().enumerate().filter(|(_, v)| **v != NONE).map(|(i, _)| HalfedgeId::new(i))
     }
 
     // ------------------------------------------------------------------------------------------------------
@@ -474,10 +434,7 @@ impl Mesh {
     /// Whether vertex `v` lies on a boundary loop (O(1): its stored half-edge is the boundary one). False for
     /// dead or out-of-range vertices.
     pub fn is_boundary_vertex(&self, v: VertexId) -> bool {
-        self.v_he
-            .get(v.index())
-            .and_then(|&h| self.he_face.get(h as usize))
-            .is_some_and(|&f| f == NONE)
+        self.v_he.get(v.index()).and_then(|&h| self.he_face.get(h as usize)).is_some_and(|&f| f == NONE)
     }
 
     /// Outgoing half-edges of `v` in counter-clockwise order (the orientation of the faces). For a boundary
@@ -491,26 +448,17 @@ impl Mesh {
 
     /// Neighbours of `v`, counter-clockwise (same order as [`outgoing_halfedges`](Self::outgoing_halfedges)).
     pub fn vertex_neighbors(&self, v: VertexId) -> Vec<VertexId> {
-        self.outgoing_halfedges(v)
-            .into_iter()
-            .map(|h| self.tip(h))
-            .collect()
+        self.outgoing_halfedges(v).into_iter().map(|h| self.tip(h)).collect()
     }
 
     /// Edges around `v`, counter-clockwise (same order as [`vertex_neighbors`](Self::vertex_neighbors)).
     pub fn vertex_edges(&self, v: VertexId) -> Vec<EdgeId> {
-        self.outgoing_halfedges(v)
-            .into_iter()
-            .map(|h| EdgeId(h.raw() >> 1))
-            .collect()
+        self.outgoing_halfedges(v).into_iter().map(|h| EdgeId(h.raw() >> 1)).collect()
     }
 
     /// Faces around `v`, counter-clockwise; face `i` lies between neighbours `i` and `i + 1`.
     pub fn vertex_faces(&self, v: VertexId) -> Vec<FaceId> {
-        self.outgoing_halfedges(v)
-            .into_iter()
-            .filter_map(|h| self.halfedge_face(h))
-            .collect()
+        self.outgoing_halfedges(v).into_iter().filter_map(|h| self.halfedge_face(h)).collect()
     }
 
     /// Number of edges incident to `v`.
@@ -523,9 +471,7 @@ impl Mesh {
         if !self.is_vertex_live(a) {
             return None;
         }
-        self.out_halfedges(a.raw())
-            .find(|&h| self.he_origin[(h ^ 1) as usize] == b.raw())
-            .map(|h| EdgeId(h >> 1))
+        self.out_halfedges(a.raw()).find(|&h| self.he_origin[(h ^ 1) as usize] == b.raw()).map(|h| EdgeId(h >> 1))
     }
 
     /// The boundary loops, each as its vertices in the order of the boundary half-edges (which run opposite to
@@ -553,9 +499,7 @@ impl Mesh {
     /// Live triangles as raw vertex indices (live faces in ascending id order). Dense, renderable indices after
     /// [`compact`](Self::compact).
     pub fn triangles(&self) -> Vec<[u32; 3]> {
-        self.faces()
-            .map(|f| self.face_vertices(f).map(VertexId::raw))
-            .collect()
+        self.faces().map(|f| self.face_vertices(f).map(VertexId::raw)).collect()
     }
 
     // ------------------------------------------------------------------------------------------------------
@@ -606,10 +550,7 @@ impl Mesh {
             HalfedgeId(self.he_next[self.he_next[h.index()] as usize])
         } else {
             // The boundary half-edge entering origin(h) is the twin of the last clockwise out-half-edge.
-            let last = self
-                .out_halfedges(self.he_origin[h.index()])
-                .last()
-                .unwrap_or(h.raw());
+            let last = self.out_halfedges(self.he_origin[h.index()]).last().unwrap_or(h.raw());
             HalfedgeId(last ^ 1)
         }
     }
@@ -624,13 +565,7 @@ impl Mesh {
 
     pub(crate) fn out_halfedges(&self, v: u32) -> OutHalfedges<'_> {
         let start = self.v_he[v as usize];
-        OutHalfedges {
-            mesh: self,
-            start,
-            cur: start,
-            done: start == NONE,
-            guard: 0,
-        }
+        OutHalfedges { mesh: self, start, cur: start, done: start == NONE, guard: 0 }
     }
 
     // ------------------------------------------------------------------------------------------------------
@@ -648,11 +583,7 @@ impl Mesh {
         };
         let fmap = dense_map(&self.f_he, |h| h != NONE);
         let map_he = |h: u32| {
-            if h == NONE {
-                NONE
-            } else {
-                2 * emap[(h >> 1) as usize] + (h & 1)
-            }
+            if h == NONE { NONE } else { 2 * emap[(h >> 1) as usize] + (h & 1) }
         };
         let map_opt = |m: &[u32], i: u32| if i == NONE { NONE } else { m[i as usize] };
 
@@ -688,9 +619,7 @@ impl Mesh {
         for c in &mut self.face_cols {
             c.compact(&forder);
         }
-        let opt = |m: &[u32]| -> Vec<Option<u32>> {
-            m.iter().map(|&i| (i != NONE).then_some(i)).collect()
-        };
+        let opt = |m: &[u32]| -> Vec<Option<u32>> { m.iter().map(|&i| (i != NONE).then_some(i)).collect() };
         Remap {
             vertices: opt(&vmap).into_iter().map(|i| i.map(VertexId)).collect(),
             edges: opt(&emap).into_iter().map(|i| i.map(EdgeId)).collect(),

@@ -23,11 +23,7 @@ fn refuse(msg: String) -> MeshError {
 
 impl Mesh {
     fn check_live_edge(&self, e: EdgeId, op: &str) -> Result<(), MeshError> {
-        if self.is_edge_live(e) {
-            Ok(())
-        } else {
-            Err(refuse(format!("{op}: edge {e} is not a live edge")))
-        }
+        if self.is_edge_live(e) { Ok(()) } else { Err(refuse(format!("{op}: edge {e} is not a live edge"))) }
     }
 
     fn pos(&self, v: u32) -> DVec3 {
@@ -137,13 +133,10 @@ impl Mesh {
             match col.transfer {
                 EdgeTransfer::Metric => {
                     let l_ab = col.value(eu).to_vec();
-                    let median =
-                        |col: &crate::attributes::Column<EdgeTransfer>, e1: u32, e2: u32| {
-                            let (l1, l2) = (col.value(e1 as usize), col.value(e2 as usize));
-                            (0..col.dim)
-                                .map(|k| cevian_length(l_ab[k], l1[k], l2[k], 0.5))
-                                .collect::<Vec<f64>>()
-                        };
+                    let median = |col: &crate::attributes::Column<EdgeTransfer>, e1: u32, e2: u32| {
+                        let (l1, l2) = (col.value(e1 as usize), col.value(e2 as usize));
+                        (0..col.dim).map(|k| cevian_length(l_ab[k], l1[k], l2[k], 0.5)).collect::<Vec<f64>>()
+                    };
                     if let (Some((hn, hp, _)), Some(ec)) = (side_h, new_ec) {
                         // triangle (a, b, c): L_ac = edge(hp), L_bc = edge(hn)
                         let v = median(col, hp >> 1, hn >> 1);
@@ -171,8 +164,7 @@ impl Mesh {
                 match col.transfer {
                     FaceTransfer::Copy => col.copy(parent as usize, child as usize),
                     FaceTransfer::Extensive => {
-                        let half: Vec<f64> =
-                            col.value(parent as usize).iter().map(|x| x * 0.5).collect();
+                        let half: Vec<f64> = col.value(parent as usize).iter().map(|x| x * 0.5).collect();
                         col.set(parent as usize, &half);
                         col.set(child as usize, &half);
                     }
@@ -199,9 +191,7 @@ impl Mesh {
         let fh = self.he_face[h as usize];
         let ft = self.he_face[t as usize];
         if fh == NONE || ft == NONE {
-            return Err(refuse(format!(
-                "flip: edge {e} ({a}, {b}) is a boundary edge"
-            )));
+            return Err(refuse(format!("flip: edge {e} ({a}, {b}) is a boundary edge")));
         }
         let hn = self.nxt(h);
         let hp = self.nxt(hn);
@@ -210,9 +200,7 @@ impl Mesh {
         let c = self.he_origin[hp as usize];
         let d = self.he_origin[tp as usize];
         if c == d {
-            return Err(refuse(format!(
-                "flip: edge {e} ({a}, {b}) has the same opposite vertex {c} on both sides"
-            )));
+            return Err(refuse(format!("flip: edge {e} ({a}, {b}) has the same opposite vertex {c} on both sides")));
         }
         for v in [a, b] {
             if !self.is_boundary_vertex(VertexId(v)) && self.valence(VertexId(v)) <= 3 {
@@ -246,13 +234,7 @@ impl Mesh {
             let v: Vec<f64> = (0..col.dim)
                 .map(|k| {
                     let l = |e: u32| col.value(e as usize)[k];
-                    let rest = flip_diagonal_from_lengths(
-                        col.value(eu)[k],
-                        l(e_bc),
-                        l(e_ca),
-                        l(e_ad),
-                        l(e_db),
-                    );
+                    let rest = flip_diagonal_from_lengths(col.value(eu)[k], l(e_bc), l(e_ca), l(e_ad), l(e_db));
                     match (rest, cur_diag) {
                         (Some(r), Some(cd)) if cd > 0.0 && cd.is_finite() => cur_cd * r / cd,
                         (Some(r), _) => r,
@@ -286,12 +268,8 @@ impl Mesh {
 
         for col in &mut self.face_cols {
             if col.transfer == FaceTransfer::Extensive {
-                let avg: Vec<f64> = col
-                    .value(fh as usize)
-                    .iter()
-                    .zip(col.value(ft as usize))
-                    .map(|(x, y)| (x + y) * 0.5)
-                    .collect();
+                let avg: Vec<f64> =
+                    col.value(fh as usize).iter().zip(col.value(ft as usize)).map(|(x, y)| (x + y) * 0.5).collect();
                 col.set(fh as usize, &avg);
                 col.set(ft as usize, &avg);
             }
@@ -340,11 +318,7 @@ impl Mesh {
                 }
             }
         };
-        let p = if tpar == 0.0 {
-            self.pos(k)
-        } else {
-            (self.pos(a) + self.pos(b)) * 0.5
-        };
+        let p = if tpar == 0.0 { self.pos(k) } else { (self.pos(a) + self.pos(b)) * 0.5 };
         let hk = if a == k { h } else { h ^ 1 };
         let hr = hk ^ 1;
         let fk = self.he_face[hk as usize];
@@ -369,16 +343,12 @@ impl Mesh {
             (Some((_, hp, _)), _) => hp ^ 1,
             (None, Some((tn, _, _))) => tn,
             (None, None) => {
-                return Err(refuse(format!(
-                    "collapse: edge {e} ({a}, {b}) has no face (the mesh is invalid)"
-                )));
+                return Err(refuse(format!("collapse: edge {e} ({a}, {b}) has no face (the mesh is invalid)")));
             }
         };
         let removed_faces = usize::from(fk != NONE) + usize::from(fr != NONE);
         if self.n_faces - removed_faces < 4 {
-            return Err(refuse(format!(
-                "collapse: edge {e} ({a}, {b}) would leave fewer than 4 faces"
-            )));
+            return Err(refuse(format!("collapse: edge {e} ({a}, {b}) would leave fewer than 4 faces")));
         }
         if let (Some(c), Some(d)) = (c, d)
             && c == d
@@ -387,10 +357,7 @@ impl Mesh {
                 "collapse: edge {e} ({a}, {b}) has the same opposite vertex {c} on both sides"
             )));
         }
-        let nk: Vec<u32> = self
-            .out_halfedges(k)
-            .map(|x| self.he_origin[(x ^ 1) as usize])
-            .collect();
+        let nk: Vec<u32> = self.out_halfedges(k).map(|x| self.he_origin[(x ^ 1) as usize]).collect();
         for x in self.out_halfedges(r) {
             let x = self.he_origin[(x ^ 1) as usize];
             if x != k && Some(x) != c && Some(x) != d && nk.contains(&x) {
@@ -414,9 +381,7 @@ impl Mesh {
                 && self.he_face[(n1 ^ 1) as usize] == NONE
                 && self.he_face[(n2 ^ 1) as usize] == NONE
             {
-                return Err(refuse(format!(
-                    "collapse: edge {e} ({a}, {b}) would leave vertex {x} on a dangling edge"
-                )));
+                return Err(refuse(format!("collapse: edge {e} ({a}, {b}) would leave vertex {x} on a dangling edge")));
             }
         }
         if eb {
@@ -444,65 +409,34 @@ impl Mesh {
                 let n_old = (old[1] - old[0]).cross(old[2] - old[0]);
                 let n_new = (new[1] - new[0]).cross(new[2] - new[0]);
                 if n_new.dot(n_old) <= 0.0 || n_new.dot(n_old).is_nan() {
-                    return Err(refuse(format!(
-                        "collapse: edge {e} ({a}, {b}) would flip or degenerate face {f}"
-                    )));
+                    return Err(refuse(format!("collapse: edge {e} ({a}, {b}) would flip or degenerate face {f}")));
                 }
             }
         }
 
         // ---- transfers computed before rewiring
         let (pk, pr) = (self.pos(k), self.pos(r));
-        let blend = if tpar == 0.0 {
-            Blend::First
-        } else {
-            Blend::Half
-        };
+        let blend = if tpar == 0.0 { Blend::First } else { Blend::Half };
         let vertex_vals: Vec<Vec<f64>> = self
             .vertex_cols
             .iter()
-            .map(|col| {
-                blend_vertex(
-                    col.transfer,
-                    col.value(k as usize),
-                    col.value(r as usize),
-                    blend,
-                )
-            })
+            .map(|col| blend_vertex(col.transfer, col.value(k as usize), col.value(r as usize), blend))
             .collect();
         // For each opposite vertex: (kept merged edge, removed merged edge, the three current lengths).
         let mut merges: Vec<(u32, u32, f64, f64, f64, DVec3)> = Vec::new();
         if let Some((hn, hp, c)) = side_k {
             let pc = self.pos(c);
-            merges.push((
-                hp >> 1,
-                hn >> 1,
-                pc.distance(pk),
-                pc.distance(pr),
-                pc.distance(p),
-                pc,
-            ));
+            merges.push((hp >> 1, hn >> 1, pc.distance(pk), pc.distance(pr), pc.distance(p), pc));
         }
         if let Some((tn, tp, d)) = side_r {
             let pd = self.pos(d);
-            merges.push((
-                tn >> 1,
-                tp >> 1,
-                pd.distance(pk),
-                pd.distance(pr),
-                pd.distance(p),
-                pd,
-            ));
+            merges.push((tn >> 1, tp >> 1, pd.distance(pk), pd.distance(pr), pd.distance(p), pd));
         }
         let removed_edges: Vec<u32> = merges.iter().map(|m| m.1).collect();
         let kept_merged: Vec<u32> = merges.iter().map(|m| m.0).collect();
         // Other edges whose endpoint moves: (edge, ratio |x − p| / |x − x_old|).
         let mut rescale: Vec<(u32, f64)> = Vec::new();
-        let moving: &[(u32, DVec3)] = if tpar == 0.0 {
-            &[(r, pr)]
-        } else {
-            &[(r, pr), (k, pk)]
-        };
+        let moving: &[(u32, DVec3)] = if tpar == 0.0 { &[(r, pr)] } else { &[(r, pr), (k, pk)] };
         for &(v, pv) in moving {
             for x in self.out_halfedges(v) {
                 let ex = x >> 1;
@@ -530,11 +464,7 @@ impl Mesh {
                         let l_rc = col.value(removed as usize)[i];
                         let m_l = cevian_length(l_kr, l_kc, l_rc, tpar);
                         let m_c = cevian_length(cur_kr, cur_kc, cur_rc, tpar);
-                        if m_c > 0.0 && m_c.is_finite() {
-                            cur_cp * m_l / m_c
-                        } else {
-                            m_l
-                        }
+                        if m_c > 0.0 && m_c.is_finite() { cur_cp * m_l / m_c } else { m_l }
                     })
                     .collect();
                 edge_writes.push((ci, kept, v));
@@ -552,11 +482,8 @@ impl Mesh {
             }
             for (f, side) in [(fk, side_k), (fr, side_r)] {
                 let Some((n1, n2, _)) = side else { continue };
-                let nbrs: Vec<u32> = [n1 ^ 1, n2 ^ 1]
-                    .iter()
-                    .map(|&x| self.he_face[x as usize])
-                    .filter(|&g| g != NONE)
-                    .collect();
+                let nbrs: Vec<u32> =
+                    [n1 ^ 1, n2 ^ 1].iter().map(|&x| self.he_face[x as usize]).filter(|&g| g != NONE).collect();
                 let share = 1.0 / nbrs.len().max(1) as f64;
                 for g in nbrs {
                     let v = col.value(f as usize).iter().map(|x| x * share).collect();
@@ -633,12 +560,7 @@ impl Mesh {
         }
         for (ci, g, v) in face_adds {
             let col = &mut self.face_cols[ci];
-            let sum: Vec<f64> = col
-                .value(g as usize)
-                .iter()
-                .zip(&v)
-                .map(|(x, y)| x + y)
-                .collect();
+            let sum: Vec<f64> = col.value(g as usize).iter().zip(&v).map(|(x, y)| x + y).collect();
             col.set(g as usize, &sum);
         }
         Ok(VertexId(k))

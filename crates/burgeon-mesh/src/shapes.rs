@@ -23,20 +23,12 @@ fn check_size(name: &str, value: f64) -> Result<(), MeshError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(MeshError::Invalid(format!(
-            "{name} must be finite and > 0, got {value}"
-        )))
+        Err(MeshError::Invalid(format!("{name} must be finite and > 0, got {value}")))
     }
 }
 
 fn check_min(name: &str, value: u32, min: u32) -> Result<(), MeshError> {
-    if value >= min {
-        Ok(())
-    } else {
-        Err(MeshError::Invalid(format!(
-            "{name} must be at least {min}, got {value}"
-        )))
-    }
+    if value >= min { Ok(()) } else { Err(MeshError::Invalid(format!("{name} must be at least {min}, got {value}"))) }
 }
 
 fn check_vertex_budget(what: &str, count: u64) -> Result<(), MeshError> {
@@ -52,11 +44,7 @@ fn check_vertex_budget(what: &str, count: u64) -> Result<(), MeshError> {
 /// Orders triangle `t` so that its normal has a positive component along `dir`.
 fn oriented(positions: &[DVec3], t: [u32; 3], dir: DVec3) -> [u32; 3] {
     let [a, b, c] = t.map(|i| positions[i as usize]);
-    if (b - a).cross(c - a).dot(dir) < 0.0 {
-        [t[0], t[2], t[1]]
-    } else {
-        t
-    }
+    if (b - a).cross(c - a).dot(dir) < 0.0 { [t[0], t[2], t[1]] } else { t }
 }
 
 /// Icosphere of the given radius: a regular icosahedron whose faces are split into 4 `subdivisions` times,
@@ -171,11 +159,7 @@ pub fn disk(radius: f64, rings: u32) -> Result<Mesh, MeshError> {
         let m_out = 6 * k;
         if k == 1 {
             for j in 0..m_out {
-                tris.push(oriented(
-                    &pos,
-                    [0, outer + j, outer + (j + 1) % m_out],
-                    DVec3::Y,
-                ));
+                tris.push(oriented(&pos, [0, outer + j, outer + (j + 1) % m_out], DVec3::Y));
             }
             continue;
         }
@@ -190,10 +174,8 @@ pub fn disk(radius: f64, rings: u32) -> Result<Mesh, MeshError> {
             } else if j >= m_out {
                 false
             } else {
-                let d_outer = pos[(inner + i % m_in) as usize]
-                    .distance(pos[(outer + (j + 1) % m_out) as usize]);
-                let d_inner = pos[(inner + (i + 1) % m_in) as usize]
-                    .distance(pos[(outer + j % m_out) as usize]);
+                let d_outer = pos[(inner + i % m_in) as usize].distance(pos[(outer + (j + 1) % m_out) as usize]);
+                let d_inner = pos[(inner + (i + 1) % m_in) as usize].distance(pos[(outer + j % m_out) as usize]);
                 d_outer <= d_inner
             };
             let a = inner + i % m_in;
@@ -241,11 +223,8 @@ pub fn sheet(width: f64, depth: f64, nx: u32, nz: u32) -> Result<Mesh, MeshError
     for j in 0..nz {
         for i in 0..nx {
             let (v00, v10, v01, v11) = (id(i, j), id(i + 1, j), id(i, j + 1), id(i + 1, j + 1));
-            let pair = if (i + j) % 2 == 0 {
-                [[v00, v10, v11], [v00, v11, v01]]
-            } else {
-                [[v00, v10, v01], [v10, v11, v01]]
-            };
+            let pair =
+                if (i + j) % 2 == 0 { [[v00, v10, v11], [v00, v11, v01]] } else { [[v00, v10, v01], [v10, v11, v01]] };
             for t in pair {
                 tris.push(oriented(&pos, t, DVec3::Y));
             }
@@ -283,17 +262,9 @@ pub fn triangle(side: f64, subdivisions: u32) -> Result<Mesh, MeshError> {
     let mut tris = Vec::with_capacity((s * s) as usize);
     for j in 0..s {
         for i in 0..(s - j) {
-            tris.push(oriented(
-                &pos,
-                [id(i, j), id(i + 1, j), id(i, j + 1)],
-                DVec3::Y,
-            ));
+            tris.push(oriented(&pos, [id(i, j), id(i + 1, j), id(i, j + 1)], DVec3::Y));
             if i + j + 1 < s {
-                tris.push(oriented(
-                    &pos,
-                    [id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)],
-                    DVec3::Y,
-                ));
+                tris.push(oriented(&pos, [id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)], DVec3::Y));
             }
         }
     }

@@ -27,10 +27,7 @@ impl Mesh {
         let nh = self.he_origin.len();
         let nf = self.f_he.len();
         if self.positions.len() != nv {
-            return invalid(format!(
-                "{} positions for {nv} vertex slots",
-                self.positions.len()
-            ));
+            return invalid(format!("{} positions for {nv} vertex slots", self.positions.len()));
         }
         if !nh.is_multiple_of(2) || self.he_next.len() != nh || self.he_face.len() != nh {
             return invalid(format!(
@@ -75,12 +72,7 @@ impl Mesh {
             }
         }
         let live_v = self.v_he.iter().filter(|&&h| h != NONE).count();
-        let live_e = self
-            .he_origin
-            .iter()
-            .step_by(2)
-            .filter(|&&v| v != NONE)
-            .count();
+        let live_e = self.he_origin.iter().step_by(2).filter(|&&v| v != NONE).count();
         let live_f = self.f_he.iter().filter(|&&h| h != NONE).count();
         if (live_v, live_e, live_f) != (self.n_vertices, self.n_edges, self.n_faces) {
             return invalid(format!(
@@ -101,16 +93,12 @@ impl Mesh {
             let to = self.he_origin[h ^ 1];
             if o == NONE || to == NONE {
                 if o != to {
-                    return invalid(format!(
-                        "edge {e} is half dead (half-edge {h} origin {o}, twin origin {to})"
-                    ));
+                    return invalid(format!("edge {e} is half dead (half-edge {h} origin {o}, twin origin {to})"));
                 }
                 continue;
             }
             if o as usize >= nv || self.v_he[o as usize] == NONE {
-                return invalid(format!(
-                    "half-edge {h} (edge {e}) starts at dead or missing vertex {o}"
-                ));
+                return invalid(format!("half-edge {h} (edge {e}) starts at dead or missing vertex {o}"));
             }
             if o == to {
                 return invalid(format!("edge {e} is a loop at vertex {o}"));
@@ -125,15 +113,11 @@ impl Mesh {
                 continue;
             }
             if f as usize >= nf || self.f_he[f as usize] == NONE {
-                return invalid(format!(
-                    "half-edge {h} (edge {e}) belongs to dead or missing face {f}"
-                ));
+                return invalid(format!("half-edge {h} (edge {e}) belongs to dead or missing face {f}"));
             }
             let n = self.he_next[h];
             if n == NONE || n as usize >= nh || self.he_origin[n as usize] == NONE {
-                return invalid(format!(
-                    "half-edge {h} (edge {e}) in face {f} has an invalid next {n}"
-                ));
+                return invalid(format!("half-edge {h} (edge {e}) in face {f} has an invalid next {n}"));
             }
             if self.he_face[n as usize] != f {
                 return invalid(format!(
@@ -149,9 +133,7 @@ impl Mesh {
             }
             let n2 = self.he_next[n as usize];
             if n2 == NONE || n2 as usize >= nh || self.he_next[n2 as usize] != h as u32 {
-                return invalid(format!(
-                    "face {f} is not a triangle: next³ of half-edge {h} is not itself"
-                ));
+                return invalid(format!("face {f} is not a triangle: next³ of half-edge {h} is not itself"));
             }
         }
 
@@ -183,18 +165,13 @@ impl Mesh {
                 continue;
             }
             if h as usize >= nh || self.he_origin[h as usize] != v as u32 {
-                return invalid(format!(
-                    "vertex {v} points at half-edge {h}, which does not leave it"
-                ));
+                return invalid(format!("vertex {v} points at half-edge {h}, which does not leave it"));
             }
             if !self.positions[v].is_finite() {
                 return invalid(format!("vertex {v} has a non-finite position"));
             }
             if boundary_out[v] > 1 {
-                return invalid(format!(
-                    "vertex {v} has {} boundary half-edges (non-manifold)",
-                    boundary_out[v]
-                ));
+                return invalid(format!("vertex {v} has {} boundary half-edges (non-manifold)", boundary_out[v]));
             }
             if boundary_out[v] == 1 && self.he_face[h as usize] != NONE {
                 return invalid(format!(
@@ -221,9 +198,7 @@ impl Mesh {
                 continue;
             }
             if !seen.insert((a.min(b), a.max(b))) {
-                return invalid(format!(
-                    "edge {e} duplicates another edge between vertices {a} and {b}"
-                ));
+                return invalid(format!("edge {e} duplicates another edge between vertices {a} and {b}"));
             }
         }
 
@@ -266,9 +241,7 @@ impl Mesh {
                 parent[ra] = rb;
             }
         }
-        (0..nv)
-            .filter(|&v| self.v_he[v] != NONE && find(&mut parent, v) == v)
-            .count()
+        (0..nv).filter(|&v| self.v_he[v] != NONE && find(&mut parent, v) == v).count()
     }
 
     /// Number of boundary loops, walking boundary half-edges `v → w` to the boundary half-edge leaving `w`.
@@ -295,9 +268,7 @@ impl Mesh {
                 }
             }
             if cur != h {
-                return Err(MeshError::Invalid(format!(
-                    "boundary loop through half-edge {h} does not close"
-                )));
+                return Err(MeshError::Invalid(format!("boundary loop through half-edge {h} does not close")));
             }
         }
         Ok(loops)

@@ -29,10 +29,7 @@ fn mixed_voronoi_areas_sum_to_total_area() {
     let mut obtuse = 0;
     for v in m.vertices().collect::<Vec<_>>() {
         let p = m.position(v);
-        m.set_position(
-            v,
-            p + DVec3::new(rng.unit() - 0.5, 0.3 * (rng.unit() - 0.5), rng.unit() - 0.5) * 0.06,
-        );
+        m.set_position(v, p + DVec3::new(rng.unit() - 0.5, 0.3 * (rng.unit() - 0.5), rng.unit() - 0.5) * 0.06);
     }
     for f in m.faces() {
         if (0..3).any(|i| geometry::corner_cotangent(&m, f, i) < 0.0) {
@@ -45,11 +42,7 @@ fn mixed_voronoi_areas_sum_to_total_area() {
 
 #[test]
 fn obtuse_rule_gives_half_and_quarters() {
-    let p = vec![
-        DVec3::new(0.0, 0.0, 0.0),
-        DVec3::new(4.0, 0.0, 0.0),
-        DVec3::new(2.0, 0.0, -0.5),
-    ];
+    let p = vec![DVec3::new(0.0, 0.0, 0.0), DVec3::new(4.0, 0.0, 0.0), DVec3::new(2.0, 0.0, -0.5)];
     let m = Mesh::from_triangles(p, &[[0, 1, 2]]).expect("tri");
     let f = m.faces().next().expect("face");
     let area = geometry::face_area(&m, f);
@@ -82,11 +75,7 @@ fn cotangent_formulas_are_consistent_on_an_icosphere() {
     for v in m.vertices() {
         let k = geometry::mean_curvature_normal(&m, v);
         let n = m.position(v) / r;
-        assert!(
-            (k.length() - 2.0 / r).abs() < 0.02 * 2.0 / r,
-            "|K| = {}",
-            k.length()
-        );
+        assert!((k.length() - 2.0 / r).abs() < 0.02 * 2.0 / r, "|K| = {}", k.length());
         assert!(k.normalize().dot(n) > 0.999);
         assert!(geometry::vertex_normal(&m, v).dot(n) > 0.999);
     }

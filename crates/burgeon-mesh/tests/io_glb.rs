@@ -31,58 +31,27 @@ fn parse_glb(path: &Path) -> Glb {
     let json_bytes = &bytes[20..20 + json_len];
     let text = std::str::from_utf8(json_bytes).expect("UTF-8 JSON");
     let trimmed = text.trim_end_matches(' ');
-    assert!(
-        json_len - trimmed.len() < 4,
-        "JSON padded with at most 3 spaces"
-    );
+    assert!(json_len - trimmed.len() < 4, "JSON padded with at most 3 spaces");
     let json: Value = serde_json::from_str(trimmed).expect("JSON parses");
 
     let bin_header = 20 + json_len;
     let bin_len = u32_at(&bytes, bin_header) as usize;
     assert_eq!(&bytes[bin_header + 4..bin_header + 8], b"BIN\0");
     assert_eq!(bin_len % 4, 0, "BIN chunk padded to 4 bytes");
-    assert_eq!(
-        bin_header + 8 + bin_len,
-        bytes.len(),
-        "no bytes after the BIN chunk"
-    );
+    assert_eq!(bin_header + 8 + bin_len, bytes.len(), "no bytes after the BIN chunk");
     let bin = bytes[bin_header + 8..].to_vec();
     Glb { json, bin }
 }
 
 fn octahedron(scale: f64, offset: DVec3) -> (Vec<DVec3>, Vec<[u32; 3]>, Vec<DVec3>) {
-    let dirs = [
-        DVec3::X,
-        DVec3::NEG_X,
-        DVec3::Y,
-        DVec3::NEG_Y,
-        DVec3::Z,
-        DVec3::NEG_Z,
-    ];
+    let dirs = [DVec3::X, DVec3::NEG_X, DVec3::Y, DVec3::NEG_Y, DVec3::Z, DVec3::NEG_Z];
     let positions = dirs.iter().map(|d| *d * scale + offset).collect();
-    let triangles = vec![
-        [0, 2, 4],
-        [2, 1, 4],
-        [1, 3, 4],
-        [3, 0, 4],
-        [2, 0, 5],
-        [1, 2, 5],
-        [3, 1, 5],
-        [0, 3, 5],
-    ];
+    let triangles = vec![[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
     (positions, triangles, dirs.to_vec())
 }
 
 fn floats(bin: &[u8], offset: usize, count: usize) -> Vec<f32> {
-    (0..count)
-        .map(|i| {
-            f32::from_le_bytes(
-                bin[offset + 4 * i..offset + 4 * i + 4]
-                    .try_into()
-                    .expect("4"),
-            )
-        })
-        .collect()
+    (0..count).map(|i| f32::from_le_bytes(bin[offset + 4 * i..offset + 4 * i + 4].try_into().expect("4"))).collect()
 }
 
 fn as_usize(v: &Value) -> usize {
@@ -99,18 +68,13 @@ fn glb_container_json_and_accessors_are_consistent() {
     let json = &glb.json;
 
     assert_eq!(json["asset"]["version"], "2.0");
-    assert_eq!(
-        json["asset"]["generator"],
-        format!("Burgeon {}", env!("CARGO_PKG_VERSION"))
-    );
+    assert_eq!(json["asset"]["generator"], format!("Burgeon {}", env!("CARGO_PKG_VERSION")));
     assert_eq!(json["scene"], 0);
     assert_eq!(json["scenes"].as_array().expect("scenes").len(), 1);
     assert_eq!(json["scenes"][0]["nodes"], serde_json::json!([0]));
     assert_eq!(json["nodes"].as_array().expect("nodes").len(), 1);
     assert_eq!(json["nodes"][0]["mesh"], 0);
-    let primitives = json["meshes"][0]["primitives"]
-        .as_array()
-        .expect("primitives");
+    let primitives = json["meshes"][0]["primitives"].as_array().expect("primitives");
     assert_eq!(primitives.len(), 1);
     let primitive = &primitives[0];
     assert_eq!(json["materials"][0]["doubleSided"], true);
@@ -118,10 +82,7 @@ fn glb_container_json_and_accessors_are_consistent() {
 
     let buffer_len = as_usize(&json["buffers"][0]["byteLength"]);
     assert_eq!(buffer_len, glb.bin.len());
-    assert!(
-        json["buffers"][0].get("uri").is_none(),
-        "GLB buffer has no uri"
-    );
+    assert!(json["buffers"][0].get("uri").is_none(), "GLB buffer has no uri");
 
     // Accessor → (buffer view offset, count, component type).
     let accessor = |index: &Value| {
@@ -169,18 +130,13 @@ fn glb_container_json_and_accessors_are_consistent() {
     assert_eq!(as_usize(&idx["count"]), triangles.len() * 3);
     assert_eq!(idx_len, triangles.len() * 6);
     let indices: Vec<u32> = (0..triangles.len() * 3)
-        .map(|i| {
-            u32::from(u16::from_le_bytes([
-                glb.bin[idx_offset + 2 * i],
-                glb.bin[idx_offset + 2 * i + 1],
-            ]))
-        })
+        .map(|i| u32::from(u16::from_le_bytes([glb.bin[idx_offset + 2 * i], glb.bin[idx_offset + 2 * i + 1]])))
         .collect();
     assert_eq!(indices, triangles.concat());
 
     // gltf-json's own validation of the document.
-    let root = gltf_json::Root::from_slice(&serde_json::to_vec(json).expect("json"))
-        .expect("gltf-json parses the document");
+    let root =
+        gltf_json::Root::from_slice(&serde_json::to_vec(json).expect("json")).expect("gltf-json parses the document");
     let mut problems = Vec::new();
     root.validate(&root, gltf_json::Path::new, &mut |path, error| {
         problems.push(format!("{}: {error:?}", path()));
@@ -198,8 +154,7 @@ fn glb_normals_are_unit_and_zero_normals_repaired() {
     let path = dir.path().join("repaired.glb");
     write_glb(&path, &positions, &triangles, &normals).expect("write");
     let glb = parse_glb(&path);
-    let accessor = &glb.json["accessors"]
-        [as_usize(&glb.json["meshes"][0]["primitives"][0]["attributes"]["NORMAL"])];
+    let accessor = &glb.json["accessors"][as_usize(&glb.json["meshes"][0]["primitives"][0]["attributes"]["NORMAL"])];
     let view = &glb.json["bufferViews"][as_usize(&accessor["bufferView"])];
     let data = floats(&glb.bin, as_usize(&view["byteOffset"]), positions.len() * 3);
     for k in 0..positions.len() {
@@ -214,29 +169,16 @@ fn glb_normals_are_unit_and_zero_normals_repaired() {
 fn large_meshes_use_u32_indices() {
     // A strip of 70 000 vertices: too many for u16 indices.
     let n = 35_000u32;
-    let positions: Vec<DVec3> = (0..n)
-        .flat_map(|i| {
-            [
-                DVec3::new(f64::from(i), 0.0, 0.0),
-                DVec3::new(f64::from(i), 1.0, 0.0),
-            ]
-        })
-        .collect();
-    let triangles: Vec<[u32; 3]> = (0..n - 1)
-        .flat_map(|i| {
-            [
-                [2 * i, 2 * i + 2, 2 * i + 1],
-                [2 * i + 1, 2 * i + 2, 2 * i + 3],
-            ]
-        })
-        .collect();
+    let positions: Vec<DVec3> =
+        (0..n).flat_map(|i| [DVec3::new(f64::from(i), 0.0, 0.0), DVec3::new(f64::from(i), 1.0, 0.0)]).collect();
+    let triangles: Vec<[u32; 3]> =
+        (0..n - 1).flat_map(|i| [[2 * i, 2 * i + 2, 2 * i + 1], [2 * i + 1, 2 * i + 2, 2 * i + 3]]).collect();
     let normals = vec![DVec3::Z; positions.len()];
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("strip.glb");
     write_glb(&path, &positions, &triangles, &normals).expect("write");
     let glb = parse_glb(&path);
-    let indices =
-        &glb.json["accessors"][as_usize(&glb.json["meshes"][0]["primitives"][0]["indices"])];
+    let indices = &glb.json["accessors"][as_usize(&glb.json["meshes"][0]["primitives"][0]["indices"])];
     assert_eq!(indices["componentType"], 5125);
     assert_eq!(as_usize(&indices["count"]), triangles.len() * 3);
 }

@@ -37,10 +37,7 @@ fn cube() -> (Vec<DVec3>, Vec<[u32; 3]>, Vec<DVec3>) {
         [0, 4, 6, 2], // -X
         [1, 3, 7, 5], // +X
     ];
-    let triangles = quads
-        .iter()
-        .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
-        .collect();
+    let triangles = quads.iter().flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]]).collect();
     let normals = positions.iter().map(|p| *p * 2.0).collect();
     (positions, triangles, normals)
 }
@@ -52,36 +49,17 @@ fn validate(files: &[PathBuf]) {
     let script = root.join("tools/gltf-validate/validate.mjs");
     assert!(script.is_file(), "{} is missing", script.display());
     let module = root.join("tools/gltf-validate/node_modules/gltf-validator");
-    assert!(
-        module.is_dir(),
-        "the glTF validator is not installed ({} is missing): {INSTALL_HINT}",
-        module.display()
-    );
-    let output = match Command::new("node")
-        .arg(&script)
-        .arg("--fail-on-infos")
-        .args(files)
-        .current_dir(&root)
-        .output()
+    assert!(module.is_dir(), "the glTF validator is not installed ({} is missing): {INSTALL_HINT}", module.display());
+    let output = match Command::new("node").arg(&script).arg("--fail-on-infos").args(files).current_dir(&root).output()
     {
         Ok(output) => output,
         Err(e) => panic!("cannot run `node` ({e}): {INSTALL_HINT}"),
     };
-    let report = format!(
-        "{}{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let report = format!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
     println!("{report}");
-    assert!(
-        output.status.success(),
-        "glTF validator failed ({}):\n{report}",
-        output.status
-    );
+    assert!(output.status.success(), "glTF validator failed ({}):\n{report}", output.status);
     assert_eq!(
-        report
-            .matches("numErrors=0 numWarnings=0 numInfos=0")
-            .count(),
+        report.matches("numErrors=0 numWarnings=0 numInfos=0").count(),
         files.len(),
         "every file must validate cleanly:\n{report}"
     );
@@ -122,14 +100,8 @@ fn written_glb_files_pass_the_khronos_validator() {
             [DVec3::new(x, 0.0, 0.0), DVec3::new(x, 0.0, -1.0)]
         })
         .collect();
-    let triangles: Vec<[u32; 3]> = (0..n - 1)
-        .flat_map(|i| {
-            [
-                [2 * i, 2 * i + 2, 2 * i + 1],
-                [2 * i + 1, 2 * i + 2, 2 * i + 3],
-            ]
-        })
-        .collect();
+    let triangles: Vec<[u32; 3]> =
+        (0..n - 1).flat_map(|i| [[2 * i, 2 * i + 2, 2 * i + 1], [2 * i + 1, 2 * i + 2, 2 * i + 3]]).collect();
     let normals = vec![DVec3::Y; positions.len()];
     let path = dir.path().join("strip.glb");
     write_glb(&path, &positions, &triangles, &normals).expect("write strip");

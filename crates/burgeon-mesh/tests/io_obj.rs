@@ -7,9 +7,7 @@ use burgeon_mesh::io::{IoError, TriangleSoup, read_mesh_file, read_obj};
 use glam::DVec3;
 
 fn asset(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/assets")
-        .join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets").join(name)
 }
 
 fn read(name: &str) -> TriangleSoup {
@@ -33,10 +31,7 @@ fn normal(soup: &TriangleSoup, t: [u32; 3]) -> DVec3 {
 }
 
 fn total_area(soup: &TriangleSoup) -> f64 {
-    soup.triangles
-        .iter()
-        .map(|&t| normal(soup, t).length() / 2.0)
-        .sum()
+    soup.triangles.iter().map(|&t| normal(soup, t).length() / 2.0).sum()
 }
 
 /// Every triangle of `soup` as the set of its vertex indices, sorted.
@@ -82,11 +77,7 @@ fn quads_become_two_triangles_each_with_the_same_winding() {
     assert_relative_eq!(total_area(&soup), 2.0, epsilon = 1e-12);
     // Each quad's triangles use exactly the quad's vertices.
     for quad in [[0u32, 1, 4, 3], [1, 2, 5, 4]] {
-        let covering: Vec<_> = soup
-            .triangles
-            .iter()
-            .filter(|t| t.iter().all(|v| quad.contains(v)))
-            .collect();
+        let covering: Vec<_> = soup.triangles.iter().filter(|t| t.iter().all(|v| quad.contains(v))).collect();
         assert_eq!(covering.len(), 2, "quad {quad:?}");
     }
 }
@@ -98,10 +89,7 @@ fn concave_pentagon_gives_three_triangles_none_inverted() {
     // The polygon winds counter-clockwise seen from +Z: its normal is +Z.
     for &t in &soup.triangles {
         let n = normal(&soup, t);
-        assert!(
-            n.dot(DVec3::Z) > 1e-9,
-            "triangle {t:?} is inverted or flat: normal {n}"
-        );
+        assert!(n.dot(DVec3::Z) > 1e-9, "triangle {t:?} is inverted or flat: normal {n}");
     }
     // Positive triangles adding up to the polygon's area cover it without overlap.
     assert_relative_eq!(total_area(&soup), 2.5, epsilon = 1e-12);
@@ -158,12 +146,8 @@ fn consecutive_repeats_are_dropped() {
 
 #[test]
 fn coordinates_keep_full_f64_precision() {
-    let soup = read_text("v 0.1 1e-300 123456789.12345679\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-        .expect("valid OBJ");
-    assert_eq!(
-        soup.positions[0],
-        DVec3::new(0.1, 1e-300, 123_456_789.123_456_79)
-    );
+    let soup = read_text("v 0.1 1e-300 123456789.12345679\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").expect("valid OBJ");
+    assert_eq!(soup.positions[0], DVec3::new(0.1, 1e-300, 123_456_789.123_456_79));
 }
 
 #[test]
@@ -182,58 +166,33 @@ fn missing_file_is_an_io_error_with_the_path() {
 fn out_of_range_index_is_a_parse_error_with_the_line() {
     let err = read_obj(&asset("bad_index.obj")).expect_err("bad index");
     match &err {
-        IoError::Parse {
-            path,
-            line,
-            message,
-        } => {
+        IoError::Parse { path, line, message } => {
             assert!(path.ends_with("bad_index.obj"));
             assert_eq!(*line, Some(7));
-            assert_eq!(
-                message,
-                "face refers to vertex 40 but only 4 vertices are defined"
-            );
+            assert_eq!(message, "face refers to vertex 40 but only 4 vertices are defined");
         }
         other => panic!("expected IoError::Parse, got {other:?}"),
     }
     let text = err.to_string();
-    assert!(
-        text.ends_with("bad_index.obj:7: face refers to vertex 40 but only 4 vertices are defined"),
-        "{text}"
-    );
+    assert!(text.ends_with("bad_index.obj:7: face refers to vertex 40 but only 4 vertices are defined"), "{text}");
 }
 
 #[test]
 fn relative_index_before_the_first_vertex_is_a_parse_error() {
     let err = read_text("v 0 0 0\nv 1 0 0\nf 1 2 -3\n").expect_err("bad relative index");
-    assert!(
-        matches!(&err, IoError::Parse { line: Some(3), message, .. } if message.contains("-3")),
-        "{err:?}"
-    );
+    assert!(matches!(&err, IoError::Parse { line: Some(3), message, .. } if message.contains("-3")), "{err:?}");
 }
 
 #[test]
 fn index_zero_and_garbage_are_parse_errors() {
     let err = read_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n").expect_err("index 0");
-    assert!(
-        matches!(err, IoError::Parse { line: Some(4), .. }),
-        "{err:?}"
-    );
+    assert!(matches!(err, IoError::Parse { line: Some(4), .. }), "{err:?}");
     let err = read_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 two 3\n").expect_err("garbage");
-    assert!(
-        matches!(err, IoError::Parse { line: Some(4), .. }),
-        "{err:?}"
-    );
+    assert!(matches!(err, IoError::Parse { line: Some(4), .. }), "{err:?}");
     let err = read_text("v 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").expect_err("short vertex");
-    assert!(
-        matches!(err, IoError::Parse { line: Some(1), .. }),
-        "{err:?}"
-    );
+    assert!(matches!(err, IoError::Parse { line: Some(1), .. }), "{err:?}");
     let err = read_text("v 0 0 zero\n").expect_err("bad number");
-    assert!(
-        matches!(err, IoError::Parse { line: Some(1), .. }),
-        "{err:?}"
-    );
+    assert!(matches!(err, IoError::Parse { line: Some(1), .. }), "{err:?}");
 }
 
 #[test]
@@ -294,8 +253,7 @@ fn read_mesh_file_dispatches_on_extension_case_insensitively() {
 
 #[test]
 fn unreferenced_vertices_can_be_removed() {
-    let mut soup =
-        read_text("v 9 9 9\nv 0 0 0\nv 1 0 0\nv 8 8 8\nv 0 1 0\nf 2 3 5\n").expect("valid OBJ");
+    let mut soup = read_text("v 9 9 9\nv 0 0 0\nv 1 0 0\nv 8 8 8\nv 0 1 0\nf 2 3 5\n").expect("valid OBJ");
     assert_eq!(soup.positions.len(), 5);
     assert_eq!(soup.remove_unreferenced_vertices(), 2);
     assert_eq!(soup.positions, vec![DVec3::ZERO, DVec3::X, DVec3::Y]);

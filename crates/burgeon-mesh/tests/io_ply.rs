@@ -7,9 +7,7 @@ use burgeon_mesh::io::{IoError, TriangleSoup, read_ply};
 use glam::DVec3;
 
 fn asset(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/assets")
-        .join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets").join(name)
 }
 
 /// Reads PLY bytes written into a temporary directory.
@@ -53,17 +51,10 @@ fn binary_double_with_int_properties_and_a_quad() {
         assert!(t.iter().all(|v| *v < 4));
         assert!(normal(&soup, t).z > 0.0, "quad triangle {t:?} inverted");
     }
-    let names: Vec<&str> = soup
-        .vertex_properties
-        .iter()
-        .map(|(n, _)| n.as_str())
-        .collect();
+    let names: Vec<&str> = soup.vertex_properties.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["label", "red"]);
     assert_eq!(soup.property("label"), Some(&[1.0, 2.0, 3.0, 4.0, 5.0][..]));
-    assert_eq!(
-        soup.property("red"),
-        Some(&[10.0, 20.0, 30.0, 40.0, 50.0][..])
-    );
+    assert_eq!(soup.property("red"), Some(&[10.0, 20.0, 30.0, 40.0, 50.0][..]));
 }
 
 /// A big-endian PLY with float coordinates, an extra double property placed
@@ -73,12 +64,7 @@ fn big_endian_ply() -> Vec<u8> {
         property float x\nproperty double thickness\nproperty float y\nproperty float z\n\
         element face 1\nproperty list uchar short vertex_index\nend_header\n"
         .to_vec();
-    let vertices = [
-        (0.0f32, 0.5f64, 0.0f32),
-        (1.0, 0.25, 0.0),
-        (1.0, 0.125, 1.0),
-        (0.0, 1.0, 1.0),
-    ];
+    let vertices = [(0.0f32, 0.5f64, 0.0f32), (1.0, 0.25, 0.0), (1.0, 0.125, 1.0), (0.0, 1.0, 1.0)];
     for (x, t, y) in vertices {
         b.extend_from_slice(&x.to_be_bytes());
         b.extend_from_slice(&t.to_be_bytes());
@@ -96,10 +82,7 @@ fn big_endian_ply() -> Vec<u8> {
 fn binary_big_endian() {
     let soup = read_bytes(&big_endian_ply()).expect("valid PLY");
     assert_eq!(soup.positions[2], DVec3::new(1.0, 1.0, 2.0));
-    assert_eq!(
-        soup.property("thickness"),
-        Some(&[0.5, 0.25, 0.125, 1.0][..])
-    );
+    assert_eq!(soup.property("thickness"), Some(&[0.5, 0.25, 0.125, 1.0][..]));
     assert_eq!(soup.triangles.len(), 2);
 }
 
@@ -113,11 +96,7 @@ fn malformed_header_is_a_parse_error_with_the_line() {
         }
         other => panic!("expected IoError::Parse, got {other:?}"),
     }
-    for bytes in [
-        &b"not a ply file\n"[..],
-        b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n",
-        b"",
-    ] {
+    for bytes in [&b"not a ply file\n"[..], b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n", b""] {
         let err = read_bytes(bytes).expect_err("bad header");
         assert!(matches!(err, IoError::Parse { .. }), "{err:?}");
     }
@@ -129,10 +108,7 @@ fn out_of_range_face_index_is_a_parse_error_naming_the_face() {
     match err {
         IoError::Parse { line, message, .. } => {
             assert_eq!(line, Some(14));
-            assert_eq!(
-                message,
-                "face 1 refers to vertex 7 but only 3 vertices are defined"
-            );
+            assert_eq!(message, "face 1 refers to vertex 7 but only 3 vertices are defined");
         }
         other => panic!("expected IoError::Parse, got {other:?}"),
     }
@@ -172,10 +148,7 @@ fn missing_coordinate_or_face_list_is_a_parse_error() {
           element face 0\nproperty list uchar int vertex_indices\nend_header\n0 0\n",
     )
     .expect_err("no z");
-    assert!(
-        matches!(&err, IoError::Parse { message, .. } if message.contains("'z'")),
-        "{err:?}"
-    );
+    assert!(matches!(&err, IoError::Parse { message, .. } if message.contains("'z'")), "{err:?}");
     let err = read_bytes(
         b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
           property float z\nelement face 1\nproperty list uchar int corners\nend_header\n\
@@ -192,10 +165,7 @@ fn point_cloud_is_degenerate_no_faces() {
           property float z\nend_header\n0 0 0\n",
     )
     .expect_err("no faces");
-    assert!(
-        matches!(&err, IoError::Degenerate { message, .. } if message.contains("no faces")),
-        "{err:?}"
-    );
+    assert!(matches!(&err, IoError::Degenerate { message, .. } if message.contains("no faces")), "{err:?}");
 }
 
 #[test]
@@ -204,8 +174,7 @@ fn nan_coordinate_and_repeated_vertex_are_rejected() {
                   property float z\nelement face 1\nproperty list uchar int vertex_indices\n\
                   end_header\n";
     // ASCII PLY has no spelling for NaN: the number does not parse.
-    let err = read_bytes(format!("{header}0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n").as_bytes())
-        .expect_err("NaN");
+    let err = read_bytes(format!("{header}0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n").as_bytes()).expect_err("NaN");
     match err {
         IoError::Parse { line, message, .. } => {
             assert_eq!(line, Some(11));
@@ -228,12 +197,8 @@ fn nan_coordinate_and_repeated_vertex_are_rejected() {
         matches!(&err, IoError::Degenerate { message, .. } if message.contains("vertex 1 has a non-finite")),
         "{err:?}"
     );
-    let err = read_bytes(format!("{header}0 0 0\n1 0 0\n0 1 0\n3 0 1 1\n").as_bytes())
-        .expect_err("repeated vertex");
-    assert!(
-        matches!(&err, IoError::Degenerate { message, .. } if message.contains("line 13: face 0")),
-        "{err:?}"
-    );
+    let err = read_bytes(format!("{header}0 0 0\n1 0 0\n0 1 0\n3 0 1 1\n").as_bytes()).expect_err("repeated vertex");
+    assert!(matches!(&err, IoError::Degenerate { message, .. } if message.contains("line 13: face 0")), "{err:?}");
 }
 
 #[test]

@@ -2,9 +2,7 @@
 
 use std::path::Path;
 
-use burgeon_mesh::io::{
-    IoError, read_obj, read_ply, write_atomic, write_glb, write_obj, write_ply,
-};
+use burgeon_mesh::io::{IoError, read_obj, read_ply, write_atomic, write_glb, write_obj, write_ply};
 use glam::DVec3;
 
 /// An octahedron with awkward coordinates (not exact in f32), outward winding.
@@ -18,16 +16,7 @@ fn octahedron() -> (Vec<DVec3>, Vec<[u32; 3]>) {
         DVec3::new(0.0, 0.0, 1.0e-7),
         DVec3::new(0.0, 0.0, -12345.678901),
     ];
-    let triangles = vec![
-        [0, 2, 4],
-        [2, 1, 4],
-        [1, 3, 4],
-        [3, 0, 4],
-        [2, 0, 5],
-        [1, 2, 5],
-        [3, 1, 5],
-        [0, 3, 5],
-    ];
+    let triangles = vec![[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
     (positions, triangles)
 }
 
@@ -48,13 +37,7 @@ fn ply_round_trip_keeps_positions_triangles_and_properties() {
     let age: Vec<f64> = (0..positions.len()).map(|i| 100.0 - i as f64).collect();
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("octa.ply");
-    write_ply(
-        &path,
-        &positions,
-        &triangles,
-        &[("growth", &growth), ("_age2", &age)],
-    )
-    .expect("write");
+    write_ply(&path, &positions, &triangles, &[("growth", &growth), ("_age2", &age)]).expect("write");
     let soup = read_ply(&path).expect("read back");
     assert_eq!(soup.triangles, triangles);
     assert_eq!(soup.positions.len(), positions.len());
@@ -63,11 +46,7 @@ fn ply_round_trip_keeps_positions_triangles_and_properties() {
         assert_eq!(got.as_vec3(), want.as_vec3());
         assert_eq!(*got, want.as_vec3().as_dvec3());
     }
-    let names: Vec<&str> = soup
-        .vertex_properties
-        .iter()
-        .map(|(n, _)| n.as_str())
-        .collect();
+    let names: Vec<&str> = soup.vertex_properties.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["growth", "_age2"]);
     for (got, want) in soup.property("growth").expect("growth").iter().zip(&growth) {
         assert_eq!(*got, f64::from(*want as f32));
@@ -75,22 +54,13 @@ fn ply_round_trip_keeps_positions_triangles_and_properties() {
     assert_eq!(soup.property("_age2").expect("age"), &age[..]);
     // The header is what ParaView, Blender and libigl expect.
     let bytes = std::fs::read(&path).expect("read bytes");
-    let header_end = bytes
-        .windows(11)
-        .position(|w| w == b"end_header\n")
-        .expect("end_header");
+    let header_end = bytes.windows(11).position(|w| w == b"end_header\n").expect("end_header");
     let header = std::str::from_utf8(&bytes[..header_end]).expect("ascii header");
-    assert!(
-        header.starts_with("ply\nformat binary_little_endian 1.0\n"),
-        "{header}"
-    );
+    assert!(header.starts_with("ply\nformat binary_little_endian 1.0\n"), "{header}");
     assert!(header.contains("property float x\nproperty float y\nproperty float z\n"));
     assert!(header.contains("property float growth\n"));
     assert!(header.contains("element face 8\nproperty list uchar int vertex_indices\n"));
-    assert_eq!(
-        bytes.len(),
-        header_end + 11 + positions.len() * 5 * 4 + triangles.len() * 13
-    );
+    assert_eq!(bytes.len(), header_end + 11 + positions.len() * 5 * 4 + triangles.len() * 13);
 }
 
 #[test]
@@ -100,23 +70,12 @@ fn ply_rejects_bad_property_names_and_lengths() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("bad.ply");
     for name in ["", "1abc", "has space", "dash-ed", "x", "é"] {
-        let err =
-            write_ply(&path, &positions, &triangles, &[(name, &values)]).expect_err("bad name");
-        assert!(
-            matches!(err, IoError::Unsupported { .. }),
-            "{name:?}: {err:?}"
-        );
+        let err = write_ply(&path, &positions, &triangles, &[(name, &values)]).expect_err("bad name");
+        assert!(matches!(err, IoError::Unsupported { .. }), "{name:?}: {err:?}");
     }
-    let err = write_ply(
-        &path,
-        &positions,
-        &triangles,
-        &[("a", &values), ("a", &values)],
-    )
-    .expect_err("duplicate");
+    let err = write_ply(&path, &positions, &triangles, &[("a", &values), ("a", &values)]).expect_err("duplicate");
     assert!(matches!(err, IoError::Unsupported { .. }), "{err:?}");
-    let err =
-        write_ply(&path, &positions, &triangles, &[("short", &values[1..])]).expect_err("length");
+    let err = write_ply(&path, &positions, &triangles, &[("short", &values[1..])]).expect_err("length");
     assert!(matches!(err, IoError::Degenerate { .. }), "{err:?}");
     assert!(!path.exists());
     assert!(entries(dir.path()).is_empty());
@@ -159,11 +118,7 @@ fn obj_with_normals_writes_unit_vn_and_double_slash_faces() {
     for n in &vn {
         assert!((n.length() - 1.0).abs() < 1e-12, "{n}");
     }
-    assert!(
-        vn[1].x < -0.9,
-        "repaired normal of the -X vertex: {}",
-        vn[1]
-    );
+    assert!(vn[1].x < -0.9, "repaired normal of the -X vertex: {}", vn[1]);
     assert!(vn[2].y > 0.9, "repaired normal of the +Y vertex: {}", vn[2]);
     let soup = read_obj(&path).expect("read back");
     assert_eq!(soup.positions, positions);
@@ -226,14 +181,8 @@ fn write_atomic_failure_keeps_the_old_file_and_removes_the_temp_file() {
         other => panic!("expected IoError::Io, got {other:?}"),
     }
     let temp = saw_temp.expect("a temporary file existed during the write");
-    assert!(
-        temp.starts_with(".keep.ply.") && temp.ends_with(".tmp"),
-        "{temp}"
-    );
-    assert_eq!(
-        std::fs::read_to_string(&path).expect("read"),
-        "precious old content"
-    );
+    assert!(temp.starts_with(".keep.ply.") && temp.ends_with(".tmp"), "{temp}");
+    assert_eq!(std::fs::read_to_string(&path).expect("read"), "precious old content");
     assert_eq!(entries(dir.path()), ["keep.ply"]);
 }
 
@@ -256,8 +205,5 @@ fn write_atomic_into_a_missing_directory_is_an_io_error() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("no/such/dir/out.obj");
     let err = write_atomic(&path, |w| w.write_all(b"x")).expect_err("missing dir");
-    assert!(
-        matches!(&err, IoError::Io { path: p, .. } if *p == path),
-        "{err:?}"
-    );
+    assert!(matches!(&err, IoError::Io { path: p, .. } if *p == path), "{err:?}");
 }

@@ -9,9 +9,7 @@ use proptest::prelude::*;
 /// Twice the vector area of the polygon (its Newell normal).
 fn polygon_normal(points: &[DVec3]) -> DVec3 {
     let c = points.iter().copied().sum::<DVec3>() / points.len() as f64;
-    (0..points.len())
-        .map(|i| (points[i] - c).cross(points[(i + 1) % points.len()] - c))
-        .sum()
+    (0..points.len()).map(|i| (points[i] - c).cross(points[(i + 1) % points.len()] - c)).sum()
 }
 
 /// Checks that `triangles` is a valid triangulation of the simple polygon
@@ -29,19 +27,13 @@ fn check_triangulation(positions: &[DVec3], triangles: &[[u32; 3]]) {
         assert!(t[0] != t[1] && t[1] != t[2] && t[0] != t[2], "{t:?}");
         let [a, b, c] = t.map(|v| positions[v as usize]);
         let tn = (b - a).cross(c - a);
-        assert!(
-            tn.dot(unit) > 0.0,
-            "triangle {t:?} does not face the polygon's way: {tn} vs {normal}"
-        );
+        assert!(tn.dot(unit) > 0.0, "triangle {t:?} does not face the polygon's way: {tn} vs {normal}");
         // Vector areas add up over any triangulation of the boundary, also
         // for a slightly non-planar polygon.
         area += tn.dot(unit);
     }
     let expected = normal.length();
-    assert!(
-        (area - expected).abs() <= 1e-9 * expected,
-        "triangles cover {area}, polygon {expected}"
-    );
+    assert!((area - expected).abs() <= 1e-9 * expected, "triangles cover {area}, polygon {expected}");
 }
 
 fn concave_pentagon() -> Vec<DVec3> {
@@ -85,10 +77,7 @@ fn convex_quad_is_split_along_its_better_diagonal() {
     let mut out = Vec::new();
     triangulate_polygon(&positions, &[0, 1, 2, 3], &mut out).expect("quad");
     check_triangulation(&positions, &out);
-    assert!(
-        out.iter().all(|t| t.contains(&1) && t.contains(&3)),
-        "{out:?}"
-    );
+    assert!(out.iter().all(|t| t.contains(&1) && t.contains(&3)), "{out:?}");
 }
 
 #[test]
@@ -133,12 +122,8 @@ fn zero_area_polygon_is_fanned() {
 #[test]
 fn self_intersecting_polygon_still_gives_n_minus_2_triangles() {
     // A bow-tie quad.
-    let positions = [
-        DVec3::new(0.0, 0.0, 0.0),
-        DVec3::new(1.0, 1.0, 0.0),
-        DVec3::new(1.0, 0.0, 0.0),
-        DVec3::new(0.0, 1.0, 0.0),
-    ];
+    let positions =
+        [DVec3::new(0.0, 0.0, 0.0), DVec3::new(1.0, 1.0, 0.0), DVec3::new(1.0, 0.0, 0.0), DVec3::new(0.0, 1.0, 0.0)];
     let mut out = Vec::new();
     triangulate_polygon(&positions, &[0, 1, 2, 3], &mut out).expect("bow-tie");
     assert_eq!(out.len(), 2);

@@ -4,8 +4,7 @@
 mod common;
 
 use burgeon_mesh::{
-    EdgeAttr, EdgeTransfer, FaceAttr, FaceTransfer, Mesh, MeshError, VertexAttr, VertexTransfer,
-    geometry, shapes,
+    EdgeAttr, EdgeTransfer, FaceAttr, FaceTransfer, Mesh, MeshError, VertexAttr, VertexTransfer, geometry, shapes,
 };
 use common::{Lcg, boundary_vertex_count};
 
@@ -42,23 +41,13 @@ fn setup(m: &mut Mesh) -> Cols {
         let l = geometry::edge_length(m, e);
         m.edge_value_mut(rest, e)[0] = l;
         m.edge_value_mut(strained, e)[0] = STRAIN * l;
-        m.edge_value_mut(edge_label, e)
-            .copy_from_slice(&[e.index() as f64, 7.0]);
+        m.edge_value_mut(edge_label, e).copy_from_slice(&[e.index() as f64, 7.0]);
     }
     for f in m.faces().collect::<Vec<_>>() {
         m.face_value_mut(face_label, f)[0] = f.index() as f64;
         m.face_value_mut(mass, f)[0] = geometry::face_area(m, f);
     }
-    Cols {
-        x,
-        normal,
-        label,
-        rest,
-        strained,
-        edge_label,
-        face_label,
-        mass,
-    }
+    Cols { x, normal, label, rest, strained, edge_label, face_label, mass }
 }
 
 /// Largest relative deviation of a metric column from `scale ×` the current lengths.
@@ -101,11 +90,7 @@ struct Limits {
 
 fn check_columns(m: &Mesh, c: &Cols, lim: &Limits, metric_tol: f64) {
     for v in m.vertices() {
-        assert_eq!(
-            m.vertex_value(c.x, v)[0],
-            m.position(v).x,
-            "interpolated x column drifted at vertex {v}"
-        );
+        assert_eq!(m.vertex_value(c.x, v)[0], m.position(v).x, "interpolated x column drifted at vertex {v}");
         let n = m.vertex_value(c.normal, v);
         let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
         assert!((len - 1.0).abs() < 1e-12, "normal column not unit at {v}");
@@ -121,22 +106,11 @@ fn check_columns(m: &Mesh, c: &Cols, lim: &Limits, metric_tol: f64) {
         assert!(l >= 0.0 && l < lim.initial_faces as f64 && l.fract() == 0.0);
     }
     let err = metric_error(m, c.rest, 1.0);
-    assert!(
-        err <= metric_tol,
-        "unstressed metric drifted: {err:e} ({})",
-        worst_edge(m, c.rest, 1.0)
-    );
+    assert!(err <= metric_tol, "unstressed metric drifted: {err:e} ({})", worst_edge(m, c.rest, 1.0));
     let err = metric_error(m, c.strained, STRAIN);
-    assert!(
-        err <= metric_tol,
-        "strained metric lost its strain: {err:e}"
-    );
+    assert!(err <= metric_tol, "strained metric lost its strain: {err:e}");
     let mass: f64 = m.faces().map(|f| m.face_value(c.mass, f)[0]).sum();
-    assert!(
-        (mass - lim.mass).abs() <= 1e-12 * lim.mass,
-        "extensive column not conserved: {mass} vs {}",
-        lim.mass
-    );
+    assert!((mass - lim.mass).abs() <= 1e-12 * lim.mass, "extensive column not conserved: {mass} vs {}", lim.mass);
 }
 
 /// What a remesher would check before flipping: both new faces oriented like the old pair (a convex quad
@@ -151,15 +125,10 @@ fn geometric_flip_ok(m: &Mesh, e: burgeon_mesh::EdgeId) -> bool {
     let n1 = (b - d).cross(c - d); // (d, b, c)
     let n2 = (a - c).cross(d - c); // (c, a, d)
     let min_angle = |p: [burgeon_mesh::DVec3; 3]| {
-        (0..3)
-            .map(|i| (p[(i + 1) % 3] - p[i]).angle_between(p[(i + 2) % 3] - p[i]))
-            .fold(f64::INFINITY, f64::min)
+        (0..3).map(|i| (p[(i + 1) % 3] - p[i]).angle_between(p[(i + 2) % 3] - p[i])).fold(f64::INFINITY, f64::min)
     };
     let ok_angle = 3f64.to_radians();
-    n1.dot(old) > 0.0
-        && n2.dot(old) > 0.0
-        && min_angle([d, b, c]) > ok_angle
-        && min_angle([c, a, d]) > ok_angle
+    n1.dot(old) > 0.0 && n2.dot(old) > 0.0 && min_angle([d, b, c]) > ok_angle && min_angle([c, a, d]) > ok_angle
 }
 
 fn check_compact(m: &mut Mesh, c: &Cols) {
@@ -196,10 +165,7 @@ fn check_compact(m: &mut Mesh, c: &Cols) {
         let f = burgeon_mesh::FaceId::new(i);
         assert_eq!(n.is_some(), old.is_face_live(f));
         if let Some(n) = *n {
-            assert_eq!(
-                old.face_edges(f).map(|e| remap.edge(e)),
-                m.face_edges(n).map(Some)
-            );
+            assert_eq!(old.face_edges(f).map(|e| remap.edge(e)), m.face_edges(n).map(Some));
             assert_eq!(m.face_value(c.mass, n), old.face_value(c.mass, f));
         }
     }
@@ -209,12 +175,7 @@ fn check_compact(m: &mut Mesh, c: &Cols) {
         .map(|t| t.map(|v| remap.vertices[v as usize].map_or(u32::MAX, |n| n.raw())))
         .collect();
     assert_eq!(mapped, m.triangles());
-    assert!(
-        m.triangles()
-            .iter()
-            .flatten()
-            .all(|&v| (v as usize) < m.vertex_count())
-    );
+    assert!(m.triangles().iter().flatten().all(|&v| (v as usize) < m.vertex_count()));
 }
 
 #[derive(Default, Debug)]
@@ -247,11 +208,7 @@ fn run(mut m: Mesh, seed: u64, steps: usize, metric_tol: f64) -> Stats {
         let before = m.clone();
         let roll = rng.below(100);
         // Keep the mesh from growing without bound: split less when it got large.
-        let split_share = if m.face_count() > 3 * lim.initial_faces {
-            20
-        } else {
-            40
-        };
+        let split_share = if m.face_count() > 3 * lim.initial_faces { 20 } else { 40 };
         let (kind, result) = if roll < split_share {
             ("split", m.split_edge(e).map(|_| ()))
         } else if roll < 70 {
@@ -285,10 +242,7 @@ fn run(mut m: Mesh, seed: u64, steps: usize, metric_tol: f64) -> Stats {
                     ("collapse", true) => -1,
                     _ => 0,
                 };
-                assert_eq!(
-                    delta, expected,
-                    "step {step}: {kind} changed the boundary by {delta}"
-                );
+                assert_eq!(delta, expected, "step {step}: {kind} changed the boundary by {delta}");
                 assert_eq!(m.euler_characteristic(), chi);
                 check_columns(&m, &cols, &lim, metric_tol);
                 match kind {
@@ -325,22 +279,14 @@ fn assert_busy(st: &Stats, boundary: bool) {
     assert!(st.flips >= 30, "{st:?}");
     assert!(st.collapses >= 30, "{st:?}");
     if boundary {
-        assert!(
-            st.boundary_splits >= 3 && st.boundary_collapses >= 1,
-            "{st:?}"
-        );
+        assert!(st.boundary_splits >= 3 && st.boundary_collapses >= 1, "{st:?}");
     }
 }
 
 #[test]
 fn random_ops_on_a_flat_sheet() {
     for seed in [1, 2, 3] {
-        let st = run(
-            shapes::sheet(2.0, 1.5, 8, 6).expect("sheet"),
-            seed,
-            1000,
-            1e-12,
-        );
+        let st = run(shapes::sheet(2.0, 1.5, 8, 6).expect("sheet"), seed, 1000, 1e-12);
         assert_busy(&st, true);
     }
 }
@@ -357,24 +303,14 @@ fn random_ops_on_a_disk() {
 fn random_ops_on_an_icosphere() {
     // Every triangle is planar, so the layout rules are exact on curved meshes too.
     for seed in [21, 22] {
-        let st = run(
-            shapes::icosphere(1.0, 2).expect("sphere"),
-            seed,
-            1000,
-            1e-12,
-        );
+        let st = run(shapes::icosphere(1.0, 2).expect("sphere"), seed, 1000, 1e-12);
         assert_busy(&st, false);
     }
 }
 
 #[test]
 fn random_ops_on_a_cylinder() {
-    let st = run(
-        shapes::cylinder(1.0, 2.0, 12, 6).expect("tube"),
-        31,
-        500,
-        1e-12,
-    );
+    let st = run(shapes::cylinder(1.0, 2.0, 12, 6).expect("tube"), 31, 500, 1e-12);
     assert_busy(&st, true);
 }
 

@@ -2,9 +2,7 @@
 
 mod common;
 
-use burgeon_mesh::{
-    DVec3, EdgeId, EdgeTransfer, FaceTransfer, Mesh, MeshError, VertexId, VertexTransfer, shapes,
-};
+use burgeon_mesh::{DVec3, EdgeId, EdgeTransfer, FaceTransfer, Mesh, MeshError, VertexId, VertexTransfer, shapes};
 use common::Lcg;
 
 /// Adds a few columns with distinctive values so that "bit-identical" covers them too.
@@ -26,11 +24,7 @@ fn decorate(m: &mut Mesh) {
 }
 
 /// Runs `op`, expects a refusal whose message contains `needle`, and checks the mesh is unchanged.
-fn assert_refused<T: std::fmt::Debug>(
-    m: &mut Mesh,
-    needle: &str,
-    op: impl FnOnce(&mut Mesh) -> Result<T, MeshError>,
-) {
+fn assert_refused<T: std::fmt::Debug>(m: &mut Mesh, needle: &str, op: impl FnOnce(&mut Mesh) -> Result<T, MeshError>) {
     let before = m.clone();
     let tris = m.triangles();
     let cols: Vec<Vec<f64>> = m
@@ -79,8 +73,7 @@ fn hexagon_fan() -> Mesh {
 }
 
 fn edge(m: &Mesh, a: u32, b: u32) -> EdgeId {
-    m.find_edge(VertexId::new(a as usize), VertexId::new(b as usize))
-        .expect("edge exists")
+    m.find_edge(VertexId::new(a as usize), VertexId::new(b as usize)).expect("edge exists")
 }
 
 #[test]
@@ -88,10 +81,7 @@ fn dead_edges_are_refused() {
     let mut m = shapes::disk(1.0, 3).expect("disk");
     decorate(&mut m);
     let candidates: Vec<EdgeId> = m.edges().filter(|&e| !m.is_boundary_edge(e)).collect();
-    let e = candidates
-        .into_iter()
-        .find(|&e| m.collapse_edge(e).is_ok())
-        .expect("some collapse succeeds");
+    let e = candidates.into_iter().find(|&e| m.collapse_edge(e).is_ok()).expect("some collapse succeeds");
     m.validate().expect("valid");
     assert!(!m.is_edge_live(e));
     assert_refused(&mut m, "not a live edge", |m| m.split_edge(e));
@@ -190,9 +180,7 @@ fn collapse_refusals() {
     let interior: Vec<EdgeId> = s.edges().filter(|&e| !s.is_boundary_edge(e)).collect();
     assert_eq!(interior.len(), 5);
     for e in interior {
-        assert_refused(&mut s, "both endpoints are on the boundary", |m| {
-            m.collapse_edge(e)
-        });
+        assert_refused(&mut s, "both endpoints are on the boundary", |m| m.collapse_edge(e));
     }
 
     // Collapsing into the boundary would flip a face: pull ring vertex 2 of the fan towards the centre.
@@ -239,14 +227,9 @@ fn collapse_refusals() {
     // A lone triangle next to a closed tetrahedron: collapsing one of its edges would leave its third
     // vertex on a dangling edge (and its boundary loop with 2 vertices).
     let mut p: Vec<DVec3> = (0..4).map(|i| tetra().position(VertexId::new(i))).collect();
-    p.extend([
-        DVec3::new(5.0, 0.0, 0.0),
-        DVec3::new(6.0, 0.0, 0.0),
-        DVec3::new(5.0, 1.0, 0.0),
-    ]);
+    p.extend([DVec3::new(5.0, 0.0, 0.0), DVec3::new(6.0, 0.0, 0.0), DVec3::new(5.0, 1.0, 0.0)]);
     let mut lone =
-        Mesh::from_triangles(p, &[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [4, 5, 6]])
-            .expect("tetra + triangle");
+        Mesh::from_triangles(p, &[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [4, 5, 6]]).expect("tetra + triangle");
     decorate(&mut lone);
     for (a, b) in [(4, 5), (5, 6), (6, 4)] {
         let e = edge(&lone, a, b);

@@ -10,21 +10,14 @@ fn check_counts(mesh: &Mesh, v: usize, f: usize, chi: i64) {
     assert_eq!(mesh.vertex_count(), v, "vertex count");
     assert_eq!(mesh.face_count(), f, "face count");
     assert_eq!(mesh.euler_characteristic(), chi, "Euler characteristic");
-    assert_eq!(
-        mesh.vertex_count() as i64 - mesh.edge_count() as i64 + mesh.face_count() as i64,
-        chi
-    );
+    assert_eq!(mesh.vertex_count() as i64 - mesh.edge_count() as i64 + mesh.face_count() as i64, chi);
 }
 
 fn assert_normals(mesh: &Mesh, outward: impl Fn(DVec3) -> DVec3) {
     for f in mesh.faces() {
         let n = geometry::face_unit_normal(mesh, f);
         let c = geometry::face_centroid(mesh, f);
-        assert!(
-            n.dot(outward(c)) > 0.5,
-            "face {f} normal {n} does not point along {}",
-            outward(c)
-        );
+        assert!(n.dot(outward(c)) > 0.5, "face {f} normal {n} does not point along {}", outward(c));
     }
 }
 

@@ -1,8 +1,7 @@
 //! Attribute transfer rules checked against hand-computed values, plus the attribute-column API.
 
 use burgeon_mesh::{
-    DVec3, EdgeId, EdgeTransfer, FaceTransfer, Mesh, MeshError, VertexId, VertexTransfer, geometry,
-    shapes,
+    DVec3, EdgeId, EdgeTransfer, FaceTransfer, Mesh, MeshError, VertexId, VertexTransfer, geometry, shapes,
 };
 
 fn v(i: usize) -> VertexId {
@@ -27,8 +26,7 @@ fn square() -> Mesh {
 /// Flat layout of triangles (a, b, c) and (b, a, d) from lengths, by the law of cosines (independent of the
 /// library's formulas); returns |c − d|.
 fn diagonal_by_angles(l_ab: f64, l_bc: f64, l_ca: f64, l_ad: f64, l_db: f64) -> f64 {
-    let angle_at_a =
-        |opp: f64, adj: f64| ((l_ab * l_ab + adj * adj - opp * opp) / (2.0 * l_ab * adj)).acos();
+    let angle_at_a = |opp: f64, adj: f64| ((l_ab * l_ab + adj * adj - opp * opp) / (2.0 * l_ab * adj)).acos();
     let ac = angle_at_a(l_bc, l_ca);
     let ad = angle_at_a(l_db, l_ad);
     let c = (l_ca * ac.cos(), l_ca * ac.sin());
@@ -67,11 +65,7 @@ fn split_transfers() {
     m.validate().expect("valid");
     assert_eq!(m.position(mid), DVec3::new(0.5, 0.0, 0.5));
     assert_eq!(m.vertex_value(x, mid), &[10.0]);
-    assert_eq!(
-        m.vertex_value(keep, mid),
-        &[100.0],
-        "Keep copies edge_vertices[0]"
-    );
+    assert_eq!(m.vertex_value(keep, mid), &[100.0], "Keep copies edge_vertices[0]");
     let s = std::f64::consts::FRAC_1_SQRT_2;
     let d = m.vertex_value(dir, mid);
     assert!((d[0] - s).abs() < 1e-15 && (d[1] + s).abs() < 1e-15);
@@ -138,13 +132,7 @@ fn flip_transfers() {
     // Stressed: new L = |x_c − x_d| · R / C with R from the rest layout and C from the current one.
     let mut m = square();
     let rest = m.add_edge_attr("rest", 1, EdgeTransfer::Metric, &[]);
-    let l = [
-        (0, 1, 1.1),
-        (1, 2, 0.9),
-        (2, 3, 1.2),
-        (3, 0, 1.0),
-        (0, 2, 1.5),
-    ];
+    let l = [(0, 1, 1.1), (1, 2, 0.9), (2, 3, 1.2), (3, 0, 1.0), (0, 2, 1.5)];
     for (a, b, x) in l {
         let e = edge(&m, a, b);
         m.edge_value_mut(rest, e)[0] = x;
@@ -199,11 +187,7 @@ fn collapse_into_a_boundary_vertex_transfers() {
     m.validate().expect("valid");
     assert_eq!(s, v(1), "the boundary endpoint survives");
     assert_eq!(m.position(s), DVec3::new(1.0, 0.0, 0.0));
-    assert_eq!(
-        m.vertex_value(x, s),
-        &[1.0],
-        "weights 1, 0 towards the kept endpoint"
-    );
+    assert_eq!(m.vertex_value(x, s), &[1.0], "weights 1, 0 towards the kept endpoint");
     assert!(!m.is_vertex_live(v(0)));
     // Merged edges (2, s), (6, s): survivor at the endpoint → M_L / M_C = L_12 / |x_1 − x_2| → keeps 0.9.
     for c in [2, 6] {
@@ -262,10 +246,7 @@ fn midpoint_collapse_transfers() {
 #[test]
 fn boundary_edge_collapse_goes_to_the_midpoint() {
     let mut m = shapes::disk(1.0, 3).expect("disk");
-    let e = m
-        .edges()
-        .find(|&e| m.is_boundary_edge(e))
-        .expect("boundary edge");
+    let e = m.edges().find(|&e| m.is_boundary_edge(e)).expect("boundary edge");
     let [a, b] = m.edge_vertices(e);
     let mid = (m.position(a) + m.position(b)) * 0.5;
     let nb = m.boundary_loops()[0].len();
@@ -349,10 +330,7 @@ fn connectivity_queries_are_consistent() {
             assert_eq!(m.origin(m.twin(h)), m.tip(h));
             let faces = m.edge_faces(e);
             let opp = m.edge_opposite_vertices(e);
-            assert_eq!(
-                faces.iter().filter(|f| f.is_none()).count(),
-                usize::from(m.is_boundary_edge(e))
-            );
+            assert_eq!(faces.iter().filter(|f| f.is_none()).count(), usize::from(m.is_boundary_edge(e)));
             for (f, o) in faces.iter().zip(opp) {
                 assert_eq!(f.is_some(), o.is_some());
                 if let (Some(f), Some(o)) = (f, o) {

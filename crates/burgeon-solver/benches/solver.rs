@@ -22,9 +22,7 @@ struct Diagonal {
 impl Diagonal {
     fn new(n: usize, condition: f64) -> Self {
         let mut rng = Lcg(7);
-        let lambda = (0..n)
-            .map(|i| condition.powf(i as f64 / (n - 1) as f64))
-            .collect();
+        let lambda = (0..n).map(|i| condition.powf(i as f64 / (n - 1) as f64)).collect();
         let c = (0..n).map(|_| 1.0 + rng.symmetric()).collect();
         Self { lambda, c }
     }

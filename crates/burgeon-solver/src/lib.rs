@@ -77,10 +77,7 @@ pub use workspace::Workspace;
 /// divide `values.len()`.
 pub fn max_block_norm(values: &[f64], block_size: usize) -> Result<f64, SolverError> {
     if block_size == 0 || !values.len().is_multiple_of(block_size) {
-        return Err(SolverError::DimensionMismatch {
-            len: values.len(),
-            block_size,
-        });
+        return Err(SolverError::DimensionMismatch { len: values.len(), block_size });
     }
     Ok(vector::max_block_norm_unchecked(values, block_size))
 }

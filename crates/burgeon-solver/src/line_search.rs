@@ -83,11 +83,7 @@ impl<L: LineFunction> Search<'_, L> {
     fn evaluate(&mut self, alpha: f64) -> Point {
         self.evaluations += 1;
         let (value, slope) = self.phi.evaluate(alpha);
-        let p = Point {
-            alpha,
-            value,
-            slope,
-        };
+        let p = Point { alpha, value, slope };
         let best_value = self.best.map_or(self.origin.value, |b| b.value);
         if p.is_finite() && p.value < best_value {
             self.best = Some(p);
@@ -178,11 +174,7 @@ impl<L: LineFunction> Search<'_, L> {
     /// violates sufficient decrease / is non-finite.
     fn zoom(&mut self, mut lo: Point, mut hi: Point) -> LineSearchResult {
         while self.budget_left() {
-            let (a, b) = if lo.alpha < hi.alpha {
-                (lo.alpha, hi.alpha)
-            } else {
-                (hi.alpha, lo.alpha)
-            };
+            let (a, b) = if lo.alpha < hi.alpha { (lo.alpha, hi.alpha) } else { (hi.alpha, lo.alpha) };
             let width = b - a;
             if width <= f64::EPSILON * b {
                 break;
@@ -190,8 +182,7 @@ impl<L: LineFunction> Search<'_, L> {
             let alpha = if hi.is_finite() {
                 // Keep the trial at least 10% of the bracket away from both
                 // ends so the bracket shrinks geometrically.
-                interpolate(&lo, &hi)
-                    .map_or(0.5 * (a + b), |c| c.clamp(a + 0.1 * width, b - 0.1 * width))
+                interpolate(&lo, &hi).map_or(0.5 * (a + b), |c| c.clamp(a + 0.1 * width, b - 0.1 * width))
             } else {
                 // A non-finite end carries no shape information: retreat hard
                 // towards the good end.
@@ -277,17 +268,8 @@ pub fn strong_wolfe<L: LineFunction>(
     max_step: f64,
     options: &LineSearchOptions,
 ) -> LineSearchResult {
-    let mut search = Search {
-        phi,
-        options,
-        origin: Point {
-            alpha: 0.0,
-            value: value0,
-            slope: slope0,
-        },
-        evaluations: 0,
-        best: None,
-    };
+    let mut search =
+        Search { phi, options, origin: Point { alpha: 0.0, value: value0, slope: slope0 }, evaluations: 0, best: None };
     let first_step = initial_step.min(max_step);
     let usable_step = first_step.is_finite() && first_step > 0.0;
     if !(value0.is_finite() && slope0.is_finite() && slope0 < 0.0 && usable_step) {
@@ -302,11 +284,7 @@ mod tests {
 
     fn point(alpha: f64, phi: impl Fn(f64) -> (f64, f64)) -> Point {
         let (value, slope) = phi(alpha);
-        Point {
-            alpha,
-            value,
-            slope,
-        }
+        Point { alpha, value, slope }
     }
 
     #[test]
@@ -331,16 +309,8 @@ mod tests {
 
     #[test]
     fn secant_is_used_when_values_tie() {
-        let lo = Point {
-            alpha: 1.0,
-            value: -2.0,
-            slope: -1e-3,
-        };
-        let hi = Point {
-            alpha: 2.0,
-            value: -2.0,
-            slope: 3e-3,
-        };
+        let lo = Point { alpha: 1.0, value: -2.0, slope: -1e-3 };
+        let hi = Point { alpha: 2.0, value: -2.0, slope: 3e-3 };
         assert_eq!(interpolate(&lo, &hi), Some(1.25));
     }
 }

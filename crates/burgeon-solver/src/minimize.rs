@@ -41,12 +41,7 @@ const CURVATURE_EPS: f64 = 1e-10;
 ///   `options` for `x.len()`;
 /// * [`SolverError::NonFinite`] when the energy or gradient at the starting
 ///   point is NaN or infinite.
-pub fn minimize<F>(
-    x: &mut [f64],
-    mut f: F,
-    options: &Options,
-    workspace: &mut Workspace,
-) -> Result<Report, SolverError>
+pub fn minimize<F>(x: &mut [f64], mut f: F, options: &Options, workspace: &mut Workspace) -> Result<Report, SolverError>
 where
     F: FnMut(&[f64], &mut [f64]) -> f64,
 {
@@ -58,36 +53,17 @@ where
         Method::Ncg => 0,
     };
     workspace.prepare(n, memory);
-    let Workspace {
-        g,
-        g_prev,
-        d,
-        trial_x,
-        trial_g,
-        best_x,
-        best_g,
-        s,
-        y,
-        rho,
-        coef,
-        ..
-    } = workspace;
+    let Workspace { g, g_prev, d, trial_x, trial_g, best_x, best_g, s, y, rho, coef, .. } = workspace;
     let stop = &options.stop;
     let ls = &options.line_search;
 
     let mut energy = f(x, g);
     let mut evaluations = 1;
     if !energy.is_finite() {
-        return Err(SolverError::NonFinite {
-            evaluation: 1,
-            what: "energy",
-        });
+        return Err(SolverError::NonFinite { evaluation: 1, what: "energy" });
     }
     if !all_finite(g) {
-        return Err(SolverError::NonFinite {
-            evaluation: 1,
-            what: "gradient",
-        });
+        return Err(SolverError::NonFinite { evaluation: 1, what: "gradient" });
     }
     let initial_energy = energy;
     let mut gnorm = norm2(g);
@@ -104,11 +80,7 @@ where
             0 => n.max(1),
             k => k,
         };
-        let mut history = History {
-            head: 0,
-            len: 0,
-            gamma: 1.0,
-        };
+        let mut history = History { head: 0, len: 0, gamma: 1.0 };
         let mut since_restart = 0_usize;
         let mut force_steepest = true;
         // (α_{k−1}, g_{k−1}·d_{k−1}) for the initial-step heuristic.
@@ -156,15 +128,9 @@ where
             let d_inf = norm_inf(d);
             let alpha_max = ls.max_step / d_inf;
             let first_rule = ls.initial_step / d_inf;
-            let guess = if method == Method::Lbfgs && !steepest {
-                Some(1.0)
-            } else {
-                prev_step.map(|(a, s0)| a * s0 / slope)
-            };
-            let alpha0 = guess
-                .filter(|a| a.is_finite() && *a > 0.0)
-                .unwrap_or(first_rule)
-                .min(alpha_max);
+            let guess =
+                if method == Method::Lbfgs && !steepest { Some(1.0) } else { prev_step.map(|(a, s0)| a * s0 / slope) };
+            let alpha0 = guess.filter(|a| a.is_finite() && *a > 0.0).unwrap_or(first_rule).min(alpha_max);
 
             let mut ray = Ray {
                 f: &mut f,
@@ -192,11 +158,7 @@ where
                 LineSearchStatus::Decrease => true,
             };
             force_steepest = result.status == LineSearchStatus::Decrease;
-            let (new_x, new_g): (&[f64], &[f64]) = if from_best {
-                (best_x, best_g)
-            } else {
-                (trial_x, trial_g)
-            };
+            let (new_x, new_g): (&[f64], &[f64]) = if from_best { (best_x, best_g) } else { (trial_x, trial_g) };
             match method {
                 Method::Lbfgs if !force_steepest => {
                     history.push(memory, s, y, rho, x, new_x, g, new_g);
@@ -398,8 +360,7 @@ mod tests {
     fn ray_keeps_the_last_and_the_best_trial() {
         let x0 = [0.0, 0.0];
         let d = [1.0, 1.0];
-        let (mut tx, mut tg, mut bx, mut bg) =
-            (vec![0.0; 2], vec![0.0; 2], vec![0.0; 2], vec![0.0; 2]);
+        let (mut tx, mut tg, mut bx, mut bg) = (vec![0.0; 2], vec![0.0; 2], vec![0.0; 2], vec![0.0; 2]);
         let mut f = quadratic;
         let mut ray = Ray {
             f: &mut f,
@@ -417,32 +378,15 @@ mod tests {
         assert!(ray.last_in_best);
         ray.evaluate(3.0);
         assert!(!ray.last_in_best);
-        assert_eq!(
-            (&ray.best_x[..], &ray.best_g[..]),
-            (&[0.5, 0.5][..], &[-1.0, -2.0][..])
-        );
-        assert_eq!(
-            (&ray.trial_x[..], &ray.trial_g[..]),
-            (&[3.0, 3.0][..], &[4.0, 8.0][..])
-        );
+        assert_eq!((&ray.best_x[..], &ray.best_g[..]), (&[0.5, 0.5][..], &[-1.0, -2.0][..]));
+        assert_eq!((&ray.trial_x[..], &ray.trial_g[..]), (&[3.0, 3.0][..], &[4.0, 8.0][..]));
     }
 
     /// Returns (s, y, rho) buffers and a history after pushing `pairs`
     /// steps of a quadratic with Hessian diag(2, 4, 6).
-    fn history_from_steps(
-        memory: usize,
-        steps: &[[f64; 3]],
-    ) -> (History, Vec<f64>, Vec<f64>, Vec<f64>) {
-        let (mut s, mut y, mut rho) = (
-            vec![0.0; 3 * memory],
-            vec![0.0; 3 * memory],
-            vec![0.0; memory],
-        );
-        let mut h = History {
-            head: 0,
-            len: 0,
-            gamma: 1.0,
-        };
+    fn history_from_steps(memory: usize, steps: &[[f64; 3]]) -> (History, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (mut s, mut y, mut rho) = (vec![0.0; 3 * memory], vec![0.0; 3 * memory], vec![0.0; memory]);
+        let mut h = History { head: 0, len: 0, gamma: 1.0 };
         let mut x = [0.0; 3];
         let mut g = [0.0; 3];
         quadratic(&x, &mut g);
@@ -459,23 +403,13 @@ mod tests {
 
     #[test]
     fn two_loop_satisfies_the_secant_equation_across_ring_wraparound() {
-        let steps = [
-            [1.0, 0.0, 0.5],
-            [0.2, -1.0, 0.1],
-            [0.3, 0.4, -0.8],
-            [-0.5, 0.2, 0.3],
-            [0.1, 0.1, 0.9],
-        ];
+        let steps = [[1.0, 0.0, 0.5], [0.2, -1.0, 0.1], [0.3, 0.4, -0.8], [-0.5, 0.2, 0.3], [0.1, 0.1, 0.9]];
         let memory = 3;
         let (h, s, y, rho) = history_from_steps(memory, &steps);
         assert_eq!((h.len, h.head), (3, 2));
         // Newest pair: s = steps[4], y = A s with A = diag(2, 4, 6).
         let s_new = steps[4];
-        let y_new: Vec<f64> = s_new
-            .iter()
-            .enumerate()
-            .map(|(i, v)| 2.0 * (i + 1) as f64 * v)
-            .collect();
+        let y_new: Vec<f64> = s_new.iter().enumerate().map(|(i, v)| 2.0 * (i + 1) as f64 * v).collect();
         let mut d = vec![0.0; 3];
         let mut coef = vec![0.0; memory];
         two_loop(&h, memory, &y_new, &mut d, &s, &y, &rho, &mut coef);
@@ -490,50 +424,15 @@ mod tests {
     #[test]
     fn pairs_without_positive_curvature_are_skipped() {
         let memory = 2;
-        let (mut s, mut y, mut rho) = (
-            vec![0.0; 2 * memory],
-            vec![0.0; 2 * memory],
-            vec![0.0; memory],
-        );
-        let mut h = History {
-            head: 0,
-            len: 0,
-            gamma: 1.0,
-        };
+        let (mut s, mut y, mut rho) = (vec![0.0; 2 * memory], vec![0.0; 2 * memory], vec![0.0; memory]);
+        let mut h = History { head: 0, len: 0, gamma: 1.0 };
         // s·y < 0
-        h.push(
-            memory,
-            &mut s,
-            &mut y,
-            &mut rho,
-            &[0.0, 0.0],
-            &[1.0, 0.0],
-            &[0.0, 0.0],
-            &[-1.0, 0.0],
-        );
+        h.push(memory, &mut s, &mut y, &mut rho, &[0.0, 0.0], &[1.0, 0.0], &[0.0, 0.0], &[-1.0, 0.0]);
         assert_eq!(h.len, 0);
         // s·y = 0 (orthogonal)
-        h.push(
-            memory,
-            &mut s,
-            &mut y,
-            &mut rho,
-            &[0.0, 0.0],
-            &[1.0, 0.0],
-            &[0.0, 0.0],
-            &[0.0, 1.0],
-        );
+        h.push(memory, &mut s, &mut y, &mut rho, &[0.0, 0.0], &[1.0, 0.0], &[0.0, 0.0], &[0.0, 1.0]);
         assert_eq!(h.len, 0);
-        h.push(
-            memory,
-            &mut s,
-            &mut y,
-            &mut rho,
-            &[0.0, 0.0],
-            &[1.0, 0.0],
-            &[0.0, 0.0],
-            &[2.0, 0.0],
-        );
+        h.push(memory, &mut s, &mut y, &mut rho, &[0.0, 0.0], &[1.0, 0.0], &[0.0, 0.0], &[2.0, 0.0]);
         assert_eq!((h.len, rho[0], h.gamma), (1, 0.5, 0.5));
     }
 }

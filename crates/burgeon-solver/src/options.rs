@@ -64,23 +64,14 @@ impl LineSearchOptions {
     pub fn for_method(method: Method) -> Self {
         match method {
             Method::Ncg => Self::default(),
-            Method::Lbfgs => Self {
-                c2: 0.9,
-                ..Self::default()
-            },
+            Method::Lbfgs => Self { c2: 0.9, ..Self::default() },
         }
     }
 }
 
 impl Default for LineSearchOptions {
     fn default() -> Self {
-        Self {
-            c1: 1e-4,
-            c2: 0.1,
-            max_evaluations: 20,
-            initial_step: 1.0,
-            max_step: f64::INFINITY,
-        }
+        Self { c1: 1e-4, c2: 0.1, max_evaluations: 20, initial_step: 1.0, max_step: f64::INFINITY }
     }
 }
 
@@ -155,10 +146,7 @@ pub struct Options {
 impl Options {
     /// Defaults with the given method.
     pub fn with_method(method: Method) -> Self {
-        Self {
-            method,
-            ..Self::default()
-        }
+        Self { method, ..Self::default() }
     }
 
     /// Checks every parameter for a problem of dimension `dimension`;
@@ -180,10 +168,7 @@ impl Options {
             return invalid("line_search.max_evaluations must be at least 1".into());
         }
         if !(ls.initial_step.is_finite() && ls.initial_step > 0.0) {
-            return invalid(format!(
-                "line_search.initial_step must be finite and > 0 (got {})",
-                ls.initial_step
-            ));
+            return invalid(format!("line_search.initial_step must be finite and > 0 (got {})", ls.initial_step));
         }
         if ls.max_step.is_nan() || ls.max_step < ls.initial_step {
             return invalid(format!(

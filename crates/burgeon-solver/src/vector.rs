@@ -6,12 +6,7 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0_f64; 4];
     let chunks_a = a.chunks_exact(4);
     let chunks_b = b.chunks_exact(4);
-    let tail: f64 = chunks_a
-        .remainder()
-        .iter()
-        .zip(chunks_b.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
+    let tail: f64 = chunks_a.remainder().iter().zip(chunks_b.remainder()).map(|(x, y)| x * y).sum();
     for (ca, cb) in chunks_a.zip(chunks_b) {
         for k in 0..4 {
             acc[k] += ca[k] * cb[k];
@@ -33,10 +28,7 @@ pub(crate) fn norm_inf(a: &[f64]) -> f64 {
 /// Largest Euclidean norm over consecutive blocks of `block` entries; a
 /// trailing partial block counts as a block.
 pub(crate) fn max_block_norm_unchecked(a: &[f64], block: usize) -> f64 {
-    a.chunks(block.max(1))
-        .map(|c| dot(c, c))
-        .fold(0.0_f64, f64::max)
-        .sqrt()
+    a.chunks(block.max(1)).map(|c| dot(c, c)).fold(0.0_f64, f64::max).sqrt()
 }
 
 /// `y += alpha * x`.

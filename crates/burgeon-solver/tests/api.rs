@@ -5,8 +5,8 @@ mod common;
 use std::cell::Cell;
 
 use burgeon_solver::{
-    LineSearchOptions, Method, Options, Report, SolverError, StopCriteria, StopReason, Workspace,
-    max_block_norm, minimize,
+    LineSearchOptions, Method, Options, Report, SolverError, StopCriteria, StopReason, Workspace, max_block_norm,
+    minimize,
 };
 use common::{METHODS, Quadratic, rosenbrock, rosenbrock_start};
 
@@ -21,18 +21,12 @@ fn documented_defaults() {
     assert_eq!((s.rel_energy_change, s.energy_scale), (1e-10, 1e-12));
     assert_eq!((s.max_force, s.block_size, s.gradient_norm), (0.0, 3, 0.0));
     let l = LineSearchOptions::default();
-    assert_eq!(
-        (l.c1, l.c2, l.max_evaluations, l.initial_step),
-        (1e-4, 0.1, 20, 1.0)
-    );
+    assert_eq!((l.c1, l.c2, l.max_evaluations, l.initial_step), (1e-4, 0.1, 20, 1.0));
     assert_eq!(l.max_step, f64::INFINITY);
     assert_eq!(LineSearchOptions::for_method(Method::Ncg), l);
     assert_eq!(LineSearchOptions::for_method(Method::Lbfgs).c2, 0.9);
     assert_eq!(Options::with_method(Method::Ncg).method, Method::Ncg);
-    assert!(
-        o.validate(10).is_ok(),
-        "default block size need not divide n when max_force is off"
-    );
+    assert!(o.validate(10).is_ok(), "default block size need not divide n when max_force is off");
 }
 
 #[test]
@@ -45,9 +39,7 @@ fn invalid_options_are_rejected_with_a_named_field() {
         ("c1", |o| o.line_search.c1 = f64::NAN),
         ("max_evaluations", |o| o.line_search.max_evaluations = 0),
         ("initial_step", |o| o.line_search.initial_step = 0.0),
-        ("initial_step", |o| {
-            o.line_search.initial_step = f64::INFINITY
-        }),
+        ("initial_step", |o| o.line_search.initial_step = f64::INFINITY),
         ("max_step", |o| o.line_search.max_step = 0.5),
         ("max_step", |o| o.line_search.max_step = f64::NAN),
         ("rel_energy_change", |o| o.stop.rel_energy_change = -1.0),
@@ -90,20 +82,8 @@ fn invalid_options_are_rejected_with_a_named_field() {
 #[test]
 fn non_finite_start_is_an_error() {
     let mut x = vec![f64::NAN, 1.0];
-    let err = minimize(
-        &mut x,
-        rosenbrock,
-        &Options::default(),
-        &mut Workspace::new(),
-    )
-    .expect_err("expected an error");
-    assert_eq!(
-        err,
-        SolverError::NonFinite {
-            evaluation: 1,
-            what: "energy"
-        }
-    );
+    let err = minimize(&mut x, rosenbrock, &Options::default(), &mut Workspace::new()).expect_err("expected an error");
+    assert_eq!(err, SolverError::NonFinite { evaluation: 1, what: "energy" });
 
     let mut x = vec![0.0, 1.0];
     let err = minimize(
@@ -117,13 +97,7 @@ fn non_finite_start_is_an_error() {
         &mut Workspace::new(),
     )
     .expect_err("expected an error");
-    assert_eq!(
-        err,
-        SolverError::NonFinite {
-            evaluation: 1,
-            what: "gradient"
-        }
-    );
+    assert_eq!(err, SolverError::NonFinite { evaluation: 1, what: "gradient" });
     assert_eq!(err.to_string(), "non-finite gradient at evaluation 1");
 }
 
@@ -147,11 +121,7 @@ fn evaluations_equal_closure_calls() {
                 &mut Workspace::new(),
             )
             .expect("solve failed");
-            assert_eq!(
-                report.evaluations,
-                calls.get(),
-                "{method:?} {max_evaluations}"
-            );
+            assert_eq!(report.evaluations, calls.get(), "{method:?} {max_evaluations}");
             assert!(report.evaluations > report.iterations);
 
             calls.set(0);
@@ -222,17 +192,8 @@ fn max_block_norm_helper() {
     assert_eq!(max_block_norm(&[], 3), Ok(0.0));
     assert_eq!(max_block_norm(&[-7.0, 2.0], 1), Ok(7.0));
     let err = max_block_norm(&[1.0; 5], 3).expect_err("expected an error");
-    assert_eq!(
-        err,
-        SolverError::DimensionMismatch {
-            len: 5,
-            block_size: 3
-        }
-    );
-    assert_eq!(
-        err.to_string(),
-        "length 5 is not a multiple of the block size 3"
-    );
+    assert_eq!(err, SolverError::DimensionMismatch { len: 5, block_size: 3 });
+    assert_eq!(err.to_string(), "length 5 is not a multiple of the block size 3");
     assert!(max_block_norm(&[1.0], 0).is_err());
 }
 

@@ -22,10 +22,7 @@ fn assert_report_matches_x(report: &Report, x: &[f64], f: impl Fn(&[f64], &mut [
 
 fn assert_tolerance_reason(report: &Report) {
     assert!(
-        matches!(
-            report.reason,
-            StopReason::EnergyChange | StopReason::GradientNorm | StopReason::MaxForce
-        ),
+        matches!(report.reason, StopReason::EnergyChange | StopReason::GradientNorm | StopReason::MaxForce),
         "unexpected stop: {report:?}"
     );
 }
@@ -36,8 +33,7 @@ fn rosenbrock_2d_from_standard_start() {
         let mut x = vec![-1.2, 1.0];
         let mut options = Options::with_method(method);
         options.stop.gradient_norm = 1e-9;
-        let report =
-            minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+        let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
         assert_tolerance_reason(&report);
         assert!(max_error_from_one(&x) < 1e-6, "{method:?}: x = {x:?}");
         assert!(report.iterations < 200, "{method:?}: {report:?}");
@@ -50,13 +46,8 @@ fn rosenbrock_2d_from_standard_start() {
 fn rosenbrock_10d_with_default_stopping() {
     for method in METHODS {
         let mut x = rosenbrock_start(10);
-        let report = minimize(
-            &mut x,
-            rosenbrock,
-            &Options::with_method(method),
-            &mut Workspace::new(),
-        )
-        .expect("solve failed");
+        let report =
+            minimize(&mut x, rosenbrock, &Options::with_method(method), &mut Workspace::new()).expect("solve failed");
         assert_tolerance_reason(&report);
         assert!(max_error_from_one(&x) < 1e-6, "{method:?}: x = {x:?}");
         assert!(report.energy < 1e-12);
@@ -72,8 +63,7 @@ fn rosenbrock_10d_with_gradient_stopping_and_tuned_line_search() {
         options.line_search = LineSearchOptions::for_method(method);
         options.stop.gradient_norm = 1e-9;
         options.stop.rel_energy_change = 0.0;
-        let report =
-            minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+        let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
         assert_eq!(report.reason, StopReason::GradientNorm, "{report:?}");
         assert!(report.gradient_norm <= 1e-9);
         assert!(max_error_from_one(&x) < 1e-6, "{method:?}: x = {x:?}");
@@ -87,23 +77,18 @@ fn lbfgs_with_loose_curvature_needs_fewer_evaluations() {
         let mut x = rosenbrock_start(10);
         let mut options = Options::with_method(Method::Lbfgs);
         options.line_search = line_search;
-        let report =
-            minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+        let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
         assert!(max_error_from_one(&x) < 1e-6);
         report.evaluations
     };
     let tight = run(LineSearchOptions::default());
     let loose = run(LineSearchOptions::for_method(Method::Lbfgs));
-    assert!(
-        loose < tight,
-        "c2 = 0.9: {loose} evaluations, c2 = 0.1: {tight}"
-    );
+    assert!(loose < tight, "c2 = 0.9: {loose} evaluations, c2 = 0.1: {tight}");
 }
 
 fn solve_quadratic(q: &Quadratic, options: &Options) -> (Report, Vec<f64>) {
     let mut x = vec![0.0; q.n];
-    let report = minimize(&mut x, |x, g| q.eval(x, g), options, &mut Workspace::new())
-        .expect("solve failed");
+    let report = minimize(&mut x, |x, g| q.eval(x, g), options, &mut Workspace::new()).expect("solve failed");
     (report, x)
 }
 
@@ -113,16 +98,8 @@ fn diagonal_quadratic_condition_1e4() {
     for method in METHODS {
         let options = gradient_options(method, 1e-7);
         let (report, x) = solve_quadratic(&q, &options);
-        assert_eq!(
-            report.reason,
-            StopReason::GradientNorm,
-            "{method:?}: {report:?}"
-        );
-        assert!(
-            q.relative_error(&x) < 1e-6,
-            "{method:?}: {}",
-            q.relative_error(&x)
-        );
+        assert_eq!(report.reason, StopReason::GradientNorm, "{method:?}: {report:?}");
+        assert!(q.relative_error(&x) < 1e-6, "{method:?}: {}", q.relative_error(&x));
         assert_report_matches_x(&report, &x, |x, g| q.eval(x, g));
     }
 }
@@ -137,16 +114,8 @@ fn diagonal_quadratic_condition_1e6() {
         // this conditioning needs; restart only on loss of descent.
         options.ncg_restart_every = usize::MAX;
         let (report, x) = solve_quadratic(&q, &options);
-        assert_eq!(
-            report.reason,
-            StopReason::GradientNorm,
-            "{method:?}: {report:?}"
-        );
-        assert!(
-            q.relative_error(&x) < 1e-6,
-            "{method:?}: {}",
-            q.relative_error(&x)
-        );
+        assert_eq!(report.reason, StopReason::GradientNorm, "{method:?}: {report:?}");
+        assert!(q.relative_error(&x) < 1e-6, "{method:?}: {}", q.relative_error(&x));
     }
 }
 
@@ -162,16 +131,8 @@ fn rotated_dense_quadratic_condition_1e4() {
     for method in METHODS {
         let options = gradient_options(method, 1e-7);
         let (report, x) = solve_quadratic(&q, &options);
-        assert_eq!(
-            report.reason,
-            StopReason::GradientNorm,
-            "{method:?}: {report:?}"
-        );
-        assert!(
-            q.relative_error(&x) < 1e-6,
-            "{method:?}: {}",
-            q.relative_error(&x)
-        );
+        assert_eq!(report.reason, StopReason::GradientNorm, "{method:?}: {report:?}");
+        assert!(q.relative_error(&x) < 1e-6, "{method:?}: {}", q.relative_error(&x));
         assert_report_matches_x(&report, &x, |x, g| q.eval(x, g));
     }
 }
@@ -186,17 +147,8 @@ fn ncg_on_a_quadratic_converges_in_order_n_iterations() {
         let mut options = gradient_options(Method::Ncg, 1e-8);
         options.ncg_restart_every = 0; // every n
         let (report, x) = solve_quadratic(&q, &options);
-        assert_eq!(
-            report.reason,
-            StopReason::GradientNorm,
-            "seed {seed}: {report:?}"
-        );
-        assert!(
-            report.iterations <= 3 * q.n,
-            "seed {seed}: {} iterations for n = {}",
-            report.iterations,
-            q.n
-        );
+        assert_eq!(report.reason, StopReason::GradientNorm, "seed {seed}: {report:?}");
+        assert!(report.iterations <= 3 * q.n, "seed {seed}: {} iterations for n = {}", report.iterations, q.n);
         assert!(q.relative_error(&x) < 1e-6);
     }
 }
@@ -210,12 +162,8 @@ fn small_evaluation_budget_still_decreases_and_reports_consistently() {
         let mut options = Options::with_method(method);
         options.line_search.max_evaluations = 4;
         options.stop.max_iterations = 5_000;
-        let report =
-            minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
-        assert!(
-            report.energy < report.initial_energy * 1e-6,
-            "{method:?}: {report:?}"
-        );
+        let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+        assert!(report.energy < report.initial_energy * 1e-6, "{method:?}: {report:?}");
         assert_report_matches_x(&report, &x, rosenbrock);
     }
 }

@@ -6,46 +6,29 @@ mod common;
 use std::cell::Cell;
 
 use burgeon_solver::{
-    LineFunction, LineSearchOptions, LineSearchResult, LineSearchStatus, Options, StopReason,
-    Workspace, minimize, strong_wolfe,
+    LineFunction, LineSearchOptions, LineSearchResult, LineSearchStatus, Options, StopReason, Workspace, minimize,
+    strong_wolfe,
 };
 use common::{METHODS, Quadratic, rosenbrock, rosenbrock_start};
 
 fn assert_strong_wolfe(r: &LineSearchResult, phi0: f64, dphi0: f64, o: &LineSearchOptions) {
     assert_eq!(r.status, LineSearchStatus::StrongWolfe, "{r:?}");
     assert!(r.alpha > 0.0);
-    assert!(
-        r.value <= phi0 + o.c1 * r.alpha * dphi0,
-        "sufficient decrease violated: {r:?}"
-    );
-    assert!(
-        r.derivative.abs() <= o.c2 * dphi0.abs(),
-        "curvature violated: {r:?}"
-    );
+    assert!(r.value <= phi0 + o.c1 * r.alpha * dphi0, "sufficient decrease violated: {r:?}");
+    assert!(r.derivative.abs() <= o.c2 * dphi0.abs(), "curvature violated: {r:?}");
 }
 
 /// Runs the search on `phi`, checking that the reported evaluation count is
 /// the number of calls and that the returned value/derivative are those of
 /// the returned step.
-fn search(
-    phi: impl Fn(f64) -> (f64, f64),
-    initial_step: f64,
-    options: &LineSearchOptions,
-) -> LineSearchResult {
+fn search(phi: impl Fn(f64) -> (f64, f64), initial_step: f64, options: &LineSearchOptions) -> LineSearchResult {
     let calls = Cell::new(0_usize);
     let (phi0, dphi0) = phi(0.0);
     let mut counted = |a: f64| {
         calls.set(calls.get() + 1);
         phi(a)
     };
-    let r = strong_wolfe(
-        &mut counted,
-        phi0,
-        dphi0,
-        initial_step,
-        f64::INFINITY,
-        options,
-    );
+    let r = strong_wolfe(&mut counted, phi0, dphi0, initial_step, f64::INFINITY, options);
     assert_eq!(r.evaluations, calls.get());
     assert!(r.evaluations <= options.max_evaluations);
     if r.status != LineSearchStatus::NoDecrease {
@@ -75,10 +58,7 @@ fn test_functions() -> Vec<(&'static str, Phi)> {
             "(a+0.004)^5 - 2(a+0.004)^4",
             Box::new(|a: f64| {
                 let t = a + 0.004;
-                (
-                    t.powi(5) - 2.0 * t.powi(4),
-                    5.0 * t.powi(4) - 8.0 * t.powi(3),
-                )
+                (t.powi(5) - 2.0 * t.powi(4), 5.0 * t.powi(4) - 8.0 * t.powi(3))
             }),
         ),
         (
@@ -95,26 +75,17 @@ fn test_functions() -> Vec<(&'static str, Phi)> {
                     ((a - 1.0).powi(2) / (2.0 * b) + b / 2.0, (a - 1.0) / b)
                 };
                 let w = l * pi / 2.0;
-                (
-                    p0 + 2.0 * (1.0 - b) / (l * pi) * (w * a).sin(),
-                    dp0 + (1.0 - b) * (w * a).cos(),
-                )
+                (p0 + 2.0 * (1.0 - b) / (l * pi) * (w * a).sin(), dp0 + (1.0 - b) * (w * a).cos())
             }),
         ),
-        (
-            "(a-2)^2",
-            Box::new(|a: f64| ((a - 2.0).powi(2), 2.0 * (a - 2.0))),
-        ),
+        ("(a-2)^2", Box::new(|a: f64| ((a - 2.0).powi(2), 2.0 * (a - 2.0)))),
     ]
 }
 
 #[test]
 fn strong_wolfe_holds_on_more_thuente_functions_from_many_starts() {
     for c2 in [0.1, 0.9] {
-        let options = LineSearchOptions {
-            c2,
-            ..LineSearchOptions::default()
-        };
+        let options = LineSearchOptions { c2, ..LineSearchOptions::default() };
         for (name, phi) in test_functions() {
             let (phi0, dphi0) = phi(0.0);
             for initial_step in [1e-3, 1e-1, 1.0, 10.0, 1e3] {
@@ -122,11 +93,7 @@ fn strong_wolfe_holds_on_more_thuente_functions_from_many_starts() {
                 assert_strong_wolfe(&r, phi0, dphi0, &options);
                 // Function 2 has |φ'(0)| ≈ 5e-7, so c2 = 0.1 pins α to ~1e-9
                 // and costs the most evaluations (16 from α0 = 1e-3).
-                assert!(
-                    r.evaluations <= 16,
-                    "{name} from {initial_step}: {} evaluations",
-                    r.evaluations
-                );
+                assert!(r.evaluations <= 16, "{name} from {initial_step}: {} evaluations", r.evaluations);
             }
         }
     }
@@ -136,10 +103,7 @@ fn strong_wolfe_holds_on_more_thuente_functions_from_many_starts() {
 fn cubic_interpolation_is_exact_on_a_parabola() {
     // Overshooting trial at 10: φ(10) > φ(0), so zoom interpolates between
     // 0 and 10, and the cubic through a parabola's data is the parabola.
-    let options = LineSearchOptions {
-        c2: 1e-3,
-        ..LineSearchOptions::default()
-    };
+    let options = LineSearchOptions { c2: 1e-3, ..LineSearchOptions::default() };
     let r = search(|a| ((a - 2.0).powi(2), 2.0 * (a - 2.0)), 10.0, &options);
     assert_eq!(r.status, LineSearchStatus::StrongWolfe);
     assert_eq!(r.evaluations, 2);
@@ -148,15 +112,8 @@ fn cubic_interpolation_is_exact_on_a_parabola() {
 
 #[test]
 fn first_trial_is_accepted_when_it_already_satisfies_wolfe() {
-    let r = search(
-        |a| ((a - 2.0).powi(2), 2.0 * (a - 2.0)),
-        2.1,
-        &LineSearchOptions::default(),
-    );
-    assert_eq!(
-        (r.status, r.evaluations, r.alpha),
-        (LineSearchStatus::StrongWolfe, 1, 2.1)
-    );
+    let r = search(|a| ((a - 2.0).powi(2), 2.0 * (a - 2.0)), 2.1, &LineSearchOptions::default());
+    assert_eq!((r.status, r.evaluations, r.alpha), (LineSearchStatus::StrongWolfe, 1, 2.1));
 }
 
 #[test]
@@ -183,12 +140,7 @@ fn max_step_caps_the_step() {
 #[test]
 fn non_finite_trials_shorten_the_step() {
     // φ(α) = (α − 2)² − ln(3 − α): undefined (NaN) beyond α = 3.
-    let phi = |a: f64| {
-        (
-            (a - 2.0).powi(2) - (3.0 - a).ln(),
-            2.0 * (a - 2.0) + 1.0 / (3.0 - a),
-        )
-    };
+    let phi = |a: f64| ((a - 2.0).powi(2) - (3.0 - a).ln(), 2.0 * (a - 2.0) + 1.0 / (3.0 - a));
     let options = LineSearchOptions::default();
     let (phi0, dphi0) = phi(0.0);
     for initial_step in [5.0, 1e6] {
@@ -199,19 +151,12 @@ fn non_finite_trials_shorten_the_step() {
     // Infinite instead of NaN.
     let r = search(
         |a| {
-            if a > 1.0 {
-                (f64::INFINITY, 0.0)
-            } else {
-                (-a, -1.0 + a)
-            }
+            if a > 1.0 { (f64::INFINITY, 0.0) } else { (-a, -1.0 + a) }
         },
         4.0,
         &options,
     );
-    assert!(matches!(
-        r.status,
-        LineSearchStatus::StrongWolfe | LineSearchStatus::Decrease
-    ));
+    assert!(matches!(r.status, LineSearchStatus::StrongWolfe | LineSearchStatus::Decrease));
     assert!(r.value < 0.0 && r.alpha <= 1.0);
 }
 
@@ -222,18 +167,8 @@ fn ascent_direction_returns_no_decrease_without_evaluating() {
         calls += 1;
         (a, 1.0)
     };
-    let r = strong_wolfe(
-        &mut phi,
-        0.0,
-        1.0,
-        1.0,
-        f64::INFINITY,
-        &LineSearchOptions::default(),
-    );
-    assert_eq!(
-        (r.status, r.evaluations, r.alpha),
-        (LineSearchStatus::NoDecrease, 0, 0.0)
-    );
+    let r = strong_wolfe(&mut phi, 0.0, 1.0, 1.0, f64::INFINITY, &LineSearchOptions::default());
+    assert_eq!((r.status, r.evaluations, r.alpha), (LineSearchStatus::NoDecrease, 0, 0.0));
     assert_eq!(calls, 0);
 }
 
@@ -257,10 +192,7 @@ impl LineFunction for Recorder {
     fn evaluate(&mut self, alpha: f64) -> (f64, f64) {
         self.last = alpha;
         // Steep descent then a wall: no trial satisfies curvature cheaply.
-        (
-            (alpha - 1.0).powi(2) * if alpha > 1.2 { 1e6 } else { 1.0 },
-            2.0 * (alpha - 1.0),
-        )
+        ((alpha - 1.0).powi(2) * if alpha > 1.2 { 1e6 } else { 1.0 }, 2.0 * (alpha - 1.0))
     }
 
     fn record_best(&mut self) {
@@ -270,14 +202,8 @@ impl LineFunction for Recorder {
 
 #[test]
 fn exhausted_budget_returns_recorded_best_decrease() {
-    let options = LineSearchOptions {
-        max_evaluations: 1,
-        ..LineSearchOptions::default()
-    };
-    let mut rec = Recorder {
-        last: f64::NAN,
-        best: None,
-    };
+    let options = LineSearchOptions { max_evaluations: 1, ..LineSearchOptions::default() };
+    let mut rec = Recorder { last: f64::NAN, best: None };
     let r = strong_wolfe(&mut rec, 1.0, -2.0, 0.25, f64::INFINITY, &options);
     assert_eq!(r.status, LineSearchStatus::Decrease);
     assert_eq!(r.evaluations, 1);
@@ -296,11 +222,7 @@ fn strong_wolfe_holds_at_every_accepted_step_of_minimize() {
     let q = Quadratic::rotated(12, 1e3, 5);
     let problems: Vec<(&str, Vec<f64>, Energy)> = vec![
         ("rosenbrock", rosenbrock_start(6), Box::new(rosenbrock)),
-        (
-            "quadratic",
-            vec![0.0; 12],
-            Box::new(move |x: &[f64], g: &mut [f64]| q.eval(x, g)),
-        ),
+        ("quadratic", vec![0.0; 12], Box::new(move |x: &[f64], g: &mut [f64]| q.eval(x, g))),
     ];
     for (name, start, f) in &problems {
         for method in METHODS {
@@ -309,8 +231,7 @@ fn strong_wolfe_holds_at_every_accepted_step_of_minimize() {
             let iterate = |k: usize, options: &mut Options| {
                 options.stop.max_iterations = k;
                 let mut x = start.clone();
-                let report =
-                    minimize(&mut x, f, options, &mut Workspace::new()).expect("solve failed");
+                let report = minimize(&mut x, f, options, &mut Workspace::new()).expect("solve failed");
                 let mut g = vec![0.0; x.len()];
                 let e = f(&x, &mut g);
                 (report, x, e, g)
@@ -324,14 +245,8 @@ fn strong_wolfe_holds_at_every_accepted_step_of_minimize() {
                 let s: Vec<f64> = x1.iter().zip(&xk).map(|(a, b)| a - b).collect();
                 let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
                 let slope0 = dot(&gk, &s);
-                assert!(
-                    slope0 < 0.0,
-                    "{name} {method:?} step {k}: not a descent step"
-                );
-                assert!(
-                    e1 <= ek + ls.c1 * slope0,
-                    "{name} {method:?} step {k}: sufficient decrease violated"
-                );
+                assert!(slope0 < 0.0, "{name} {method:?} step {k}: not a descent step");
+                assert!(e1 <= ek + ls.c1 * slope0, "{name} {method:?} step {k}: sufficient decrease violated");
                 assert!(
                     dot(&g1, &s).abs() <= ls.c2 * slope0.abs() * (1.0 + 1e-9),
                     "{name} {method:?} step {k}: curvature violated"

@@ -22,9 +22,7 @@ fn nodes(x: &[f64], g: &mut [f64]) -> f64 {
 }
 
 fn block_norms(g: &[f64]) -> Vec<f64> {
-    g.chunks(3)
-        .map(|b| b.iter().map(|v| v * v).sum::<f64>().sqrt())
-        .collect()
+    g.chunks(3).map(|b| b.iter().map(|v| v * v).sum::<f64>().sqrt()).collect()
 }
 
 #[test]
@@ -33,8 +31,7 @@ fn iteration_cap() {
         let mut options = Options::with_method(method);
         options.stop.max_iterations = 3;
         let mut x = rosenbrock_start(10);
-        let report =
-            minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+        let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
         assert_eq!(report.reason, StopReason::IterationCap);
         assert_eq!(report.iterations, 3);
         assert!(!report.reason.is_converged());
@@ -47,12 +44,8 @@ fn zero_iteration_cap_only_evaluates_the_start() {
     let mut options = Options::default();
     options.stop.max_iterations = 0;
     let mut x = rosenbrock_start(4);
-    let report =
-        minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
-    assert_eq!(
-        (report.reason, report.iterations, report.evaluations),
-        (StopReason::IterationCap, 0, 1)
-    );
+    let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+    assert_eq!((report.reason, report.iterations, report.evaluations), (StopReason::IterationCap, 0, 1));
     assert_eq!(x, rosenbrock_start(4));
     assert_eq!(report.energy, report.initial_energy);
 }
@@ -65,13 +58,8 @@ fn max_force_uses_per_node_blocks() {
         options.stop.block_size = 3;
         options.stop.rel_energy_change = 0.0;
         let mut x = vec![5.0; 30];
-        let report =
-            minimize(&mut x, nodes, &options, &mut Workspace::new()).expect("solve failed");
-        assert_eq!(
-            report.reason,
-            StopReason::MaxForce,
-            "{method:?}: {report:?}"
-        );
+        let report = minimize(&mut x, nodes, &options, &mut Workspace::new()).expect("solve failed");
+        assert_eq!(report.reason, StopReason::MaxForce, "{method:?}: {report:?}");
         let mut g = vec![0.0; 30];
         nodes(&x, &mut g);
         let norms = block_norms(&g);
@@ -112,8 +100,7 @@ fn gradient_norm() {
         options.stop.gradient_norm = 1e-8;
         options.stop.rel_energy_change = 0.0;
         let mut x = vec![5.0; 30];
-        let report =
-            minimize(&mut x, nodes, &options, &mut Workspace::new()).expect("solve failed");
+        let report = minimize(&mut x, nodes, &options, &mut Workspace::new()).expect("solve failed");
         assert_eq!(report.reason, StopReason::GradientNorm);
         assert!(report.gradient_norm <= 1e-8);
     }
@@ -128,8 +115,7 @@ fn energy_change_matches_its_definition() {
             let mut options = Options::with_method(method);
             options.stop.rel_energy_change = rel;
             let mut x = rosenbrock_start(10);
-            let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new())
-                .expect("solve failed");
+            let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
             assert_eq!(report.reason, StopReason::EnergyChange, "{method:?} {rel}");
             let k = report.iterations;
             assert!(k >= 2);
@@ -141,9 +127,7 @@ fn energy_change_matches_its_definition() {
             };
             let before = energy_after(k - 1);
             assert_eq!(before.reason, StopReason::IterationCap);
-            let passes = |e: f64, e_prev: f64| {
-                (e - e_prev).abs() <= rel * e.abs().max(options.stop.energy_scale)
-            };
+            let passes = |e: f64, e_prev: f64| (e - e_prev).abs() <= rel * e.abs().max(options.stop.energy_scale);
             assert!(passes(report.energy, before.energy));
             let before2 = energy_after(k - 2);
             assert!(!passes(before.energy, before2.energy));
@@ -163,13 +147,7 @@ fn energy_scale_lets_zero_energy_problems_converge() {
             x.iter().map(|v| v * v).sum()
         };
         let mut x = vec![1.0, -2.0, 0.5];
-        let report = minimize(
-            &mut x,
-            f,
-            &Options::with_method(method),
-            &mut Workspace::new(),
-        )
-        .expect("solve failed");
+        let report = minimize(&mut x, f, &Options::with_method(method), &mut Workspace::new()).expect("solve failed");
         assert!(report.reason.is_converged(), "{report:?}");
         assert!(report.energy < 1e-12);
     }
@@ -181,8 +159,7 @@ fn already_converged_at_the_minimiser() {
         let mut options = Options::with_method(method);
         options.stop.gradient_norm = 1e-8;
         let mut x = vec![1.0; 10];
-        let report =
-            minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+        let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
         assert_eq!(report.reason, StopReason::AlreadyConverged);
         assert_eq!((report.iterations, report.evaluations), (0, 1));
         assert_eq!(x, vec![1.0; 10]);
@@ -190,8 +167,7 @@ fn already_converged_at_the_minimiser() {
         let mut options = Options::with_method(method);
         options.stop.max_force = 1e-3;
         let mut x = vec![1.0 + 1e-9; 9];
-        let report =
-            minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+        let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
         assert_eq!(report.reason, StopReason::AlreadyConverged);
         assert!(report.reason.is_converged());
     }
@@ -202,17 +178,12 @@ fn exactly_zero_gradient_is_already_converged_even_with_tests_disabled() {
     let mut options = Options::default();
     options.stop.rel_energy_change = 0.0;
     let mut x = vec![1.0; 4];
-    let report =
-        minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
+    let report = minimize(&mut x, rosenbrock, &options, &mut Workspace::new()).expect("solve failed");
     assert_eq!(report.reason, StopReason::AlreadyConverged);
     // Empty problem.
     let mut empty: Vec<f64> = Vec::new();
-    let report =
-        minimize(&mut empty, |_, _| 3.0, &options, &mut Workspace::new()).expect("solve failed");
-    assert_eq!(
-        (report.reason, report.energy),
-        (StopReason::AlreadyConverged, 3.0)
-    );
+    let report = minimize(&mut empty, |_, _| 3.0, &options, &mut Workspace::new()).expect("solve failed");
+    assert_eq!((report.reason, report.energy), (StopReason::AlreadyConverged, 3.0));
 }
 
 #[test]
@@ -258,11 +229,7 @@ fn non_finite_region_is_avoided_not_fatal() {
         options.stop.rel_energy_change = 0.0;
         let mut x = vec![0.0, -1.0, 0.5];
         let report = minimize(&mut x, f, &options, &mut Workspace::new()).expect("solve failed");
-        assert_eq!(
-            report.reason,
-            StopReason::GradientNorm,
-            "{method:?}: {report:?}"
-        );
+        assert_eq!(report.reason, StopReason::GradientNorm, "{method:?}: {report:?}");
         for v in &x {
             assert!((v - target).abs() < 1e-8, "{method:?}: {x:?}");
         }

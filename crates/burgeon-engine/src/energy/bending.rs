@@ -61,40 +61,19 @@ pub(crate) fn face_bend(fe: &FaceEdges) -> Option<FaceBend> {
         return None;
     }
     let inv = 1.0 / nlen;
-    Some(FaceBend {
-        nf,
-        nlen,
-        inv,
-        cot: [fe.d[0] * inv, fe.d[1] * inv, fe.d[2] * inv],
-    })
+    Some(FaceBend { nf, nlen, inv, cot: [fe.d[0] * inv, fe.d[1] * inv, fe.d[2] * inv] })
 }
 
 /// Forward kernel: the face's contributions to `S_v`, `N_v` and `A_v` of its three corners. Corner `i` puts
 /// `t_i = cot_i E_i` into `S_{i+1}` and `−t_i` into `S_{i+2}`.
 #[inline(always)]
 pub(crate) fn face_sums(fe: &FaceEdges, fb: &FaceBend) -> [VertexData; 3] {
-    let t = [
-        scale(fe.e[0], fb.cot[0]),
-        scale(fe.e[1], fb.cot[1]),
-        scale(fe.e[2], fb.cot[2]),
-    ];
+    let t = [scale(fe.e[0], fb.cot[0]), scale(fe.e[1], fb.cot[1]), scale(fe.e[2], fb.cot[2])];
     let area = super::mixed_areas_from(fb.cot, fe.sq, 0.5 * fb.nlen);
     [
-        VertexData {
-            s: sub(t[2], t[1]),
-            n: fb.nf,
-            a: area[0],
-        },
-        VertexData {
-            s: sub(t[0], t[2]),
-            n: fb.nf,
-            a: area[1],
-        },
-        VertexData {
-            s: sub(t[1], t[0]),
-            n: fb.nf,
-            a: area[2],
-        },
+        VertexData { s: sub(t[2], t[1]), n: fb.nf, a: area[0] },
+        VertexData { s: sub(t[0], t[2]), n: fb.nf, a: area[1] },
+        VertexData { s: sub(t[1], t[0]), n: fb.nf, a: area[2] },
     ]
 }
 
@@ -116,11 +95,7 @@ fn vertex_term(sum: &VertexData, excluded: bool, rest_curv: f64, rest_area: f64,
     let c = 2.0 * kb * rest_area * diff;
     let cq = c * q;
     let tangential = sub(sum.s, scale(nhat, s));
-    let adj = VertexData {
-        s: scale(nhat, cq),
-        n: scale(tangential, cq * inv_n),
-        a: -4.0 * cq * h,
-    };
+    let adj = VertexData { s: scale(nhat, cq), n: scale(tangential, cq * inv_n), a: -4.0 * cq * h };
     (kb * rest_area * diff * diff, adj)
 }
 
@@ -145,29 +120,36 @@ pub(crate) fn vertex_pass<const ADJ: bool>(model: &EnergyModel, acc: &mut [Verte
 }
 
 /// Backward kernel: pulls the corner adjoints `adj` back through the face's cotangent vectors, mixed areas and
-/// normal, adding the result into `eg` in edge form.
+/// normal, adding the result into `eg` (gradient with respect to `E_1`, `E_2`).
 ///
 /// Corner `i`'s cotangent-vector term gives `∂E/∂E_i += cot_i (gS_{i+1} − gS_{i+2})` and
 /// `∂E/∂cot_i += (gS_{i+1} − gS_{i+2})·E_i`. In a non-obtuse face edge `E_i` adds `sq_i cot_i / 8` to both of
 /// its end points' areas, so with `w_i = (gA_{i+1} + gA_{i+2})/8`: `∂E/∂sq_i += w_i cot_i`,
-/// `∂E/∂cot_i += w_i sq_i`; in an obtuse one the areas are fixed fractions of `|N_f|/2`. Finally
-/// `cot_i = d_i / |N_f|` and `N_f = E_1 × E_2`.
+/// `∂E/∂cot_i += w_i sq_i`; in an obtuse one the areas are fixed fractions of `|N_f|/2`. Then
+/// `cot_i = d_i / |N_f|`, and `N_f = E_1 × E_2` gives `∂E/∂E_1 += E_2 × ∂E/∂N_f`, `∂E/∂E_2 += ∂E/∂N_f × E_1`,
+/// where the part of `∂E/∂N_f` along `N_f` reduces by `E_2 × N_f = sq_2 E_1 + d_0 E_2`,
+/// `N_f × E_1 = d_0 E_1 + sq_1 E_2` to scalar coefficients.
 #[inline(always)]
 pub(crate) fn face_backprop(fe: &FaceEdges, fb: &FaceBend, adj: [&VertexData; 3], eg: &mut EdgeGrad) {
-    let mut gnf = [0.0; 3];
-    for a in adj {
-        axpy(&mut gnf, 1.0, a.n);
-    }
-    let mut gcot = [0.0; 3];
-    for i in 0..3 {
-        let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-        let ds = sub(adj[j].s, adj[k].s);
-        axpy(&mut eg.v[i], fb.cot[i], ds);
-        gcot[i] = dot(ds, fe.e[i]);
+    let mut gn = adj[0].n;
+    axpy(&mut gn, 1.0, adj[1].n);
+    axpy(&mut gn, 1.0, adj[2].n);
+    let ds = [sub(adj[1].s, adj[2].s), sub(adj[2].s, adj[0].s), sub(adj[0].s, adj[1].s)];
+    let mut gcot = [dot(ds[0], fe.e[0]), dot(ds[1], fe.e[1]), dot(ds[2], fe.e[2])];
+    // ∂E/∂E_0 = cot_0 ds_0 enters both ∂E/∂E_1 and ∂E/∂E_2 with a minus sign (E_0 = −E_1 − E_2).
+    let u0 = scale(ds[0], fb.cot[0]);
+    let mut v1 = cross(fe.e[2], gn);
+    axpy(&mut v1, fb.cot[1], ds[1]);
+    let mut v2 = cross(gn, fe.e[1]);
+    axpy(&mut v2, fb.cot[2], ds[2]);
+    for k in 0..3 {
+        eg.v[0][k] += v1[k] - u0[k];
+        eg.v[1][k] += v2[k] - u0[k];
     }
     // Coefficient of N_f in ∂E/∂N_f (apart from the normals' adjoints), times |N_f|²: the obtuse area
     // `A = |N_f|/2` gives `|N_f| gA/2`, and `cot_i = d_i/|N_f|` gives `−gcot_i cot_i`.
     let mut c = 0.0;
+    let mut g_sq = [0.0; 3];
     if fb.cot[0] < 0.0 || fb.cot[1] < 0.0 || fb.cot[2] < 0.0 {
         let mut gaf = 0.0;
         for i in 0..3 {
@@ -179,18 +161,19 @@ pub(crate) fn face_backprop(fe: &FaceEdges, fb: &FaceBend, adj: [&VertexData; 3]
             let (j, k) = ((i + 1) % 3, (i + 2) % 3);
             let w = 0.125 * (adj[j].a + adj[k].a);
             gcot[i] += w * fe.sq[i];
-            eg.sq[i] += w * fb.cot[i];
+            g_sq[i] = w * fb.cot[i];
         }
     }
+    let mut g_d = [0.0; 3];
     for i in 0..3 {
         c -= gcot[i] * fb.cot[i];
-        eg.d[i] += gcot[i] * fb.inv;
+        g_d[i] = gcot[i] * fb.inv;
     }
-    axpy(&mut gnf, c * fb.inv * fb.inv, fb.nf);
-    let d1 = cross(fe.e[2], gnf);
-    let d2 = cross(gnf, fe.e[1]);
-    axpy(&mut eg.v[1], 1.0, d1);
-    axpy(&mut eg.v[2], 1.0, d2);
+    eg.add_forms(g_sq, g_d);
+    let kn = c * fb.inv * fb.inv;
+    eg.a[0] += kn * fe.sq[2];
+    eg.a[1] += kn * fe.d[0];
+    eg.a[2] += kn * fe.sq[1];
 }
 
 /// Current mean curvature `H_v` (0 at boundary vertices) and mixed Voronoi area `A_v` of every vertex.
@@ -204,11 +187,7 @@ pub fn curvature_and_area(model: &EnergyModel, x: &[f64], acc: &mut Accumulators
         .zip(&model.topology.boundary[..n])
         .map(|(v, &b)| {
             let nn = dot(v.n, v.n).sqrt();
-            if b || !(v.a > 0.0) || !(nn > 0.0) {
-                0.0
-            } else {
-                dot(v.s, v.n) / (nn * 4.0 * v.a)
-            }
+            if b || !(v.a > 0.0) || !(nn > 0.0) { 0.0 } else { dot(v.s, v.n) / (nn * 4.0 * v.a) }
         })
         .collect();
     (h, acc.v.iter().map(|v| v.a).collect())

@@ -7,8 +7,7 @@
 //!
 //! Gradient: `P = ∂W/∂a = (λ tr ε / 2) ā⁻¹ + (μ/2)(ā⁻¹ a ā⁻¹ − ā⁻¹)`, then
 //! `∂W/∂e1 = 2(P11 e1 + P12 e2)`, `∂W/∂e2 = 2(P12 e1 + P22 e2)` and `∂W/∂x0 = −∂W/∂e1 − ∂W/∂e2`; the kernel
-//! returns it as `∂E/∂a` (`w P11`, `2 w P12`, `w P22`), which the assembler maps to the corners together with the
-//! bending term's edge gradients.
+//! returns it with respect to the edges, which the assembler maps to the corners together with the bending term's.
 
 use super::{EdgeGrad, EnergyModel, RestTriangle, dot, sub};
 
@@ -80,8 +79,7 @@ pub(crate) fn face_energy(rest: &RestTriangle, k: f64, lambda: f64, mu: f64, a: 
     rest.area * k * (0.5 * lambda * tr * tr + mu * tr2)
 }
 
-/// [`face_energy`] and its gradient with respect to the metric entries, added into `eg` in edge form
-/// (`a11 = sq_2`, `a12 = d_0`, `a22 = sq_1`): `∂E/∂a11 = w P11`, `∂E/∂a12 = 2 w P12`, `∂E/∂a22 = w P22`.
+/// [`face_energy`], adding its gradient with respect to the edges `E_1 = e2`, `E_2 = −e1` into `eg`.
 #[inline(always)]
 pub(crate) fn face_energy_grad(
     rest: &RestTriangle,
@@ -103,9 +101,11 @@ pub(crate) fn face_energy_grad(
     let p11 = c1 * inv[0] + c2 * (q11 - inv[0]);
     let p12 = c1 * inv[1] + c2 * (q12 - inv[1]);
     let p22 = c1 * inv[2] + c2 * (q22 - inv[2]);
-    eg.sq[2] += w * p11;
-    eg.d[0] += 2.0 * w * p12;
-    eg.sq[1] += w * p22;
+    // ∂E/∂e1 = 2w(P11 e1 + P12 e2), ∂E/∂e2 = 2w(P12 e1 + P22 e2), with e1 = −E_2 and e2 = E_1.
+    let s = 2.0 * w;
+    eg.a[0] += s * p22;
+    eg.a[1] -= s * p12;
+    eg.a[2] += s * p11;
     w * (0.5 * lambda * tr * tr + mu * tr2)
 }
 

@@ -63,14 +63,7 @@ impl Topology {
                 boundary[e[1] as usize] = true;
             }
         }
-        Self {
-            vertex_count,
-            edge_count: edges.len(),
-            faces: faces.to_vec(),
-            face_edges,
-            edges,
-            boundary,
-        }
+        Self { vertex_count, edge_count: edges.len(), faces: faces.to_vec(), face_edges, edges, boundary }
     }
 
     /// Current length of every edge at pose `x`.
@@ -83,7 +76,6 @@ impl Topology {
             })
             .collect()
     }
-
 }
 
 /// The reference state of §2: rest edge lengths `l̄_e` and rest mean curvatures `κ̄_v`.
@@ -98,15 +90,14 @@ pub struct RestState {
 /// Rest metric of one triangle laid out from its three rest lengths.
 ///
 /// With corners 0, 1, 2 and rest lengths `l̄01, l̄02, l̄12`: `ā11 = l̄01²`, `ā22 = l̄02²`,
-/// `ā12 = (l̄01² + l̄02² − l̄12²)/2`, rest area `Ā_t = ½ √det ā`. Stores `ā⁻¹` as `[inv11, inv12, inv22]`.
+/// `ā12 = (l̄01² + l̄02² − l̄12²)/2`, rest area `Ā_t = ½ √det ā`. Stores `ā⁻¹` as `[inv11, inv12, inv22]` and
+/// `Ā_t` only (32 bytes: the membrane pass streams one per face); the rest cotangents are [`RestTriangle::cot`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RestTriangle {
     /// `ā⁻¹` as `[inv11, inv12, inv22]`.
     pub metric_inv: [f64; 3],
     /// Rest area `Ā_t`.
     pub area: f64,
-    /// Rest-state cotangents of the three corners, `cot_i = (l̄ij² + l̄ik² − l̄jk²)/(4 Ā_t)`.
-    pub cot: [f64; 3],
 }
 
 impl RestTriangle {
@@ -122,24 +113,21 @@ impl RestTriangle {
         let det_raw = a11 * a22 - a12 * a12;
         let floor = 1e-12 * (a11 + a22) * (a11 + a22);
         let det = det_raw.max(floor).max(f64::MIN_POSITIVE);
-        let area = 0.5 * det.sqrt();
-        let sq = [l12 * l12, l02 * l02, l01 * l01];
-        let cot = [
-            (sq[1] + sq[2] - sq[0]) / (4.0 * area),
-            (sq[0] + sq[2] - sq[1]) / (4.0 * area),
-            (sq[0] + sq[1] - sq[2]) / (4.0 * area),
-        ];
-        Self {
-            metric_inv: [a22 / det, -a12 / det, a11 / det],
-            area,
-            cot,
-        }
+        Self { metric_inv: [a22 / det, -a12 / det, a11 / det], area: 0.5 * det.sqrt() }
+    }
+
+    /// Rest-state cotangents of the three corners for the rest lengths `l` it was laid out from,
+    /// `cot_i = (l̄ij² + l̄ik² − l̄jk²)/(4 Ā_t)`.
+    pub fn cot(&self, l: [f64; 3]) -> [f64; 3] {
+        let sq = [l[0] * l[0], l[1] * l[1], l[2] * l[2]];
+        let a4 = 4.0 * self.area;
+        [(sq[1] + sq[2] - sq[0]) / a4, (sq[0] + sq[2] - sq[1]) / a4, (sq[0] + sq[1] - sq[2]) / a4]
     }
 
     /// Mixed Voronoi areas (Meyer et al. 2003) of the three corners in the rest layout.
     pub fn mixed_areas(&self, l: [f64; 3]) -> [f64; 3] {
         let sq = [l[0] * l[0], l[1] * l[1], l[2] * l[2]];
-        mixed_areas_from(self.cot, sq, self.area)
+        mixed_areas_from(self.cot(l), sq, self.area)
     }
 }
 
@@ -213,12 +201,7 @@ pub struct EnergyModel {
 impl EnergyModel {
     /// Builds the model from connectivity and reference state (derived rest areas are computed here).
     pub fn new(topology: Topology, rest: &RestState, stiffness: Stiffness) -> Self {
-        let mut m = Self {
-            face_stiffness: vec![1.0; topology.faces.len()],
-            topology,
-            stiffness,
-            ..Self::default()
-        };
+        let mut m = Self { face_stiffness: vec![1.0; topology.faces.len()], topology, stiffness, ..Self::default() };
         m.update_rest(rest);
         m
     }
@@ -276,14 +259,10 @@ impl EnergyModel {
             }
         };
         let pressure = match &self.pressure {
-            Some(p) => p.energy(x, grad.as_deref_mut()),
+            Some(p) => p.energy(x, grad),
             None => 0.0,
         };
-        EnergyParts {
-            membrane,
-            bending,
-            pressure,
-        }
+        EnergyParts { membrane, bending, pressure }
     }
 
     /// The per-face membrane data, checked against the face count once so the face loops index it freely.
@@ -349,7 +328,7 @@ impl EnergyModel {
                 let a = [&adj[f[0] as usize], &adj[f[1] as usize], &adj[f[2] as usize]];
                 bending::face_backprop(&fe, &fb, a, &mut eg);
             }
-            let gp = eg.to_vertices(&fe);
+            let gp = eg.corner_grads(&fe);
             for k in 0..3 {
                 let g = &mut gs[f[k] as usize];
                 g[0] += gp[k][0];
@@ -414,28 +393,35 @@ pub(crate) fn face_edges(xs: &[[f64; 3]], f: &[u32; 3]) -> FaceEdges {
     }
 }
 
-/// Gradient of a face's energy in edge form: `v_i` is added to `∂E/∂E_i` directly, `sq_i` and `d_i` are
-/// `∂E/∂sq_i` and `∂E/∂d_i` of the quadratic forms of [`FaceEdges`].
+/// Gradient of a face's energy with respect to its two independent edges `E_1 = p2 − p0` and `E_2 = p0 − p1`
+/// (`E_0 = −E_1 − E_2`): `∂E/∂E_1 = v_1 + a11 E_1 + a12 E_2`, `∂E/∂E_2 = v_2 + a12 E_1 + a22 E_2`.
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct EdgeGrad {
-    pub(crate) v: [[f64; 3]; 3],
-    pub(crate) sq: [f64; 3],
-    pub(crate) d: [f64; 3],
+    pub(crate) v: [[f64; 3]; 2],
+    /// `[a11, a12, a22]`.
+    pub(crate) a: [f64; 3],
 }
 
 impl EdgeGrad {
-    /// `∂E/∂p` of the three corners: `∂E/∂E_i = v_i + 2 sq_i E_i − d_{i+1} E_{i+2} − d_{i+2} E_{i+1}`, and
-    /// `E_i = p_{i+1} − p_{i+2}`.
+    /// Adds the gradient of a function of the quadratic forms of [`FaceEdges`], given `∂/∂sq_i` and `∂/∂d_i`
+    /// (with `sq_0 = |E_1 + E_2|²`, `d_1 = E_2·(E_1 + E_2)`, `d_2 = E_1·(E_1 + E_2)`, `d_0 = −E_1·E_2`).
     #[inline(always)]
-    pub(crate) fn to_vertices(&self, fe: &FaceEdges) -> [[f64; 3]; 3] {
-        let mut ge = self.v;
-        for i in 0..3 {
-            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-            axpy(&mut ge[i], 2.0 * self.sq[i], fe.e[i]);
-            axpy(&mut ge[i], -self.d[j], fe.e[k]);
-            axpy(&mut ge[i], -self.d[k], fe.e[j]);
-        }
-        [sub(ge[2], ge[1]), sub(ge[0], ge[2]), sub(ge[1], ge[0])]
+    pub(crate) fn add_forms(&mut self, g_sq: [f64; 3], g_d: [f64; 3]) {
+        self.a[0] += 2.0 * (g_sq[0] + g_d[2] + g_sq[1]);
+        self.a[1] += 2.0 * g_sq[0] + g_d[1] + g_d[2] - g_d[0];
+        self.a[2] += 2.0 * (g_sq[0] + g_d[1] + g_sq[2]);
+    }
+
+    /// `∂E/∂p` of the three corners: `∂E/∂p0 = ∂E/∂E_2 − ∂E/∂E_1`, `∂E/∂p1 = −∂E/∂E_2`, `∂E/∂p2 = ∂E/∂E_1`.
+    #[inline(always)]
+    pub(crate) fn corner_grads(&self, fe: &FaceEdges) -> [[f64; 3]; 3] {
+        let mut g1 = self.v[0];
+        axpy(&mut g1, self.a[0], fe.e[1]);
+        axpy(&mut g1, self.a[1], fe.e[2]);
+        let mut g2 = self.v[1];
+        axpy(&mut g2, self.a[1], fe.e[1]);
+        axpy(&mut g2, self.a[2], fe.e[2]);
+        [sub(g2, g1), scale(g2, -1.0), g1]
     }
 }
 
@@ -457,11 +443,7 @@ pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 #[inline(always)]
 pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 #[inline(always)]
@@ -474,4 +456,81 @@ pub(crate) fn axpy(y: &mut [f64; 3], s: f64, a: [f64; 3]) {
     y[0] += s * a[0];
     y[1] += s * a[1];
     y[2] += s * a[2];
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stressed open patch: an `n × n` grid of jittered, lifted vertices (obtuse triangles, a boundary and
+    /// curvature), rest lengths off by up to ±15 %, non-zero rest curvatures and varied face stiffness.
+    fn stressed_patch(n: u32) -> (EnergyModel, Vec<f64>) {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut x = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let (u, v) = (i as f64 + 0.7 * rnd(), j as f64 + 0.7 * rnd());
+                x.extend([u, 0.3 * (0.5 * u).sin() * (0.4 * v).cos() + 0.1 * rnd(), v]);
+            }
+        }
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        let mut faces = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                faces.push([id(i, j), id(i, j + 1), id(i + 1, j)]);
+                faces.push([id(i + 1, j), id(i, j + 1), id(i + 1, j + 1)]);
+            }
+        }
+        let topo = Topology::from_faces(x.len() / 3, &faces);
+        let rest = RestState {
+            rest_len: topo.edge_lengths(&x).into_iter().map(|l| l * (1.0 + 0.3 * rnd())).collect(),
+            rest_curv: (0..topo.vertex_count).map(|_| rnd()).collect(),
+        };
+        let stiffness = Stiffness { lambda: 0.8, mu: 1.3, k_bend: 0.07 };
+        let mut m = EnergyModel::new(topo, &rest, stiffness);
+        for k in &mut m.face_stiffness {
+            *k = 1.0 + rnd();
+        }
+        (m, x)
+    }
+
+    #[test]
+    fn fused_evaluate_equals_the_sum_of_the_terms() {
+        let (m, x) = stressed_patch(6);
+        let obtuse = m.topology.faces.iter().any(|f| {
+            let fe = face_edges(x.as_chunks::<3>().0, f);
+            fe.d.iter().any(|&d| d < 0.0)
+        });
+        assert!(obtuse && m.topology.boundary.iter().any(|&b| b) && m.topology.boundary.iter().any(|&b| !b));
+        let mut scratch = Scratch::default();
+        let mut g = vec![f64::NAN; x.len()];
+        let e = m.evaluate(&x, Some(&mut g), &mut scratch);
+        let e_only = m.evaluate(&x, None, &mut scratch);
+
+        let mut g_sep = vec![0.0; x.len()];
+        let mut acc = bending::Accumulators::default();
+        let mem = membrane::energy(&m, &x, Some(&mut g_sep));
+        let bend = bending::energy(&m, &x, Some(&mut g_sep), &mut acc);
+        assert_eq!(membrane::energy(&m, &x, None), mem);
+        assert_eq!(bending::energy(&m, &x, None, &mut acc), bend);
+
+        assert!(mem > 0.0 && bend > 0.0 && e.pressure == 0.0);
+        for (a, b, what) in [
+            (e.membrane, mem, "membrane"),
+            (e.bending, bend, "bending"),
+            (e_only.membrane, mem, "membrane (no gradient)"),
+            (e_only.bending, bend, "bending (no gradient)"),
+        ] {
+            assert!((a - b).abs() <= 1e-12 * b.abs(), "{what}: fused {a} vs terms {b}");
+        }
+        let scale = g_sep.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        assert!(scale > 0.0);
+        for (i, (a, b)) in g.iter().zip(&g_sep).enumerate() {
+            assert!((a - b).abs() <= 1e-12 * scale, "gradient {i}: fused {a} vs terms {b} (scale {scale})");
+        }
+    }
 }

@@ -12,7 +12,10 @@
 //! where `p ≥ 0` is the dimensionless strength, `s = ±1` the preferred side (`+1` along the outward normal),
 //! `n̂_v` the area-weighted vertex normal at `x̃`, and `tr S_t = 2(λ + μ) tr ε_t` the trace of the membrane stress
 //! (force per length, negative in compression) of triangle `t`, so `F_N` is a force. With `p = 0` (the default)
-//! the term vanishes. It is not a conservative elastic energy: it is not invariant under rigid motions and it
+//! the term vanishes. The mean of `F_N` over the vertices is subtracted, so the load has zero resultant: otherwise a
+//! free surface would slide along the net force at no elastic cost and the sub-step's energy would be unbounded
+//! below; compressed regions are pushed to the preferred side *relative to* the rest. It is not a conservative
+//! elastic energy: it is not invariant under rigid motions and it
 //! does not vanish at rest unless the surface is free of compression.
 
 use super::{EnergyModel, dot, load};
@@ -67,10 +70,22 @@ impl PressureLoad {
                 }
             }
         }
-        Self {
-            anchor: x.to_vec(),
-            force,
+        // A free surface could otherwise slide off along the net force with no elastic cost (the linear term
+        // would be unbounded below): remove the mean so the load has zero resultant.
+        if n > 0 {
+            let mut mean = [0.0; 3];
+            for f in force.chunks(3) {
+                for k in 0..3 {
+                    mean[k] += f[k] / n as f64;
+                }
+            }
+            for f in force.chunks_mut(3) {
+                for k in 0..3 {
+                    f[k] -= mean[k];
+                }
+            }
         }
+        Self { anchor: x.to_vec(), force }
     }
 
     /// `E_pressure = −Σ (x − x̃)·F_N`; adds the gradient `−F_N` into `grad` when given.

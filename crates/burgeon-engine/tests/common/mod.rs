@@ -49,24 +49,10 @@ pub fn grid(n: usize, jitter: f64, seed: u64) -> (Vec<f64>, Vec<[u32; 3]>) {
 
 /// A closed sphere: octahedron subdivided `s` times and projected to radius 1, outward faces.
 pub fn octasphere(s: u32) -> (Vec<f64>, Vec<[u32; 3]>) {
-    let mut pts: Vec<[f64; 3]> = vec![
-        [1.0, 0.0, 0.0],
-        [-1.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0],
-        [0.0, -1.0, 0.0],
-        [0.0, 0.0, 1.0],
-        [0.0, 0.0, -1.0],
-    ];
-    let mut faces: Vec<[u32; 3]> = vec![
-        [0, 2, 4],
-        [2, 1, 4],
-        [1, 3, 4],
-        [3, 0, 4],
-        [2, 0, 5],
-        [1, 2, 5],
-        [3, 1, 5],
-        [0, 3, 5],
-    ];
+    let mut pts: Vec<[f64; 3]> =
+        vec![[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]];
+    let mut faces: Vec<[u32; 3]> =
+        vec![[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
     for _ in 0..s {
         let mut mid = std::collections::HashMap::new();
         let mut nf = Vec::new();
@@ -105,7 +91,11 @@ pub fn stiffness() -> Stiffness {
 /// A model whose rest state equals pose `x` (lengths and curvature), so `x` is stress-free.
 pub fn rest_at(topo: &Topology, x: &[f64], stiff: Stiffness) -> EnergyModel {
     let rest_len = topo.edge_lengths(x);
-    let probe = EnergyModel::new(topo.clone(), &RestState { rest_len: rest_len.clone(), rest_curv: vec![0.0; topo.vertex_count] }, stiff);
+    let probe = EnergyModel::new(
+        topo.clone(),
+        &RestState { rest_len: rest_len.clone(), rest_curv: vec![0.0; topo.vertex_count] },
+        stiff,
+    );
     let mut acc = Default::default();
     let (h, _) = burgeon_engine::energy::bending::curvature_and_area(&probe, x, &mut acc);
     EnergyModel::new(topo.clone(), &RestState { rest_len, rest_curv: h }, stiff)

@@ -26,17 +26,11 @@ static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// # Errors
 /// [`IoError::Io`] naming `path` if the temporary file cannot be created,
 /// `write` fails, or flushing, syncing or renaming fails.
-pub fn write_atomic(
-    path: &Path,
-    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
-) -> Result<(), IoError> {
+pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> Result<(), IoError> {
     let io_error = |source| IoError::io(path, source);
-    let file_name = path.file_name().ok_or_else(|| {
-        io_error(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            "path does not name a file",
-        ))
-    })?;
+    let file_name = path
+        .file_name()
+        .ok_or_else(|| io_error(io::Error::new(io::ErrorKind::InvalidInput, "path does not name a file")))?;
     let dir = match path.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent,
         _ => Path::new("."),
@@ -46,9 +40,7 @@ pub fn write_atomic(
         let mut writer = BufWriter::new(file);
         write(&mut writer)?;
         writer.flush()?;
-        let file = writer
-            .into_inner()
-            .map_err(io::IntoInnerError::into_error)?;
+        let file = writer.into_inner().map_err(io::IntoInnerError::into_error)?;
         file.sync_all()?;
         drop(file);
         fs::rename(&temp.path, path)
@@ -90,11 +82,7 @@ fn create_temp(dir: &Path, file_name: &std::ffi::OsStr) -> io::Result<(TempFile,
     for _ in 0..16 {
         let mut name = OsString::from(".");
         name.push(file_name);
-        name.push(format!(
-            ".{}-{}.tmp",
-            std::process::id(),
-            TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
+        name.push(format!(".{}-{}.tmp", std::process::id(), TEMP_COUNTER.fetch_add(1, Ordering::Relaxed)));
         let path = dir.join(name);
         match OpenOptions::new().write(true).create_new(true).open(&path) {
             Ok(file) => return Ok((TempFile { path, armed: true }, file)),

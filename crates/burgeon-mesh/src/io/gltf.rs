@@ -53,23 +53,13 @@ const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 ///   or `normals` does not have one entry per vertex.
 /// * [`IoError::Unsupported`] if the file would exceed the 4 GiB GLB limit.
 /// * [`IoError::Io`] if writing fails.
-pub fn write_glb(
-    path: &Path,
-    positions: &[DVec3],
-    triangles: &[[u32; 3]],
-    normals: &[DVec3],
-) -> Result<(), IoError> {
+pub fn write_glb(path: &Path, positions: &[DVec3], triangles: &[[u32; 3]], normals: &[DVec3]) -> Result<(), IoError> {
     let bytes = glb_bytes(path, positions, triangles, normals)?;
     write_atomic(path, |w| w.write_all(&bytes))
 }
 
 /// The whole `.glb` file in memory.
-fn glb_bytes(
-    path: &Path,
-    positions: &[DVec3],
-    triangles: &[[u32; 3]],
-    normals: &[DVec3],
-) -> Result<Vec<u8>, IoError> {
+fn glb_bytes(path: &Path, positions: &[DVec3], triangles: &[[u32; 3]], normals: &[DVec3]) -> Result<Vec<u8>, IoError> {
     check_mesh(path, positions, triangles, true)?;
     let normals = unit_normals(path, positions, triangles, normals)?;
     let too_large = || IoError::unsupported(path, "mesh is too large for a GLB file (4 GiB)");

@@ -108,32 +108,19 @@ impl IoError {
     }
 
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        IoError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        IoError::Io { path: path.to_path_buf(), source }
     }
 
     pub(crate) fn parse(path: &Path, line: Option<usize>, message: impl Into<String>) -> Self {
-        IoError::Parse {
-            path: path.to_path_buf(),
-            line,
-            message: message.into(),
-        }
+        IoError::Parse { path: path.to_path_buf(), line, message: message.into() }
     }
 
     pub(crate) fn unsupported(path: &Path, message: impl Into<String>) -> Self {
-        IoError::Unsupported {
-            path: path.to_path_buf(),
-            message: message.into(),
-        }
+        IoError::Unsupported { path: path.to_path_buf(), message: message.into() }
     }
 
     pub(crate) fn degenerate(path: &Path, message: impl Into<String>) -> Self {
-        IoError::Degenerate {
-            path: path.to_path_buf(),
-            message: message.into(),
-        }
+        IoError::Degenerate { path: path.to_path_buf(), message: message.into() }
     }
 }
 
@@ -157,10 +144,7 @@ pub struct TriangleSoup {
 impl TriangleSoup {
     /// The values of the per-vertex property called `name`, if the file had one.
     pub fn property(&self, name: &str) -> Option<&[f64]> {
-        self.vertex_properties
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, values)| values.as_slice())
+        self.vertex_properties.iter().find(|(n, _)| n == name).map(|(_, values)| values.as_slice())
     }
 
     /// Drops vertices that no triangle uses, renumbering the triangles and
@@ -219,10 +203,7 @@ fn retain_marked<T>(values: &mut Vec<T>, new_index: &[u32]) {
 /// [`IoError::Unsupported`] for any other extension (or none); otherwise
 /// whatever the chosen reader returns.
 pub fn read_mesh_file(path: &Path) -> Result<TriangleSoup, IoError> {
-    let extension = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+    let extension = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match extension.as_deref() {
         Some("obj") => read_obj(path),
         Some("ply") => read_ply(path),
@@ -230,10 +211,7 @@ pub fn read_mesh_file(path: &Path) -> Result<TriangleSoup, IoError> {
             path,
             format!("unsupported mesh file extension '.{other}' (expected .obj or .ply)"),
         )),
-        None => Err(IoError::unsupported(
-            path,
-            "mesh file has no extension (expected .obj or .ply)",
-        )),
+        None => Err(IoError::unsupported(path, "mesh file has no extension (expected .obj or .ply)")),
     }
 }
 
@@ -257,45 +235,26 @@ pub(crate) fn check_mesh(
     if u32::try_from(positions.len()).is_err() {
         return Err(IoError::unsupported(
             path,
-            format!(
-                "{} vertices are more than 32-bit indices can address",
-                positions.len()
-            ),
+            format!("{} vertices are more than 32-bit indices can address", positions.len()),
         ));
     }
     for (i, p) in positions.iter().enumerate() {
-        let fits = if as_f32 {
-            p.as_vec3().is_finite()
-        } else {
-            p.is_finite()
-        };
+        let fits = if as_f32 { p.as_vec3().is_finite() } else { p.is_finite() };
         if !fits {
-            let what = if p.is_finite() {
-                "a coordinate too large for 32-bit floats"
-            } else {
-                "a non-finite coordinate"
-            };
-            return Err(IoError::degenerate(
-                path,
-                format!("vertex {i} has {what}: {p}"),
-            ));
+            let what =
+                if p.is_finite() { "a coordinate too large for 32-bit floats" } else { "a non-finite coordinate" };
+            return Err(IoError::degenerate(path, format!("vertex {i} has {what}: {p}")));
         }
     }
     for (i, t) in triangles.iter().enumerate() {
         if let Some(&v) = t.iter().find(|&&v| v as usize >= positions.len()) {
             return Err(IoError::degenerate(
                 path,
-                format!(
-                    "triangle {i} refers to vertex {v} but only {} vertices were given",
-                    positions.len()
-                ),
+                format!("triangle {i} refers to vertex {v} but only {} vertices were given", positions.len()),
             ));
         }
         if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-            return Err(IoError::degenerate(
-                path,
-                format!("triangle {i} repeats a vertex: {t:?}"),
-            ));
+            return Err(IoError::degenerate(path, format!("triangle {i} repeats a vertex: {t:?}")));
         }
     }
     Ok(())
@@ -313,11 +272,7 @@ pub(crate) fn unit_normals(
     if normals.len() != positions.len() {
         return Err(IoError::degenerate(
             path,
-            format!(
-                "{} normals given for {} vertices",
-                normals.len(),
-                positions.len()
-            ),
+            format!("{} normals given for {} vertices", normals.len(), positions.len()),
         ));
     }
     let mut repaired: Option<Vec<DVec3>> = None;

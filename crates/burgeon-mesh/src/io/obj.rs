@@ -70,21 +70,14 @@ fn parse_obj(path: &Path, text: &str) -> Result<TriangleSoup, IoError> {
                         ));
                     };
                     *slot = token.parse().map_err(|_| {
-                        IoError::parse(
-                            path,
-                            Some(line),
-                            format!("vertex coordinate '{token}' is not a number"),
-                        )
+                        IoError::parse(path, Some(line), format!("vertex coordinate '{token}' is not a number"))
                     })?;
                 }
                 let p = DVec3::from_array(coordinates);
                 if !p.is_finite() {
                     return Err(IoError::degenerate(
                         path,
-                        format!(
-                            "line {line}: vertex {} has a non-finite coordinate ({p})",
-                            positions.len() + 1
-                        ),
+                        format!("line {line}: vertex {} has a non-finite coordinate ({p})", positions.len() + 1),
                     ));
                 }
                 positions.push(p);
@@ -122,61 +115,35 @@ fn parse_obj(path: &Path, text: &str) -> Result<TriangleSoup, IoError> {
             return Err(IoError::parse(
                 path,
                 Some(face.line),
-                format!(
-                    "face refers to vertex {} but only {} vertices are defined",
-                    u64::from(v) + 1,
-                    positions.len()
-                ),
+                format!("face refers to vertex {} but only {} vertices are defined", u64::from(v) + 1, positions.len()),
             ));
         }
         triangulate(&positions, polygon, &mut triangles).map_err(|e| {
             let line = face.line;
             match e {
-                PolygonError::TooFewVertices { .. } => IoError::degenerate(
-                    path,
-                    format!("line {line}: face has fewer than 3 distinct vertices"),
-                ),
+                PolygonError::TooFewVertices { .. } => {
+                    IoError::degenerate(path, format!("line {line}: face has fewer than 3 distinct vertices"))
+                }
                 PolygonError::RepeatedVertex(v) => IoError::degenerate(
                     path,
-                    format!(
-                        "line {line}: face visits vertex {} more than once",
-                        u64::from(v) + 1
-                    ),
+                    format!("line {line}: face visits vertex {} more than once", u64::from(v) + 1),
                 ),
                 other => IoError::degenerate(path, format!("line {line}: face: {other}")),
             }
         })?;
     }
-    Ok(TriangleSoup {
-        positions,
-        triangles,
-        vertex_properties: Vec::new(),
-    })
+    Ok(TriangleSoup { positions, triangles, vertex_properties: Vec::new() })
 }
 
 /// Turns the vertex part of one face token into a 0-based index. Negative
 /// indices count back from the last vertex defined so far (`-1` is it).
-fn parse_face_index(
-    path: &Path,
-    line: usize,
-    token: &str,
-    vertex_part: &str,
-    defined: usize,
-) -> Result<u32, IoError> {
+fn parse_face_index(path: &Path, line: usize, token: &str, vertex_part: &str, defined: usize) -> Result<u32, IoError> {
     let index: i64 = vertex_part.parse().map_err(|_| {
-        IoError::parse(
-            path,
-            Some(line),
-            format!("face vertex '{token}' does not start with a vertex index"),
-        )
+        IoError::parse(path, Some(line), format!("face vertex '{token}' does not start with a vertex index"))
     })?;
     let resolved = match index {
         0 => {
-            return Err(IoError::parse(
-                path,
-                Some(line),
-                "face refers to vertex 0, but OBJ vertex numbers start at 1",
-            ));
+            return Err(IoError::parse(path, Some(line), "face refers to vertex 0, but OBJ vertex numbers start at 1"));
         }
         i if i > 0 => i - 1,
         i => i64::try_from(defined).unwrap_or(i64::MAX).saturating_add(i),
@@ -185,9 +152,7 @@ fn parse_face_index(
         return Err(IoError::parse(
             path,
             Some(line),
-            format!(
-                "face refers to vertex {index} (relative) but only {defined} vertices are defined before it"
-            ),
+            format!("face refers to vertex {index} (relative) but only {defined} vertices are defined before it"),
         ));
     }
     u32::try_from(resolved).map_err(|_| {
@@ -220,17 +185,10 @@ pub fn write_obj(
     normals: Option<&[DVec3]>,
 ) -> Result<(), IoError> {
     check_mesh(path, positions, triangles, false)?;
-    let normals = normals
-        .map(|n| unit_normals(path, positions, triangles, n))
-        .transpose()?;
+    let normals = normals.map(|n| unit_normals(path, positions, triangles, n)).transpose()?;
     write_atomic(path, |w| {
         writeln!(w, "# {}", generator())?;
-        writeln!(
-            w,
-            "# {} vertices, {} triangles",
-            positions.len(),
-            triangles.len()
-        )?;
+        writeln!(w, "# {} vertices, {} triangles", positions.len(), triangles.len())?;
         for p in positions {
             writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
         }

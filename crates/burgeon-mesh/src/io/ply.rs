@@ -6,9 +6,7 @@ use std::path::Path;
 
 use glam::DVec3;
 use ply_rs_bw::parser::{ParseError, Parser, Reader};
-use ply_rs_bw::ply::{
-    ElementDef, Encoding, Header, PropertyAccess, PropertyAccessResult, PropertyType, ScalarType,
-};
+use ply_rs_bw::ply::{ElementDef, Encoding, Header, PropertyAccess, PropertyAccessResult, PropertyType, ScalarType};
 
 use super::triangulate::{PolygonError, triangulate};
 use super::{IoError, TriangleSoup, check_mesh, generator, write_atomic};
@@ -39,9 +37,7 @@ const FACE_LIST_NAMES: [&str; 2] = ["vertex_indices", "vertex_index"];
 pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
     let file = File::open(path).map_err(|e| IoError::io(path, e))?;
     let mut reader = Reader::new(BufReader::new(file));
-    let header = Parser::<Skip>::new()
-        .read_header(&mut reader)
-        .map_err(|e| ply_error(path, &e, true))?;
+    let header = Parser::<Skip>::new().read_header(&mut reader).map_err(|e| ply_error(path, &e, true))?;
     let ascii = header.encoding == Encoding::Ascii;
     // Where the payload starts: in ASCII each element instance is one line.
     let first_payload_line = reader.line();
@@ -61,11 +57,7 @@ pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
                 ));
             }
             None => {
-                return Err(IoError::parse(
-                    path,
-                    None,
-                    format!("vertex element has no '{axis}' property"),
-                ));
+                return Err(IoError::parse(path, None, format!("vertex element has no '{axis}' property")));
             }
         }
     }
@@ -102,9 +94,7 @@ pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
         line = line.saturating_add(def.count);
     }
     let line_of = |first: usize, i: usize| ascii.then(|| first.saturating_add(i));
-    let at = |first: usize, i: usize| {
-        line_of(first, i).map_or_else(String::new, |l| format!("line {l}: "))
-    };
+    let at = |first: usize, i: usize| line_of(first, i).map_or_else(String::new, |l| format!("line {l}: "));
 
     let mut positions = Vec::with_capacity(vertices.len());
     let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(vertices.len()); extra_names.len()];
@@ -113,10 +103,7 @@ pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
         if !p.is_finite() {
             return Err(IoError::degenerate(
                 path,
-                format!(
-                    "{}vertex {i} has a non-finite coordinate ({p})",
-                    at(vertex_line, i)
-                ),
+                format!("{}vertex {i} has a non-finite coordinate ({p})", at(vertex_line, i)),
             ));
         }
         positions.push(p);
@@ -137,18 +124,14 @@ pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
                     return Err(IoError::parse(
                         path,
                         line_of(face_line, f),
-                        format!(
-                            "face {f} refers to vertex {v} but only {count} vertices are defined"
-                        ),
+                        format!("face {f} refers to vertex {v} but only {count} vertices are defined"),
                     ));
                 }
             }
         }
         triangulate(&positions, &polygon, &mut triangles).map_err(|e| {
             let message = match e {
-                PolygonError::TooFewVertices { .. } => {
-                    "has fewer than 3 distinct vertices".to_string()
-                }
+                PolygonError::TooFewVertices { .. } => "has fewer than 3 distinct vertices".to_string(),
                 PolygonError::RepeatedVertex(v) => format!("visits vertex {v} more than once"),
                 other => other.to_string(),
             };
@@ -156,11 +139,7 @@ pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
         })?;
     }
 
-    Ok(TriangleSoup {
-        positions,
-        triangles,
-        vertex_properties: extra_names.into_iter().zip(columns).collect(),
-    })
+    Ok(TriangleSoup { positions, triangles, vertex_properties: extra_names.into_iter().zip(columns).collect() })
 }
 
 fn is_axis(name: &str) -> bool {
@@ -169,25 +148,11 @@ fn is_axis(name: &str) -> bool {
 
 /// Checks that the face element has an integer `vertex_indices` list.
 fn check_face_list(path: &Path, face_def: &ElementDef) -> Result<(), IoError> {
-    let list = FACE_LIST_NAMES
-        .iter()
-        .find_map(|name| face_def.properties.get(*name));
+    let list = FACE_LIST_NAMES.iter().find_map(|name| face_def.properties.get(*name));
     match list.map(|p| &p.data_type) {
-        Some(PropertyType::List(_, item))
-            if !matches!(item, ScalarType::Float | ScalarType::Double) =>
-        {
-            Ok(())
-        }
-        Some(_) => Err(IoError::parse(
-            path,
-            None,
-            "face property 'vertex_indices' must be a list of integers",
-        )),
-        None => Err(IoError::parse(
-            path,
-            None,
-            "face element has no 'vertex_indices' (or 'vertex_index') list",
-        )),
+        Some(PropertyType::List(_, item)) if !matches!(item, ScalarType::Float | ScalarType::Double) => Ok(()),
+        Some(_) => Err(IoError::parse(path, None, "face property 'vertex_indices' must be a list of integers")),
+        None => Err(IoError::parse(path, None, "face element has no 'vertex_indices' (or 'vertex_index') list")),
     }
 }
 
@@ -206,10 +171,7 @@ fn ply_error(path: &Path, e: &ParseError, lines_meaningful: bool) -> IoError {
     // Display is "Line N: message" when there is a line; keep only the message,
     // flattened onto one line.
     let message = match e.line() {
-        Some(n) => text
-            .strip_prefix(&format!("Line {n}: "))
-            .unwrap_or(&text)
-            .to_string(),
+        Some(n) => text.strip_prefix(&format!("Line {n}: ")).unwrap_or(&text).to_string(),
         None => text,
     };
     let message = message.replace("\n'", "'");
@@ -327,9 +289,7 @@ impl PropertyAccess for Skip {
 /// Whether `name` is a valid PLY property identifier: `[A-Za-z_][A-Za-z0-9_]*`.
 fn is_identifier(name: &str) -> bool {
     let mut chars = name.chars();
-    chars
-        .next()
-        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+    chars.next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
@@ -361,19 +321,14 @@ pub fn write_ply(
     if i32::try_from(positions.len()).is_err() {
         return Err(IoError::unsupported(
             path,
-            format!(
-                "{} vertices are more than PLY 'int' indices can address",
-                positions.len()
-            ),
+            format!("{} vertices are more than PLY 'int' indices can address", positions.len()),
         ));
     }
     for (k, (name, values)) in vertex_properties.iter().enumerate() {
         if !is_identifier(name) {
             return Err(IoError::unsupported(
                 path,
-                format!(
-                    "'{name}' is not a valid PLY property name (expected [A-Za-z_][A-Za-z0-9_]*)"
-                ),
+                format!("'{name}' is not a valid PLY property name (expected [A-Za-z_][A-Za-z0-9_]*)"),
             ));
         }
         if is_axis(name) || vertex_properties[..k].iter().any(|(n, _)| n == name) {
@@ -385,11 +340,7 @@ pub fn write_ply(
         if values.len() != positions.len() {
             return Err(IoError::degenerate(
                 path,
-                format!(
-                    "vertex property '{name}' has {} values for {} vertices",
-                    values.len(),
-                    positions.len()
-                ),
+                format!("vertex property '{name}' has {} values for {} vertices", values.len(), positions.len()),
             ));
         }
     }

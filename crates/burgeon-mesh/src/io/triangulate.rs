@@ -20,10 +20,9 @@ pub(crate) enum PolygonError {
 impl fmt::Display for PolygonError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            PolygonError::OutOfRange { index, count } => write!(
-                f,
-                "polygon refers to vertex {index} but only {count} vertices are defined"
-            ),
+            PolygonError::OutOfRange { index, count } => {
+                write!(f, "polygon refers to vertex {index} but only {count} vertices are defined")
+            }
             PolygonError::TooFewVertices { distinct } => {
                 write!(f, "polygon has fewer than 3 distinct vertices ({distinct})")
             }
@@ -54,25 +53,14 @@ impl fmt::Display for PolygonError {
 /// # Errors
 /// A message when an index is out of range, the polygon has fewer than 3
 /// distinct vertices, it visits a vertex twice, or a position is not finite.
-pub fn triangulate_polygon(
-    positions: &[DVec3],
-    polygon: &[u32],
-    out: &mut Vec<[u32; 3]>,
-) -> Result<(), String> {
+pub fn triangulate_polygon(positions: &[DVec3], polygon: &[u32], out: &mut Vec<[u32; 3]>) -> Result<(), String> {
     triangulate(positions, polygon, out).map_err(|e| e.to_string())
 }
 
 /// [`triangulate_polygon`] with a typed error, for the readers.
-pub(crate) fn triangulate(
-    positions: &[DVec3],
-    polygon: &[u32],
-    out: &mut Vec<[u32; 3]>,
-) -> Result<(), PolygonError> {
+pub(crate) fn triangulate(positions: &[DVec3], polygon: &[u32], out: &mut Vec<[u32; 3]>) -> Result<(), PolygonError> {
     if let Some(&index) = polygon.iter().find(|&&i| i as usize >= positions.len()) {
-        return Err(PolygonError::OutOfRange {
-            index,
-            count: positions.len(),
-        });
+        return Err(PolygonError::OutOfRange { index, count: positions.len() });
     }
     // Drop consecutive repeats, cyclically: `1 2 2 3` and `1 2 3 1` are triangles.
     let mut poly: Vec<u32> = Vec::with_capacity(polygon.len());
@@ -89,9 +77,7 @@ pub(crate) fn triangulate(
     let repeated = sorted.windows(2).find(|w| w[0] == w[1]).map(|w| w[0]);
     sorted.dedup();
     if sorted.len() < 3 {
-        return Err(PolygonError::TooFewVertices {
-            distinct: sorted.len(),
-        });
+        return Err(PolygonError::TooFewVertices { distinct: sorted.len() });
     }
     if let Some(v) = repeated {
         return Err(PolygonError::RepeatedVertex(v));
@@ -174,13 +160,7 @@ fn ear_clip(poly: &[u32], flat: &[DVec2], out: &mut Vec<[u32; 3]>) {
     let mut ring: Vec<usize> = (0..poly.len()).collect();
     while ring.len() > 3 {
         let n = ring.len();
-        let corner = |k: usize| {
-            (
-                flat[ring[(k + n - 1) % n]],
-                flat[ring[k]],
-                flat[ring[(k + 1) % n]],
-            )
-        };
+        let corner = |k: usize| (flat[ring[(k + n - 1) % n]], flat[ring[k]], flat[ring[(k + 1) % n]]);
         // A vertex is convex when it turns left by more than rounding noise.
         let convex: Vec<bool> = (0..n)
             .map(|k| {
@@ -206,11 +186,7 @@ fn ear_clip(poly: &[u32], flat: &[DVec2], out: &mut Vec<[u32; 3]>) {
             }
             // Only a non-convex vertex can lie inside an ear of a simple polygon.
             let blocked = (0..n).any(|j| {
-                !convex[j]
-                    && j != k
-                    && j != (k + n - 1) % n
-                    && j != (k + 1) % n
-                    && in_triangle(flat[ring[j]], a, b, c)
+                !convex[j] && j != k && j != (k + n - 1) % n && j != (k + 1) % n && in_triangle(flat[ring[j]], a, b, c)
             });
             if !blocked && best_ear.is_none_or(|(_, bq)| q > bq) {
                 best_ear = Some((k, q));
@@ -221,11 +197,7 @@ fn ear_clip(poly: &[u32], flat: &[DVec2], out: &mut Vec<[u32; 3]>) {
         let Some((k, _)) = best_ear.or(best_convex).or(best_any) else {
             break;
         };
-        out.push([
-            poly[ring[(k + n - 1) % n]],
-            poly[ring[k]],
-            poly[ring[(k + 1) % n]],
-        ]);
+        out.push([poly[ring[(k + n - 1) % n]], poly[ring[k]], poly[ring[(k + 1) % n]]]);
         ring.remove(k);
     }
     if let [a, b, c] = ring[..] {

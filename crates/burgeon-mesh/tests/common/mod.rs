@@ -8,10 +8,7 @@ pub struct Lcg(pub u64);
 
 impl Lcg {
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         self.0 >> 11
     }
     /// Uniform in `0..n` (n > 0).
@@ -35,9 +32,7 @@ impl Lcg {
 
 /// Number of boundary vertices.
 pub fn boundary_vertex_count(mesh: &Mesh) -> usize {
-    mesh.vertices()
-        .filter(|&v| mesh.is_boundary_vertex(v))
-        .count()
+    mesh.vertices().filter(|&v| mesh.is_boundary_vertex(v)).count()
 }
 
 /// Minimum and maximum edge length.

@@ -12,10 +12,7 @@ pub struct Lcg(pub u64);
 impl Lcg {
     /// Uniform in [0, 1).
     pub fn next_f64(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
+        self.0 = self.0.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 
@@ -41,9 +38,7 @@ pub fn rosenbrock(x: &[f64], g: &mut [f64]) -> f64 {
 
 /// Standard Rosenbrock start generalised to n dimensions: (−1.2, 1, −1.2, 1, …).
 pub fn rosenbrock_start(n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|i| if i % 2 == 0 { -1.2 } else { 1.0 })
-        .collect()
+    (0..n).map(|i| if i % 2 == 0 { -1.2 } else { 1.0 }).collect()
 }
 
 /// Quadratic ½ (x − c)ᵀ A (x − c) given by a dense row-major SPD matrix.
@@ -121,21 +116,14 @@ impl Quadratic {
 
     /// max_i |x_i − c_i| / max_i |c_i|.
     pub fn relative_error(&self, x: &[f64]) -> f64 {
-        let err = x
-            .iter()
-            .zip(&self.c)
-            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let err = x.iter().zip(&self.c).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
         let scale = self.c.iter().fold(0.0_f64, |m, b| m.max(b.abs()));
         err / scale
     }
 }
 
 fn eigenvalue(i: usize, n: usize, condition: f64) -> f64 {
-    if n == 1 {
-        1.0
-    } else {
-        condition.powf(i as f64 / (n - 1) as f64)
-    }
+    if n == 1 { 1.0 } else { condition.powf(i as f64 / (n - 1) as f64) }
 }
 
 /// Defaults for `method` with a gradient-norm tolerance and the energy test
