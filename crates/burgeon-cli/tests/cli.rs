@@ -247,3 +247,17 @@ fn existing_outputs_are_replaced_whole() {
     let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.join("final.obj").to_str().expect("utf8")]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn every_bundled_example_validates() {
+    let mut n = 0;
+    for e in std::fs::read_dir(root().join("examples")).expect("examples") {
+        let p = e.expect("entry").path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            let o = run(&["validate", p.to_str().expect("utf8")]);
+            assert!(o.status.success(), "{}: {}", p.display(), stderr(&o));
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "expected the bundled examples, found {n}");
+}

@@ -371,7 +371,7 @@ impl Scene {
             let start = e.span().map(|s| s.start);
             let line = start.map(|s| line_of(text, s));
             let mut message = e.message().trim().to_string();
-            let key = key_in_message(&message).or_else(|| start.and_then(|s| key_at(text, s))).unwrap_or_default();
+            let key = start.and_then(|s| key_at(text, s)).or_else(|| key_in_message(&message)).unwrap_or_default();
             if !key.is_empty() && !message.contains(&format!("`{key}`")) {
                 message = format!("{key}: {message}");
             }

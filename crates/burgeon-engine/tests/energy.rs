@@ -20,6 +20,19 @@ fn suite() -> Vec<(&'static str, Topology, Vec<f64>)> {
     let (mut x, f) = octasphere(2);
     jitter(&mut x, 0.04, 5);
     out.push(("noisy sphere", Topology::from_faces(x.len() / 3, &f), x));
+    // The built-in shapes, through the half-edge mesh's own connectivity.
+    let shapes = [
+        ("icosphere", burgeon_mesh::shapes::icosphere(1.3, 2)),
+        ("disk", burgeon_mesh::shapes::disk(0.8, 4)),
+        ("cylinder", burgeon_mesh::shapes::cylinder(0.5, 1.2, 12, 5)),
+        ("triangle", burgeon_mesh::shapes::triangle(1.0, 5)),
+    ];
+    for (k, (name, mesh)) in shapes.into_iter().enumerate() {
+        let mesh = mesh.expect("shape");
+        let mut x: Vec<f64> = mesh.positions()[..mesh.vertex_count()].iter().flat_map(|p| p.to_array()).collect();
+        jitter(&mut x, 0.02, 100 + k as u64);
+        out.push((name, Topology::from_mesh(&mesh), x));
+    }
     out
 }
 

@@ -1,0 +1,74 @@
+//! Scene format: the README's reference scene parses, and errors name the key and the line.
+
+use std::path::Path;
+
+use burgeon_engine::Scene;
+
+fn readme_scene() -> String {
+    let readme =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md")).expect("README");
+    let start = readme.find("```toml\n[shape]").expect("README has the reference scene") + "```toml\n".len();
+    let end = start + readme[start..].find("```").expect("closing fence");
+    readme[start..end].to_string()
+}
+
+#[test]
+fn the_readme_reference_scene_is_valid() {
+    let text = readme_scene();
+    let path = Path::new("README.md");
+    let scene = Scene::parse(&text, path).expect("parses");
+    scene.check(&text, path).expect("is valid");
+    assert_eq!(scene.growth.len(), 1);
+    let src = &scene.sources()[0];
+    assert!((src.tensor.theta - 30f64.to_radians()).abs() < 1e-15);
+    assert!((scene.dt() - 0.1).abs() < 1e-15);
+}
+
+fn error_of(text: &str) -> burgeon_engine::scene::SceneError {
+    let path = Path::new("s.toml");
+    match Scene::parse(text, path) {
+        Err(e) => e,
+        Ok(scene) => scene.check(text, path).expect_err("scene must be refused"),
+    }
+}
+
+const BASE: &str = "[shape]\nkind = \"disk\"\nradius = 1.0\nrings = 4\n\n[time]\nend = 1.0\n";
+
+#[test]
+fn semantic_errors_name_key_and_line() {
+    let e = error_of(&format!("{BASE}\n[[growth]]\nrate = 1.1\n\n[[growth]]\nd1 = -2.0\n"));
+    assert_eq!(e.key, "growth[1].d1");
+    assert_eq!(e.line, Some(13), "{e}");
+    let e = error_of(&BASE.replace("rings = 4", "rings = 4\nsubdivisions = 3"));
+    assert_eq!(e.key, "shape.subdivisions");
+    assert!(e.message.contains("does not apply"), "{e}");
+    assert_eq!(e.line, Some(5));
+    let e = error_of(&BASE.replace("rings = 4\n", ""));
+    assert_eq!(e.key, "shape.rings");
+    assert!(e.message.contains("missing"), "{e}");
+    let e = error_of(&BASE.replace("end = 1.0", "start = 2.0\nend = 1.0"));
+    assert_eq!(e.key, "time.end");
+    assert_eq!(e.line, Some(8));
+    let e = error_of(&format!("{BASE}\n[remesh]\nmin_ratio = 0.8\nmax_ratio = 1.2\n"));
+    assert_eq!(e.key, "remesh.max_ratio");
+    let e = error_of(&format!(
+        "{BASE}\n[[growth]]\nrate = 1.1\nactivation = {{ kind = \"keyframes\", points = [[1.0, 0.0], [0.5, 1.0]] }}\n"
+    ));
+    assert_eq!(e.key, "growth[0].activation");
+    assert_eq!(e.line, Some(11));
+    let e = error_of(&format!("{BASE}\n[[growth]]\nregion = {{ kind = \"property\", name = \"w\" }}\nrate = 1.1\n"));
+    assert!(e.message.contains("needs a shape read from a file"), "{e}");
+}
+
+#[test]
+fn syntax_and_type_errors_carry_the_source_line() {
+    let e = error_of(&BASE.replace("radius = 1.0", "radius = \"big\""));
+    assert_eq!(e.line, Some(3));
+    assert_eq!(e.key, "shape.radius");
+    assert!(e.message.contains("radius = \"big\""), "{e}");
+    let e = error_of(&BASE.replace("[time]", "[time"));
+    assert!(e.line.is_some(), "{e}");
+    let e = error_of(&format!("{BASE}\n[solver]\nmethod = \"magic\"\n"));
+    assert_eq!(e.key, "solver.method");
+    assert!(e.message.contains("magic"), "{e}");
+}
