@@ -145,3 +145,21 @@ fn remeshing_an_unstressed_sphere_leaves_the_energy_near_zero() {
     let e_solved = relative_energy(&mut s);
     assert!(e_solved <= e_after, "the remeshed rest state stays compatible: {e_solved:e}");
 }
+
+#[test]
+fn huge_growth_in_one_step_is_subdivided_and_stays_stable() {
+    // Lengths ×3 in a single step of Δt = 1: the step is cut into ⌈ln 3 / ln 1.02⌉ = 56 sub-steps.
+    let mut s = sim(vec![GrowthSource {
+        region: Region::Everywhere,
+        tensor: Tensor::isotropic(3.0),
+        activation: Activation::Constant { start: 0.0, duration: Some(1.0), intensity: 1.0 },
+    }]);
+    s.step_to(1.0).expect("step");
+    assert_eq!(s.stats().steps, 1);
+    assert_eq!(s.stats().substeps, (3f64.ln() / 1.02f64.ln()).ceil() as usize);
+    let mesh = s.mesh();
+    for v in mesh.vertices() {
+        let r = mesh.position(v).length();
+        assert!((r - 3.0).abs() < 0.01, "vertex {v:?} at radius {r}");
+    }
+}
