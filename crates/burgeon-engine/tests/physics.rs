@@ -204,3 +204,48 @@ fn rim_growth_makes_the_rim_wave() {
     assert!(small >= 4, "rim growth 0.3: {small} sign changes");
     assert!(large >= small, "more rim growth must not give fewer waves: {large} < {small}");
 }
+
+#[test]
+fn sphere_with_grown_lengths_but_kept_rest_curvature_matches_the_one_dimensional_minimum() {
+    // Rest lengths ×g, κ̄ kept: by symmetry the equilibrium is a sphere of radius r minimising
+    // E(r) = g² [A0·2(λ+μ)e² + k_b Σ_v A_v⁰ (H_v⁰)² (1/r − 1)²], e = ((r/g)² − 1)/2 (unit initial radius).
+    use burgeon_engine::material::Material;
+    use burgeon_engine::{SimConfig, Simulation};
+    let g = 1.2;
+    let material = Material { young: 1.0, poisson: 0.3, thickness: 0.6, bending_scale: 1.0 };
+    let st = material.stiffness();
+    let mesh = burgeon_mesh::shapes::icosphere(1.0, 3).expect("icosphere");
+    let config = SimConfig { material, ..SimConfig::default() };
+    let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
+    let a0: f64 = sim.model().rest_faces.iter().map(|r| r.area).sum();
+    let rest = sim.rest_state();
+    let bend0: f64 =
+        sim.model().rest_vertex_area.iter().zip(&rest.rest_curv).map(|(a, h)| a * h * h).sum::<f64>() * st.k_bend;
+    let ne = sim.mesh().edge_count();
+    for l in &mut sim.rest_len_mut()[..ne] {
+        *l *= g;
+    }
+    let energy = |r: f64| {
+        let e = ((r / g) * (r / g) - 1.0) / 2.0;
+        g * g * (a0 * 2.0 * (st.lambda + st.mu) * e * e + bend0 * (1.0 / r - 1.0).powi(2))
+    };
+    // Golden-section search for the 1-D minimum.
+    let (mut lo, mut hi) = (1.0, 1.5);
+    let phi = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..200 {
+        let (m1, m2) = (hi - phi * (hi - lo), lo + phi * (hi - lo));
+        if energy(m1) < energy(m2) { hi = m2 } else { lo = m1 }
+    }
+    let r_star = 0.5 * (lo + hi);
+    sim.solve().expect("solve");
+    let mesh = sim.mesh();
+    let (blo, bhi) = mesh.bbox();
+    let c = 0.5 * (blo + bhi);
+    let radii: Vec<f64> = mesh.vertices().map(|v| mesh.position(v).distance(c)).collect();
+    let mean = radii.iter().sum::<f64>() / radii.len() as f64;
+    println!("r* = {r_star}, mean radius {mean}, E(r*) = {}, E = {:?}", energy(r_star), sim.energy());
+    assert!(r_star > 1.05 && r_star < g - 0.005, "bending must hold the radius below g: {r_star}");
+    assert!((mean - r_star).abs() < 1e-5 * r_star, "radius {mean} vs r* {r_star}");
+    let e = sim.energy().total();
+    assert!((e - energy(r_star)).abs() < 1e-5 * energy(r_star), "energy {e} vs {}", energy(r_star));
+}
