@@ -57,6 +57,8 @@ enum SolverArg {
     Ncg,
     /// L-BFGS.
     Lbfgs,
+    /// Projected Newton with a sparse Cholesky factorization.
+    Newton,
 }
 
 /// Exit code for invalid input (bad scene, bad mesh, bad flags are clap's 2 as well).
@@ -98,6 +100,7 @@ fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
         scene.solver.method = match s {
             SolverArg::Ncg => SolverName::Ncg,
             SolverArg::Lbfgs => SolverName::Lbfgs,
+            SolverArg::Newton => SolverName::Newton,
         };
     }
     Ok(scene)

@@ -147,6 +147,14 @@ fn solver_flag_overrides_the_scene() {
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
     assert_eq!(s["solver"]["name"], "ncg");
+    let ncg_energy = s["final"]["energy"]["total"].as_f64().expect("energy");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "--solver", "newton", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    assert_eq!(s["solver"]["name"], "newton");
+    let newton_energy = s["final"]["energy"]["total"].as_f64().expect("energy");
+    assert!((newton_energy - ncg_energy).abs() < 1e-3 * ncg_energy, "{newton_energy} vs {ncg_energy}");
     let o = run(&["run", scene.to_str().expect("utf8"), "--solver", "newtonish"]);
     assert_eq!(o.status.code(), Some(2));
 }

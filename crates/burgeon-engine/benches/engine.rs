@@ -104,5 +104,22 @@ fn remesh_pass(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, energy_gradient, growth_step, remesh_pass);
+fn hessian_assembly(c: &mut Criterion) {
+    use burgeon_engine::energy::hessian::{HessianPattern, assemble};
+    let mut g = c.benchmark_group("hessian_assembly");
+    g.sample_size(10);
+    let (model, x) = sphere_model(4);
+    let n = model.topology.vertex_count;
+    let pattern = HessianPattern::new(&model.topology);
+    let mut values = vec![0.0; pattern.nnz()];
+    g.throughput(Throughput::Elements(n as u64));
+    for project in [false, true] {
+        g.bench_function(BenchmarkId::new(if project { "projected" } else { "exact" }, n), |b| {
+            b.iter(|| black_box(assemble(&model, &x, project, &pattern, &mut values)))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, energy_gradient, growth_step, remesh_pass, hessian_assembly);
 criterion_main!(benches);

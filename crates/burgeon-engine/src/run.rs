@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use crate::energy::EnergyParts;
 use crate::remesh::RemeshOptions;
-use crate::scene::{Scene, ShapeKind, SolverName, resolve};
+use crate::scene::{Scene, ShapeKind, resolve};
 use crate::sim::{EngineError, SimConfig, Simulation};
 
 /// Errors of a batch run.
@@ -365,10 +365,7 @@ pub fn run(
             bbox: BBox { min: lo.to_array(), max: hi.to_array() },
         },
         solver: SolverSummary {
-            name: match scene.solver.method {
-                SolverName::Ncg => "ncg",
-                SolverName::Lbfgs => "lbfgs",
-            },
+            name: scene.solver.method.as_str(),
             iterations_total: st.iterations_total,
             evaluations_total: st.evaluations_total,
             unconverged_solves: st.unconverged_solves,

@@ -262,6 +262,19 @@ pub enum SolverName {
     Ncg,
     /// Limited-memory BFGS.
     Lbfgs,
+    /// Projected Newton: per-element Hessians clamped to positive semi-definite, sparse Cholesky (faer).
+    Newton,
+}
+
+impl SolverName {
+    /// The name used in scene files, on the command line and in `summary.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SolverName::Ncg => "ncg",
+            SolverName::Lbfgs => "lbfgs",
+            SolverName::Newton => "newton",
+        }
+    }
 }
 
 /// Solver options and stopping rules.

@@ -11,7 +11,12 @@
 use std::time::Instant;
 
 use burgeon_mesh::{DVec3, EdgeAttr, EdgeTransfer, Mesh, VertexAttr, VertexTransfer};
-use burgeon_solver::{Method, Options, Report, StopReason, Workspace, minimize};
+use burgeon_solver::{
+    Method, NewtonOptions, NewtonWorkspace, Options, Report, SecondOrderObjective, SparsePattern, StopReason,
+    Workspace, minimize, minimize_newton,
+};
+
+use crate::energy::hessian::{self, HessianPattern};
 
 use crate::energy::pressure::PressureLoad;
 use crate::energy::{EnergyModel, EnergyParts, RestState, Scratch, Topology, bending, membrane};
@@ -126,6 +131,9 @@ pub struct Simulation {
     topology_dirty: bool,
     scratch: Scratch,
     workspace: Workspace,
+    /// Hessian pattern of the current topology and the solver's copy of it (built on first Newton solve).
+    newton_pattern: Option<(HessianPattern, SparsePattern)>,
+    newton_workspace: NewtonWorkspace,
     stats: Stats,
     last_report: Option<Report>,
     /// Mean edge length of the start, the force scale's length.
@@ -193,6 +201,8 @@ impl Simulation {
             topology_dirty: false,
             scratch: Scratch::default(),
             workspace: Workspace::new(),
+            newton_pattern: None,
+            newton_workspace: NewtonWorkspace::new(),
             stats: Stats::default(),
             last_report: None,
             length_scale,
@@ -292,6 +302,7 @@ impl Simulation {
             self.mesh.compact();
             self.model.topology = Topology::from_mesh(&self.mesh);
             self.topology_dirty = false;
+            self.newton_pattern = None;
         }
         let rest = self.rest_state();
         self.model.stiffness = self.config.material.stiffness();
@@ -417,7 +428,7 @@ impl Simulation {
         let area: f64 = self.model.rest_faces.iter().map(|r| r.area).sum();
         let method = match spec.method {
             SolverName::Ncg => Method::Ncg,
-            SolverName::Lbfgs => Method::Lbfgs,
+            SolverName::Lbfgs | SolverName::Newton => Method::Lbfgs,
         };
         let mut o = Options::with_method(method);
         o.line_search = burgeon_solver::LineSearchOptions::for_method(method);
@@ -438,11 +449,14 @@ impl Simulation {
         self.model.pressure = (self.config.pressure.strength > 0.0)
             .then(|| PressureLoad::compute(&self.model, &x, self.config.pressure.strength, self.config.pressure.side));
         let options = self.solver_options();
-        let model = &self.model;
-        let scratch = &mut self.scratch;
-        let report =
+        let report = if self.config.solver.method == SolverName::Newton {
+            self.solve_newton(&mut x, &options)?
+        } else {
+            let model = &self.model;
+            let scratch = &mut self.scratch;
             minimize(&mut x, |x, g| model.evaluate(x, Some(g), scratch).total(), &options, &mut self.workspace)
-                .map_err(|source| EngineError::Solver { time: self.time, source })?;
+                .map_err(|source| EngineError::Solver { time: self.time, source })?
+        };
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
             *p = DVec3::new(c[0], c[1], c[2]);
         }
@@ -463,6 +477,43 @@ impl Simulation {
         self.stats.solve_s += started.elapsed().as_secs_f64();
         self.last_report = Some(report.clone());
         Ok(report)
+    }
+
+    /// Projected Newton (per-element PSD-clamped Hessians, sparse Cholesky with the symbolic factorization reused
+    /// while the topology is unchanged), with the same stopping rules as the first-order methods.
+    fn solve_newton(&mut self, x: &mut [f64], options: &Options) -> Result<Report, EngineError> {
+        let time = self.time;
+        let err = |source| EngineError::Solver { time, source };
+        if self.newton_pattern.is_none() {
+            let hp = HessianPattern::new(&self.model.topology);
+            let sp = SparsePattern::from_entries(hp.dim(), hp.entries()).map_err(err)?;
+            self.newton_pattern = Some((hp, sp));
+        }
+        let Some((hp, sp)) = &self.newton_pattern else {
+            return Ok(Report {
+                method: Method::Lbfgs,
+                reason: StopReason::AlreadyConverged,
+                iterations: 0,
+                evaluations: 0,
+                initial_energy: 0.0,
+                energy: 0.0,
+                max_force: 0.0,
+                gradient_norm: 0.0,
+            });
+        };
+        let newton = NewtonOptions { stop: options.stop.clone(), ..NewtonOptions::default() };
+        let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp };
+        let r = minimize_newton(x, &mut objective, sp, &newton, &mut self.newton_workspace).map_err(err)?;
+        Ok(Report {
+            method: Method::Lbfgs,
+            reason: r.reason,
+            iterations: r.iterations,
+            evaluations: r.evaluations,
+            initial_energy: r.initial_energy,
+            energy: r.energy,
+            max_force: r.max_force,
+            gradient_norm: r.gradient_norm,
+        })
     }
 
     fn transport_frames(&mut self) {
@@ -530,5 +581,22 @@ impl Topology {
         let edges = mesh.edges().map(|e| mesh.edge_vertices(e).map(|v| v.index() as u32)).collect();
         let boundary = mesh.vertices().map(|v| mesh.is_boundary_vertex(v)).collect();
         Self { vertex_count: mesh.vertex_count(), edge_count: mesh.edge_count(), faces, face_edges, edges, boundary }
+    }
+}
+
+/// The energy model as a second-order objective for the Newton solver.
+struct NewtonObjective<'a> {
+    model: &'a EnergyModel,
+    scratch: &'a mut Scratch,
+    pattern: &'a HessianPattern,
+}
+
+impl SecondOrderObjective for NewtonObjective<'_> {
+    fn energy_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+        self.model.evaluate(x, Some(grad), self.scratch).total()
+    }
+
+    fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
+        hessian::assemble(self.model, x, true, self.pattern, values);
     }
 }

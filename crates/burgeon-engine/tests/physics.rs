@@ -249,3 +249,50 @@ fn sphere_with_grown_lengths_but_kept_rest_curvature_matches_the_one_dimensional
     let e = sim.energy().total();
     assert!((e - energy(r_star)).abs() < 1e-5 * energy(r_star), "energy {e} vs {}", energy(r_star));
 }
+
+#[test]
+fn every_solver_reaches_the_same_equilibrium() {
+    use burgeon_engine::material::Material;
+    use burgeon_engine::scene::{SolverName, SolverSpec};
+    use burgeon_engine::{SimConfig, Simulation};
+    // Two analytic cases: a sphere with rest lengths ×1.2 and rest curvature kept (closed form above), and a
+    // hot region on a sphere (a bulge, no symmetry to help).
+    let mut results = Vec::new();
+    for method in [SolverName::Ncg, SolverName::Lbfgs, SolverName::Newton] {
+        let mut energies = Vec::new();
+        for case in 0..2 {
+            let mesh = burgeon_mesh::shapes::icosphere(1.0, 2).expect("icosphere");
+            let solver = SolverSpec { method, max_iterations: 200_000, rel_energy_change: 0.0, max_stress: 1e-10 };
+            let material = Material { young: 1.0, poisson: 0.3, thickness: 0.3, bending_scale: 1.0 };
+            let mut sim = Simulation::new(mesh, Vec::new(), SimConfig { material, solver, ..SimConfig::default() })
+                .expect("simulation");
+            let ne = sim.mesh().edge_count();
+            let pos: Vec<_> = sim.mesh().positions()[..sim.mesh().vertex_count()].to_vec();
+            let edges: Vec<_> = sim.mesh().edges().map(|e| sim.mesh().edge_vertices(e)).collect();
+            for (e, l) in sim.rest_len_mut()[..ne].iter_mut().enumerate() {
+                let mid = 0.5 * (pos[edges[e][0].index()] + pos[edges[e][1].index()]);
+                *l *= if case == 0 {
+                    1.2
+                } else {
+                    1.0 + 0.3 * (-4.0 * (mid - burgeon_mesh::DVec3::Y).length_squared()).exp()
+                };
+            }
+            let report = sim.solve().expect("solve");
+            // Near round-off a line search may find no further decrease; that is as converged as it gets.
+            assert!(
+                report.reason.is_converged() || report.reason == burgeon_solver::StopReason::LineSearchFailed,
+                "{method:?} case {case}: {report:?}"
+            );
+            energies.push(sim.energy().total());
+        }
+        results.push((method, energies));
+    }
+    for case in 0..2 {
+        let reference = results[2].1[case];
+        for (method, e) in &results {
+            let rel = (e[case] - reference).abs() / reference;
+            println!("{method:?} case {case}: energy {} (relative difference to Newton {rel:e})", e[case]);
+            assert!(rel < 1e-8, "{method:?} case {case}: {} vs {reference} ({rel:e})", e[case]);
+        }
+    }
+}

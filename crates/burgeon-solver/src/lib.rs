@@ -57,15 +57,21 @@
 
 mod line_search;
 mod minimize;
+mod newton;
 mod options;
+mod precond;
 mod report;
+mod sparse;
 mod vector;
 mod workspace;
 
 pub use line_search::{LineFunction, LineSearchResult, LineSearchStatus, strong_wolfe};
 pub use minimize::minimize;
+pub use newton::{NewtonOptions, NewtonReport, NewtonWorkspace, SecondOrderObjective, minimize_newton};
 pub use options::{LineSearchOptions, Method, Options, StopCriteria};
+pub use precond::{PreconditionedLbfgsOptions, minimize_lbfgs_preconditioned};
 pub use report::{Report, SolverError, StopReason};
+pub use sparse::SparsePattern;
 pub use workspace::Workspace;
 
 /// Largest Euclidean norm over consecutive blocks of `block_size` entries —

@@ -9,6 +9,7 @@
 //! * [`pressure`]: the paper's normal-stress term, linear within a solver sub-step.
 
 pub mod bending;
+pub mod hessian;
 pub mod membrane;
 pub mod pressure;
 

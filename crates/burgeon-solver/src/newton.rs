@@ -1,0 +1,654 @@
+//! Projected / regularised Newton's method on a sparse Cholesky factorization
+//! (faer's supernodal or simplicial `L Lᵀ`, chosen by faer from the pattern).
+//!
+//! Each iteration solves `(H + τ I) d = −g` with the Hessian `H` supplied by a
+//! [`SecondOrderObjective`] on a fixed [`SparsePattern`], then runs the
+//! crate's strong-Wolfe line search from the unit step. Near a minimiser with
+//! a positive-definite Hessian the unit step is accepted and convergence is
+//! quadratic: a handful of iterations where L-BFGS needs hundreds on stiff
+//! mesh energies, each one costing a sparse factorization instead of `O(m n)`
+//! vector work.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::SparseColMatRef;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::{Conj, MatMut, Par, Side};
+
+use crate::line_search::{LineFunction, LineSearchStatus, strong_wolfe};
+use crate::vector::{all_finite, dot, max_block_norm_unchecked, norm_inf, norm2};
+use crate::{LineSearchOptions, Method, Options, SolverError, SparsePattern, StopCriteria, StopReason};
+
+/// A twice-differentiable objective for [`minimize_newton`]: the
+/// energy+gradient of [`minimize`](crate::minimize) plus Hessian values on a
+/// fixed [`SparsePattern`].
+///
+/// Also implemented for a pair of closures `(energy_gradient, hessian)` with
+/// the signatures of the two methods.
+pub trait SecondOrderObjective {
+    /// Returns `E(x)` and writes `∇E(x)` into `grad` (same length as `x`),
+    /// exactly as the closure of [`minimize`](crate::minimize). Non-finite
+    /// values at trial points only shorten the line-search step.
+    fn energy_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64;
+
+    /// Overwrites `values` (length `pattern.nnz()`, in the pattern's CSC
+    /// order, see [`SparsePattern::index_of`]) with the lower triangle of the
+    /// Hessian `∇²E(x)` — or of a positive-semidefinite approximation, e.g.
+    /// per-element eigenvalue-clamped ("projected") blocks, which spares the
+    /// solver regularisation retries. Called only at accepted iterates.
+    fn hessian(&mut self, x: &[f64], values: &mut [f64]);
+}
+
+impl<F, H> SecondOrderObjective for (F, H)
+where
+    F: FnMut(&[f64], &mut [f64]) -> f64,
+    H: FnMut(&[f64], &mut [f64]),
+{
+    fn energy_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+        (self.0)(x, grad)
+    }
+
+    fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
+        (self.1)(x, values)
+    }
+}
+
+/// Configuration of [`minimize_newton`].
+///
+/// Regularisation: the factorized matrix is `H + τ s I` with
+/// `s = mean_j |H_jj|` (`1` if that is zero or non-finite), so `τ` is
+/// relative and the defaults do not depend on the energy's units. The first
+/// attempt uses `τ = regularization_floor`; while Cholesky fails (`H + τ s I`
+/// not numerically positive definite) attempt `k = 1, 2, …` uses
+/// `τ = max(regularization_floor, regularization · 10^(k−1))`, up to
+/// `max_regularization_attempts` retries, after which the iteration takes a
+/// steepest-descent step instead.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NewtonOptions {
+    /// Stopping rules, the same as for [`minimize`](crate::minimize)
+    /// (iterations count Newton steps). Default [`StopCriteria::default`].
+    pub stop: StopCriteria,
+    /// Strong-Wolfe line-search parameters. Newton directions start from
+    /// `α = 1` (capped by `max_step`); steepest-descent fallback steps start
+    /// from `α = initial_step / ‖g‖∞` as in [`minimize`](crate::minimize).
+    /// Default [`LineSearchOptions::for_method`]`(Method::Lbfgs)` (`c2 = 0.9`):
+    /// the Newton step is a good step length already, so the loose curvature
+    /// test usually accepts it with one evaluation.
+    pub line_search: LineSearchOptions,
+    /// Relative shift added on every factorization, `τ0`, finite and `≥ 0`.
+    /// Default `1e-12`. Free surfaces have a rigid-motion null space (six
+    /// zero eigenvalues for a mesh in 3-D), and for an exactly singular
+    /// positive-semidefinite `H` an unshifted Cholesky succeeds or fails on
+    /// rounding noise; the floor makes `H + τ0 s I` positive definite without
+    /// visibly changing the step (the gradient is orthogonal to the null
+    /// space, so the step there is only rounding noise `/ τ0`). The price:
+    /// an eigen-mode with eigenvalue `λ` converges by only a factor
+    /// `τ0 s / (λ + τ0 s)` per iteration instead of exactly, which matters
+    /// only for condition numbers near `1 / τ0` (with `τ0 = 1e-10` a
+    /// condition-1e6 quadratic needs three steps to reach 1e-10 relative
+    /// accuracy, with `1e-12` two). If the floor is too small for rounding,
+    /// the retries below take over.
+    pub regularization_floor: f64,
+    /// Relative shift of the first retry after a failed factorization,
+    /// multiplied by 10 on each further retry. Finite and `> 0`.
+    /// Default `1e-8`.
+    pub regularization: f64,
+    /// Retries with a larger shift before giving up on the Newton direction
+    /// for this iteration (then `d = −g`). `0` never retries. Default `20`
+    /// (the last retry shifts by `1e11 s` with the default `regularization`,
+    /// more than any Gershgorin bound of a sanely scaled Hessian).
+    pub max_regularization_attempts: usize,
+    /// Refactor (and re-evaluate the Hessian) only every this many
+    /// iterations, `≥ 1`; in between the last factorization is reused (a
+    /// "chord" / modified Newton step: linear instead of quadratic
+    /// convergence, but each iteration costs only two triangular solves).
+    /// A reused factor whose step fails the line search is refreshed at
+    /// once. Default `1` (refactor every iteration).
+    pub reuse_factorization_every: usize,
+}
+
+impl Default for NewtonOptions {
+    fn default() -> Self {
+        Self {
+            stop: StopCriteria::default(),
+            line_search: LineSearchOptions::for_method(Method::Lbfgs),
+            regularization_floor: 1e-12,
+            regularization: 1e-8,
+            max_regularization_attempts: 20,
+            reuse_factorization_every: 1,
+        }
+    }
+}
+
+impl NewtonOptions {
+    /// Checks every parameter for a problem of dimension `dimension`;
+    /// [`minimize_newton`] calls this first. The stop and line-search rules
+    /// are those of [`Options::validate`].
+    ///
+    /// # Errors
+    /// [`SolverError::InvalidOptions`] naming the first offending field.
+    pub fn validate(&self, dimension: usize) -> Result<(), SolverError> {
+        let shared = Options { stop: self.stop.clone(), line_search: self.line_search.clone(), ..Options::default() };
+        shared.validate(dimension)?;
+        let invalid = |msg: String| Err(SolverError::InvalidOptions(msg));
+        if !(self.regularization_floor.is_finite() && self.regularization_floor >= 0.0) {
+            return invalid(format!(
+                "regularization_floor must be finite and >= 0 (got {})",
+                self.regularization_floor
+            ));
+        }
+        if !(self.regularization.is_finite() && self.regularization > 0.0) {
+            return invalid(format!("regularization must be finite and > 0 (got {})", self.regularization));
+        }
+        if self.reuse_factorization_every == 0 {
+            return invalid("reuse_factorization_every must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// Relative shift of factorization attempt `attempt` (0 = first).
+    fn shift(&self, attempt: usize) -> f64 {
+        if attempt == 0 {
+            return self.regularization_floor;
+        }
+        let exponent = i32::try_from(attempt - 1).unwrap_or(i32::MAX);
+        (self.regularization * 10f64.powi(exponent)).max(self.regularization_floor)
+    }
+}
+
+/// Outcome of [`minimize_newton`]; `x` holds the final point.
+///
+/// The fields mirror [`Report`](crate::Report) (which names a [`Method`],
+/// and Newton is not one of [`minimize`](crate::minimize)'s methods) plus the
+/// second-order work counts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NewtonReport {
+    /// Why it stopped (same rules as [`minimize`](crate::minimize)).
+    pub reason: StopReason,
+    /// Accepted iterations (line searches that moved `x`).
+    pub iterations: usize,
+    /// Energy+gradient evaluations, the initial one included.
+    pub evaluations: usize,
+    /// Hessian evaluations ([`SecondOrderObjective::hessian`] calls).
+    pub hessian_evaluations: usize,
+    /// Numeric Cholesky factorizations attempted, failed ones included.
+    pub factorizations: usize,
+    /// Iterations whose direction was `−g` because no factorization
+    /// succeeded, the Hessian was not finite, or the Newton step failed the
+    /// line search.
+    pub steepest_descent_steps: usize,
+    /// Largest relative shift `τ` of a factorization that was used.
+    pub max_regularization: f64,
+    /// Energy at the starting point.
+    pub initial_energy: f64,
+    /// Energy at the final point.
+    pub energy: f64,
+    /// Largest gradient-block norm at the final point.
+    pub max_force: f64,
+    /// Euclidean norm of the gradient at the final point.
+    pub gradient_norm: f64,
+}
+
+/// The numeric side of the workspace: symbolic + numeric factor, scratch.
+pub(crate) struct Factor {
+    /// The pattern `symbolic` was computed for.
+    pattern: SparsePattern,
+    symbolic: SymbolicCholesky<usize>,
+    /// Numeric `L` values, `symbolic.len_val()` entries.
+    l_values: Vec<f64>,
+    /// The factor in `l_values` is a successful factorization.
+    pub(crate) valid: bool,
+}
+
+/// Reusable state of [`minimize_newton`]: the symbolic Cholesky
+/// factorization (fill-reducing AMD ordering, elimination tree, supernodes),
+/// the numeric factor, faer's scratch memory and the vectors of the
+/// iteration.
+///
+/// The symbolic factorization depends only on the pattern, so it is computed
+/// on the first solve and kept while later solves pass an equal
+/// [`SparsePattern`] (compared by value, `O(nnz)`); a different pattern
+/// (after remeshing) recomputes it. Buffers only grow: solves on an
+/// unchanged pattern allocate nothing.
+#[derive(Default)]
+pub struct NewtonWorkspace {
+    pub(crate) factor: Option<Factor>,
+    /// faer scratch and the requirement it was allocated for.
+    pub(crate) stack: Option<(MemBuffer, StackReq)>,
+    /// Hessian values and the shifted copy handed to faer.
+    pub(crate) hessian: Vec<f64>,
+    pub(crate) shifted: Vec<f64>,
+    pub(crate) g: Vec<f64>,
+    pub(crate) d: Vec<f64>,
+    pub(crate) trial_x: Vec<f64>,
+    pub(crate) trial_g: Vec<f64>,
+    pub(crate) best_x: Vec<f64>,
+    pub(crate) best_g: Vec<f64>,
+    /// L-BFGS pairs (rows of `n`), `1 / s·y` and two-loop coefficients, for
+    /// [`minimize_lbfgs_preconditioned`](crate::minimize_lbfgs_preconditioned) only.
+    pub(crate) s: Vec<f64>,
+    pub(crate) y: Vec<f64>,
+    pub(crate) rho: Vec<f64>,
+    pub(crate) coef: Vec<f64>,
+    symbolic_factorizations: usize,
+}
+
+impl std::fmt::Debug for NewtonWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NewtonWorkspace")
+            .field("dimension", &self.g.len())
+            .field("nnz", &self.hessian.len())
+            .field("symbolic_factorizations", &self.symbolic_factorizations)
+            .finish_non_exhaustive()
+    }
+}
+
+impl NewtonWorkspace {
+    /// An empty workspace; the first solve computes the symbolic
+    /// factorization and sizes the buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// How many symbolic factorizations this workspace has computed over its
+    /// life: `1` after any number of solves on one pattern, `+1` each time
+    /// the pattern changes.
+    pub fn symbolic_factorizations(&self) -> usize {
+        self.symbolic_factorizations
+    }
+
+    /// Computes the symbolic factorization unless it is already that of
+    /// `pattern`, and sizes every buffer.
+    pub(crate) fn prepare(&mut self, pattern: &SparsePattern, par: Par) -> Result<(), SolverError> {
+        let n = pattern.dim();
+        let factor = match self.factor.take() {
+            Some(factor) if factor.pattern == *pattern => factor,
+            _ => {
+                let symbolic = factorize_symbolic_cholesky(
+                    pattern.as_faer(),
+                    Side::Lower,
+                    SymmetricOrdering::Amd,
+                    CholeskySymbolicParams::default(),
+                )
+                .map_err(|e| SolverError::InvalidOptions(format!("symbolic Cholesky factorization failed: {e:?}")))?;
+                self.symbolic_factorizations += 1;
+                let l_values = vec![0.0; symbolic.len_val()];
+                Factor { pattern: pattern.clone(), symbolic, l_values, valid: false }
+            }
+        };
+        let factor = self.factor.insert(factor);
+        factor.valid = false;
+        let req = factor
+            .symbolic
+            .factorize_numeric_llt_scratch::<f64>(par, Default::default())
+            .or(factor.symbolic.solve_in_place_scratch::<f64>(1, par));
+        match &self.stack {
+            Some((_, have)) if have.or(req) == *have => {}
+            _ => {
+                let req = self.stack.as_ref().map_or(req, |(_, have)| have.or(req));
+                self.stack = Some((MemBuffer::new(req), req));
+            }
+        }
+        for v in [&mut self.g, &mut self.d, &mut self.trial_x, &mut self.trial_g, &mut self.best_x, &mut self.best_g] {
+            v.resize(n, 0.0);
+        }
+        self.hessian.resize(pattern.nnz(), 0.0);
+        self.shifted.resize(pattern.nnz(), 0.0);
+        Ok(())
+    }
+}
+
+/// Result of one attempt sequence of [`factorize`].
+pub(crate) struct Factorized {
+    /// Relative shift of the successful attempt, `None` if all failed.
+    pub(crate) shift: Option<f64>,
+    pub(crate) attempts: usize,
+}
+
+/// Factorizes `H + τ s I` for the shifts of [`NewtonOptions::shift`] until
+/// one is positive definite (see [`NewtonOptions`]).
+pub(crate) fn factorize(
+    factor: &mut Factor,
+    hessian: &[f64],
+    shifted: &mut [f64],
+    stack: &mut MemStack,
+    par: Par,
+    options: &NewtonOptions,
+) -> Factorized {
+    factor.valid = false;
+    let pattern = &factor.pattern;
+    let n = pattern.dim();
+    let mean_diag = (0..n).map(|j| hessian[pattern.diagonal_index(j)].abs()).sum::<f64>() / n.max(1) as f64;
+    let scale = if mean_diag.is_finite() && mean_diag > 0.0 { mean_diag } else { 1.0 };
+    let mut attempts = 0;
+    for attempt in 0..=options.max_regularization_attempts {
+        let tau = options.shift(attempt);
+        shifted.copy_from_slice(hessian);
+        for j in 0..n {
+            shifted[pattern.diagonal_index(j)] += tau * scale;
+        }
+        attempts += 1;
+        let matrix = SparseColMatRef::new(pattern.as_faer(), shifted);
+        let result = factor.symbolic.factorize_numeric_llt::<f64>(
+            &mut factor.l_values,
+            matrix,
+            Side::Lower,
+            LltRegularization::default(),
+            par,
+            stack,
+            Default::default(),
+        );
+        if result.is_ok() {
+            factor.valid = true;
+            return Factorized { shift: Some(tau), attempts };
+        }
+    }
+    Factorized { shift: None, attempts }
+}
+
+/// `d ← −(H + τ s I)⁻¹ g` with the factor in `factor` (which must be valid).
+fn newton_direction(factor: &Factor, g: &[f64], d: &mut [f64], stack: &mut MemStack, par: Par) {
+    for (di, gi) in d.iter_mut().zip(g) {
+        *di = -gi;
+    }
+    solve_in_place(factor, d, stack, par);
+}
+
+/// `v ← (H + τ s I)⁻¹ v` with the factor in `factor` (which must be valid).
+pub(crate) fn solve_in_place(factor: &Factor, v: &mut [f64], stack: &mut MemStack, par: Par) {
+    let n = v.len();
+    let rhs = MatMut::from_column_major_slice_mut(v, n, 1);
+    LltRef::new(&factor.symbolic, &factor.l_values).solve_in_place_with_conj(Conj::No, rhs, par, stack);
+}
+
+/// Minimises `objective` over `x`, in place, by regularised Newton steps on
+/// the Hessian sparsity `pattern`.
+///
+/// Iteration `k`, at `x` with gradient `g`:
+/// 1. evaluate `H = ∇²E(x)` ([`SecondOrderObjective::hessian`]) and factorize
+///    `H + τ s I = L Lᵀ` with the symbolic factorization cached in
+///    `workspace`, raising the relative shift `τ` ×10 while Cholesky fails
+///    (see [`NewtonOptions`]; `τ = regularization_floor` when it succeeds at
+///    once). With `reuse_factorization_every = k > 1` steps 1 is done only
+///    every `k` iterations.
+/// 2. solve `L Lᵀ d = −g`; if `g·d ≥ 0` or `d` is not finite (or no
+///    factorization succeeded, or `H` was not finite) use `d = −g`.
+/// 3. strong-Wolfe line search ([`strong_wolfe`](crate::strong_wolfe)) from
+///    `α = 1` (capped at `line_search.max_step / ‖d‖∞`). A Newton step that
+///    finds no decrease is retried once along `−g` (after refactoring, if
+///    the factor was a reused one); a steepest-descent step that finds none
+///    ends the solve with [`StopReason::LineSearchFailed`].
+/// 4. the stopping tests of [`StopCriteria`], in the same order as
+///    [`minimize`](crate::minimize).
+///
+/// faer runs with its global parallelism (`faer::get_global_parallelism`).
+///
+/// ```
+/// use burgeon_solver::{NewtonOptions, NewtonWorkspace, SparsePattern, minimize_newton};
+///
+/// // E(x) = Σ (x_{i+1} − x_i − 1)² + x_0²: a chain, tridiagonal Hessian.
+/// let n = 5;
+/// let pattern = SparsePattern::from_entries(n, (0..n - 1).map(|i| (i + 1, i)))?;
+/// let energy = |x: &[f64], g: &mut [f64]| {
+///     g.fill(0.0);
+///     g[0] = 2.0 * x[0];
+///     let mut e = x[0] * x[0];
+///     for i in 0..x.len() - 1 {
+///         let d = x[i + 1] - x[i] - 1.0;
+///         e += d * d;
+///         g[i + 1] += 2.0 * d;
+///         g[i] -= 2.0 * d;
+///     }
+///     e
+/// };
+/// let hessian_pattern = pattern.clone();
+/// let hessian = move |_: &[f64], h: &mut [f64]| {
+///     h.fill(0.0);
+///     h[0] = 2.0;
+///     for i in 0..n - 1 {
+///         for (r, c, v) in [(i, i, 2.0), (i + 1, i + 1, 2.0), (i + 1, i, -2.0)] {
+///             if let Some(k) = hessian_pattern.index_of(r, c) {
+///                 h[k] += v;
+///             }
+///         }
+///     }
+/// };
+/// let mut x = vec![0.0; n];
+/// let mut options = NewtonOptions::default();
+/// options.stop.gradient_norm = 1e-12;
+/// let report = minimize_newton(&mut x, &mut (energy, hessian), &pattern, &options, &mut NewtonWorkspace::new())?;
+/// assert!(report.reason.is_converged() && report.iterations <= 2);
+/// assert!(x.iter().enumerate().all(|(i, v)| (v - i as f64).abs() < 1e-12));
+/// # Ok::<(), burgeon_solver::SolverError>(())
+/// ```
+///
+/// # Errors
+/// * [`SolverError::InvalidOptions`] when [`NewtonOptions::validate`]
+///   rejects `options`, when `pattern.dim() != x.len()`, or if faer's
+///   symbolic factorization fails (index overflow / out of memory);
+/// * [`SolverError::NonFinite`] when the energy or gradient at the starting
+///   point — or the first Hessian (`what = "hessian"`, `evaluation = 1`) —
+///   is NaN or infinite. A non-finite Hessian at a later iterate only
+///   makes that iteration a steepest-descent step.
+pub fn minimize_newton<O: SecondOrderObjective + ?Sized>(
+    x: &mut [f64],
+    objective: &mut O,
+    pattern: &SparsePattern,
+    options: &NewtonOptions,
+    workspace: &mut NewtonWorkspace,
+) -> Result<NewtonReport, SolverError> {
+    let n = x.len();
+    options.validate(n)?;
+    if pattern.dim() != n {
+        return Err(SolverError::InvalidOptions(format!(
+            "sparsity pattern dimension {} does not match x.len() = {n}",
+            pattern.dim()
+        )));
+    }
+    let par = faer::get_global_parallelism();
+    workspace.prepare(pattern, par)?;
+    let NewtonWorkspace { factor, stack, hessian, shifted, g, d, trial_x, trial_g, best_x, best_g, .. } = workspace;
+    let (Some(factor), Some((buffer, _))) = (factor.as_mut(), stack.as_mut()) else {
+        unreachable!("prepare sets the factor and the stack");
+    };
+    let stack = MemStack::new(buffer);
+    let stop = &options.stop;
+    let ls = &options.line_search;
+
+    let mut energy = objective.energy_gradient(x, g);
+    let mut evaluations = 1;
+    if !energy.is_finite() {
+        return Err(SolverError::NonFinite { evaluation: 1, what: "energy" });
+    }
+    if !all_finite(g) {
+        return Err(SolverError::NonFinite { evaluation: 1, what: "gradient" });
+    }
+    let initial_energy = energy;
+    let mut gnorm = norm2(g);
+    let mut iterations = 0;
+    let mut hessian_evaluations = 0;
+    let mut factorizations = 0;
+    let mut steepest_descent_steps = 0;
+    let mut max_regularization = 0.0_f64;
+
+    let reason = 'solve: {
+        if gnorm == 0.0 || tolerance_met(stop, g, gnorm).is_some() {
+            break 'solve StopReason::AlreadyConverged;
+        }
+        if stop.max_iterations == 0 {
+            break 'solve StopReason::IterationCap;
+        }
+        // Iterations since the factor was computed; forces a refactor when
+        // it reaches `reuse_factorization_every`.
+        let mut factor_age = usize::MAX;
+        let mut force_steepest = false;
+        loop {
+            let mut fresh = false;
+            let mut steepest = force_steepest;
+            if !steepest && (factor_age >= options.reuse_factorization_every || !factor.valid) {
+                objective.hessian(x, hessian);
+                hessian_evaluations += 1;
+                fresh = true;
+                factor_age = 0;
+                if all_finite(hessian) {
+                    let result = factorize(factor, hessian, shifted, stack, par, options);
+                    factorizations += result.attempts;
+                    match result.shift {
+                        Some(tau) => max_regularization = max_regularization.max(tau),
+                        None => steepest = true,
+                    }
+                } else if hessian_evaluations == 1 {
+                    return Err(SolverError::NonFinite { evaluation: 1, what: "hessian" });
+                } else {
+                    factor.valid = false;
+                    steepest = true;
+                }
+            }
+            let mut slope = f64::NAN;
+            if !steepest {
+                newton_direction(factor, g, d, stack, par);
+                slope = dot(g, d);
+                steepest = !(slope < 0.0 && slope.is_finite() && all_finite(d));
+            }
+            if steepest {
+                for (di, gi) in d.iter_mut().zip(g.iter()) {
+                    *di = -gi;
+                }
+                slope = -gnorm * gnorm;
+            }
+            let d_inf = norm_inf(d);
+            let alpha_max = ls.max_step / d_inf;
+            let alpha0 = if steepest { ls.initial_step / d_inf } else { 1.0 }.min(alpha_max);
+
+            let mut ray = Ray {
+                objective: &mut *objective,
+                x0: x,
+                d,
+                trial_x: &mut *trial_x,
+                trial_g: &mut *trial_g,
+                best_x: &mut *best_x,
+                best_g: &mut *best_g,
+                last_in_best: false,
+            };
+            let result = strong_wolfe(&mut ray, energy, slope, alpha0, alpha_max, ls);
+            let last_in_best = ray.last_in_best;
+            evaluations += result.evaluations;
+
+            let from_best = match result.status {
+                LineSearchStatus::NoDecrease => {
+                    if steepest {
+                        break 'solve StopReason::LineSearchFailed;
+                    }
+                    if fresh {
+                        force_steepest = true;
+                    } else {
+                        // A stale factor: refresh it before giving up on Newton.
+                        factor_age = usize::MAX;
+                    }
+                    continue;
+                }
+                LineSearchStatus::StrongWolfe => last_in_best,
+                LineSearchStatus::Decrease => true,
+            };
+            if steepest {
+                steepest_descent_steps += 1;
+            }
+            force_steepest = false;
+            factor_age = factor_age.saturating_add(1);
+            let (new_x, new_g): (&[f64], &[f64]) = if from_best { (best_x, best_g) } else { (trial_x, trial_g) };
+            x.copy_from_slice(new_x);
+            g.copy_from_slice(new_g);
+            let previous_energy = energy;
+            energy = result.value;
+            gnorm = norm2(g);
+            iterations += 1;
+
+            if let Some(reason) = tolerance_met(stop, g, gnorm) {
+                break 'solve reason;
+            }
+            if gnorm == 0.0 {
+                break 'solve StopReason::GradientNorm;
+            }
+            let scale = energy.abs().max(stop.energy_scale);
+            if (energy - previous_energy).abs() <= stop.rel_energy_change * scale {
+                break 'solve StopReason::EnergyChange;
+            }
+            if iterations >= stop.max_iterations {
+                break 'solve StopReason::IterationCap;
+            }
+        }
+    };
+
+    Ok(NewtonReport {
+        reason,
+        iterations,
+        evaluations,
+        hessian_evaluations,
+        factorizations,
+        steepest_descent_steps,
+        max_regularization,
+        initial_energy,
+        energy,
+        max_force: max_block_norm_unchecked(g, stop.block_size),
+        gradient_norm: gnorm,
+    })
+}
+
+/// The force / gradient-norm tests (the enabled ones), in that order.
+pub(crate) fn tolerance_met(stop: &StopCriteria, g: &[f64], gnorm: f64) -> Option<StopReason> {
+    if stop.max_force > 0.0 && max_block_norm_unchecked(g, stop.block_size) <= stop.max_force {
+        return Some(StopReason::MaxForce);
+    }
+    if stop.gradient_norm > 0.0 && gnorm <= stop.gradient_norm {
+        return Some(StopReason::GradientNorm);
+    }
+    None
+}
+
+/// `φ(α) = E(x0 + α d)` over the workspace buffers; the lowest trial is
+/// swapped into `best_*` so the accepted point needs no re-evaluation.
+pub(crate) struct Ray<'a, O: ?Sized> {
+    pub(crate) objective: &'a mut O,
+    pub(crate) x0: &'a [f64],
+    pub(crate) d: &'a [f64],
+    pub(crate) trial_x: &'a mut Vec<f64>,
+    pub(crate) trial_g: &'a mut Vec<f64>,
+    pub(crate) best_x: &'a mut Vec<f64>,
+    pub(crate) best_g: &'a mut Vec<f64>,
+    /// The last evaluated point was swapped into `best_*`.
+    pub(crate) last_in_best: bool,
+}
+
+impl<O: SecondOrderObjective + ?Sized> LineFunction for Ray<'_, O> {
+    fn evaluate(&mut self, alpha: f64) -> (f64, f64) {
+        for ((t, x0), d) in self.trial_x.iter_mut().zip(self.x0).zip(self.d) {
+            *t = x0 + alpha * d;
+        }
+        let value = self.objective.energy_gradient(self.trial_x, self.trial_g);
+        self.last_in_best = false;
+        (value, dot(self.trial_g, self.d))
+    }
+
+    fn record_best(&mut self) {
+        std::mem::swap(self.trial_x, self.best_x);
+        std::mem::swap(self.trial_g, self.best_g);
+        self.last_in_best = true;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shifts_start_at_the_floor_and_grow_tenfold() {
+        let o = NewtonOptions::default();
+        assert_eq!(o.shift(0), 1e-12);
+        assert_eq!(o.shift(1), 1e-8);
+        assert!((o.shift(3) - 1e-6).abs() < 1e-20);
+        let o = NewtonOptions { regularization_floor: 1e-3, ..NewtonOptions::default() };
+        assert_eq!(o.shift(2), 1e-3);
+    }
+}
