@@ -383,7 +383,7 @@ pub(crate) fn solve_in_place(factor: &Factor, v: &mut [f64], stack: &mut MemStac
 /// 4. the stopping tests of [`StopCriteria`], in the same order as
 ///    [`minimize`](crate::minimize).
 ///
-/// faer runs with its global parallelism (`faer::get_global_parallelism`).
+/// faer runs sequentially (`Par::Seq`), so results do not depend on the thread count.
 ///
 /// ```
 /// use burgeon_solver::{NewtonOptions, NewtonWorkspace, SparsePattern, minimize_newton};
@@ -447,7 +447,9 @@ pub fn minimize_newton<O: SecondOrderObjective + ?Sized>(
             pattern.dim()
         )));
     }
-    let par = faer::get_global_parallelism();
+    // Sequential factorization: a parallel supernodal Cholesky may sum in a thread-dependent order, and Burgeon
+    // promises the same bits whatever the thread count.
+    let par = Par::Seq;
     workspace.prepare(pattern, par)?;
     let NewtonWorkspace { factor, stack, hessian, shifted, g, d, trial_x, trial_g, best_x, best_g, .. } = workspace;
     let (Some(factor), Some((buffer, _))) = (factor.as_mut(), stack.as_mut()) else {

@@ -83,7 +83,9 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
         )));
     }
     let memory = options.lbfgs_memory;
-    let par = faer::get_global_parallelism();
+    // Sequential factorization: a parallel supernodal Cholesky may sum in a thread-dependent order, and Burgeon
+    // promises the same bits whatever the thread count.
+    let par = faer::Par::Seq;
     workspace.prepare(pattern, par)?;
     let pairs = n.saturating_mul(memory);
     workspace.s.resize(pairs, 0.0);
