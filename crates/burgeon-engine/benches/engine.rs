@@ -105,18 +105,32 @@ fn remesh_pass(c: &mut Criterion) {
 }
 
 fn hessian_assembly(c: &mut Criterion) {
-    use burgeon_engine::energy::hessian::{HessianPattern, assemble};
+    use burgeon_engine::energy::hessian::{HessianMode, HessianPattern, assemble_mode};
     let mut g = c.benchmark_group("hessian_assembly");
     g.sample_size(10);
-    let (model, x) = sphere_model(4);
+    // Subdivision 5: 10,242 vertices, compressed membrane (every stress matrix negative definite) and H ≠ H̄.
+    let (model, x) = sphere_model(5);
     let n = model.topology.vertex_count;
     let pattern = HessianPattern::new(&model.topology);
     let mut values = vec![0.0; pattern.nnz()];
     g.throughput(Throughput::Elements(n as u64));
-    for project in [false, true] {
-        g.bench_function(BenchmarkId::new(if project { "projected" } else { "exact" }, n), |b| {
-            b.iter(|| black_box(assemble(&model, &x, project, &pattern, &mut values)))
-        });
+    let stiff = model.stiffness;
+    for (part, stiffness) in [
+        ("total", stiff),
+        ("membrane", burgeon_engine::material::Stiffness { k_bend: 0.0, ..stiff }),
+        ("bending", burgeon_engine::material::Stiffness { lambda: 0.0, mu: 0.0, ..stiff }),
+    ] {
+        let mut m = model.clone();
+        m.stiffness = stiffness;
+        for (name, mode) in [
+            ("exact", HessianMode::Exact),
+            ("projected", HessianMode::Projected),
+            ("gauss_newton", HessianMode::GaussNewton),
+        ] {
+            g.bench_function(BenchmarkId::new(format!("{part}/{name}"), n), |b| {
+                b.iter(|| black_box(assemble_mode(&m, &x, mode, &pattern, &mut values)))
+            });
+        }
     }
     g.finish();
 }

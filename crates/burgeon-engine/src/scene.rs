@@ -290,11 +290,31 @@ pub struct SolverSpec {
     /// Stop when the largest vertex force is below `max_stress · Y · l̄_mean` (the paper's "maximum stress",
     /// dimensionless: a residual strain; default 1e-6).
     pub max_stress: f64,
+    /// Which positive semi-definite Hessian the Newton method factorizes (default `gauss_newton`, which measured
+    /// fastest at equal final energy).
+    pub newton_hessian: NewtonHessian,
+}
+
+/// The PSD Hessian used by [`SolverName::Newton`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NewtonHessian {
+    /// Membrane with its compressive stress term clamped, bending reduced to `2 k_b Ā_v ∇H ∇Hᵀ`: no eigensolves.
+    #[default]
+    GaussNewton,
+    /// The exact per-element Hessians, each projected onto the PSD cone (eigenvalues clamped at 0).
+    Projected,
 }
 
 impl Default for SolverSpec {
     fn default() -> Self {
-        Self { method: SolverName::Lbfgs, max_iterations: 5000, rel_energy_change: 1e-10, max_stress: 1e-6 }
+        Self {
+            method: SolverName::Lbfgs,
+            max_iterations: 5000,
+            rel_energy_change: 1e-10,
+            max_stress: 1e-6,
+            newton_hessian: NewtonHessian::GaussNewton,
+        }
     }
 }
 

@@ -23,7 +23,7 @@ use crate::energy::{EnergyModel, EnergyParts, RestState, Scratch, Topology, bend
 use crate::growth::{self, GrowthInputs, GrowthSource};
 use crate::material::Material;
 use crate::remesh::{RemeshOptions, RemeshReport, remesh};
-use crate::scene::{PlasticitySpec, PressureSpec, SolverName, SolverSpec};
+use crate::scene::{NewtonHessian, PlasticitySpec, PressureSpec, SolverName, SolverSpec};
 
 /// Engine errors.
 #[derive(Debug, thiserror::Error)]
@@ -502,7 +502,11 @@ impl Simulation {
             });
         };
         let newton = NewtonOptions { stop: options.stop.clone(), ..NewtonOptions::default() };
-        let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp };
+        let mode = match self.config.solver.newton_hessian {
+            NewtonHessian::GaussNewton => hessian::HessianMode::GaussNewton,
+            NewtonHessian::Projected => hessian::HessianMode::Projected,
+        };
+        let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp, mode };
         let r = minimize_newton(x, &mut objective, sp, &newton, &mut self.newton_workspace).map_err(err)?;
         Ok(Report {
             method: Method::Lbfgs,
@@ -589,6 +593,7 @@ struct NewtonObjective<'a> {
     model: &'a EnergyModel,
     scratch: &'a mut Scratch,
     pattern: &'a HessianPattern,
+    mode: hessian::HessianMode,
 }
 
 impl SecondOrderObjective for NewtonObjective<'_> {
@@ -597,6 +602,6 @@ impl SecondOrderObjective for NewtonObjective<'_> {
     }
 
     fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
-        hessian::assemble(self.model, x, true, self.pattern, values);
+        hessian::assemble_mode(self.model, x, self.mode, self.pattern, values);
     }
 }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use burgeon_engine::energy::hessian::{self, HessianPattern};
+use burgeon_engine::energy::hessian::{self, HessianMode, HessianPattern};
 use burgeon_engine::energy::{EnergyModel, RestState, Topology, bending, membrane};
 use burgeon_engine::material::Stiffness;
 use common::*;
@@ -319,5 +319,103 @@ fn sparse_assembly_equals_dense() {
                 assert!(*b == 0.0 || *a != 0.0, "{name}: dense entry ({}, {}) outside the pattern", i / n, i % n);
             }
         }
+    }
+}
+
+fn min_eig_ratio(h: &[f64], n: usize) -> (f64, f64) {
+    let eig = eigenvalues(h, n);
+    let scale = eig.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    (eig.iter().fold(f64::INFINITY, |a, &b| a.min(b)), scale)
+}
+
+#[test]
+fn psd_modes_are_psd() {
+    for (name, topo, x) in small_suite() {
+        for (what, stiff) in [("total", stiffness()), ("membrane", membrane_only()), ("bending", bending_only())] {
+            let m = stressed(&topo, &x, stiff, 46);
+            let n = x.len();
+            let pattern = HessianPattern::new(&topo);
+            for mode in [HessianMode::Projected, HessianMode::GaussNewton] {
+                let h = hessian::dense_hessian_mode(&m, &x, mode);
+                let (lo, scale) = min_eig_ratio(&h, n);
+                assert!(scale > 0.0, "{name} {what} {mode:?}: zero Hessian");
+                assert!(lo >= -1e-10 * scale, "{name} {what} {mode:?}: min eigenvalue {lo:e} (max |λ| {scale:e})");
+                // The sparse assembly agrees with the dense reference in every mode.
+                let mut values = vec![f64::NAN; pattern.nnz()];
+                hessian::assemble_mode(&m, &x, mode, &pattern, &mut values);
+                let err = rel_err(&expand(&pattern, &values), &h);
+                assert!(err < 1e-14, "{name} {what} {mode:?}: sparse vs dense {err:e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn psd_modes_equal_exact_without_projection() {
+    // The stretched flat sheet of `projection_is_a_no_op_on_psd_blocks`: membrane in tension (S positive definite)
+    // and H = H̄ = 0, so neither mode has anything to clamp or drop.
+    let (x0, f) = grid(4, 0.3, 23);
+    let topo = Topology::from_faces(x0.len() / 3, &f);
+    let m = rest_at(&topo, &x0, stiffness());
+    let pattern = HessianPattern::new(&topo);
+    let stretched: Vec<f64> = x0.iter().map(|v| 1.2 * v).collect();
+    let mut exact = vec![0.0; pattern.nnz()];
+    let mut other = vec![0.0; pattern.nnz()];
+    assert_eq!(hessian::assemble_mode(&m, &stretched, HessianMode::Exact, &pattern, &mut exact), 0);
+    assert_eq!(hessian::assemble_mode(&m, &stretched, HessianMode::Projected, &pattern, &mut other), 0);
+    assert_eq!(exact, other, "tension: Projected must equal Exact");
+    assert_eq!(hessian::assemble_mode(&m, &stretched, HessianMode::GaussNewton, &pattern, &mut other), 0);
+    let err = rel_err(&other, &exact);
+    assert!(err < 1e-10, "tension, flat: GaussNewton vs Exact {err:e}");
+    // Compressed, the Gauss–Newton membrane clamps the stress term.
+    let compressed: Vec<f64> = x0.iter().map(|v| 0.8 * v).collect();
+    assert!(hessian::assemble_mode(&m, &compressed, HessianMode::GaussNewton, &pattern, &mut other) > 0);
+}
+
+#[test]
+fn gauss_newton_equals_exact_where_curvature_is_at_rest() {
+    // At `rest_at` every vertex has H = H̄ (the curvature term (H − H̄) ∇²H vanishes) and the membrane is unstrained
+    // (stress term zero): the Gauss–Newton Hessian is exact, while the unprojected Hessian is not rank one.
+    for (name, topo, x) in suite() {
+        for (what, stiff) in [("bending", bending_only()), ("total", stiffness())] {
+            let m = rest_at(&topo, &x, stiff);
+            let exact = hessian::dense_hessian_mode(&m, &x, HessianMode::Exact);
+            let gn = hessian::dense_hessian_mode(&m, &x, HessianMode::GaussNewton);
+            let err = rel_err(&gn, &exact);
+            assert!(frob(&exact) > 0.0, "{name} {what}: zero Hessian");
+            assert!(err < 1e-10, "{name} {what}: GaussNewton vs Exact at rest curvature {err:e}");
+        }
+        // Away from it they differ (the mode does drop something).
+        let m = stressed(&topo, &x, bending_only(), 49);
+        let exact = hessian::dense_hessian_mode(&m, &x, HessianMode::Exact);
+        let gn = hessian::dense_hessian_mode(&m, &x, HessianMode::GaussNewton);
+        assert!(rel_err(&gn, &exact) > 1e-6, "{name}: stressed GaussNewton should differ from Exact");
+    }
+}
+
+#[test]
+fn projected_membrane_block_is_the_exact_projection() {
+    // One triangle (all corners on the boundary: no bending), rest lengths scaled anisotropically so that the stress
+    // matrix is indefinite or negative definite: the projected block must be V max(Λ, 0) Vᵀ of the exact 9×9 block.
+    let x = vec![0.0, 0.0, 0.0, 1.0, 0.1, 0.0, 0.3, 0.9, 0.2];
+    let topo = Topology::from_faces(3, &[[0, 1, 2]]);
+    let len = topo.edge_lengths(&x);
+    for scales in [[1.3, 0.9, 1.0], [0.8, 1.25, 1.1], [1.2, 1.2, 1.2], [0.9, 0.95, 1.3]] {
+        let rest_len = len.iter().zip(scales).map(|(l, s)| l * s).collect();
+        let m = EnergyModel::new(topo.clone(), &RestState { rest_len, rest_curv: vec![0.0; 3] }, membrane_only());
+        let exact = hessian::dense_hessian(&m, &x, false);
+        let mut a = exact.clone();
+        let mut v = vec![0.0; 81];
+        hessian::symmetric_eigen(&mut a, 9, &mut v);
+        let lam: Vec<f64> = (0..9).map(|i| a[i * 9 + i]).collect();
+        let reference: Vec<f64> = (0..81)
+            .map(|rc| {
+                (0..9).filter(|&i| lam[i] > 0.0).map(|i| lam[i] * v[(rc / 9) * 9 + i] * v[(rc % 9) * 9 + i]).sum()
+            })
+            .collect();
+        let projected = hessian::dense_hessian(&m, &x, true);
+        assert!(lam.iter().any(|&l| l < -1e-8), "{scales:?}: the block should be indefinite");
+        let err = rel_err(&projected, &reference);
+        assert!(err < 1e-10, "{scales:?}: projected vs reference projection {err:e}");
     }
 }

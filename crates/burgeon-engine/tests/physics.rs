@@ -258,11 +258,24 @@ fn every_solver_reaches_the_same_equilibrium() {
     // Two analytic cases: a sphere with rest lengths ×1.2 and rest curvature kept (closed form above), and a
     // hot region on a sphere (a bulge, no symmetry to help).
     let mut results = Vec::new();
-    for method in [SolverName::Ncg, SolverName::Lbfgs, SolverName::Newton] {
+    use burgeon_engine::scene::NewtonHessian;
+    let solvers = [
+        (SolverName::Ncg, NewtonHessian::GaussNewton),
+        (SolverName::Lbfgs, NewtonHessian::GaussNewton),
+        (SolverName::Newton, NewtonHessian::Projected),
+        (SolverName::Newton, NewtonHessian::GaussNewton),
+    ];
+    for (method, newton_hessian) in solvers {
         let mut energies = Vec::new();
         for case in 0..2 {
             let mesh = burgeon_mesh::shapes::icosphere(1.0, 2).expect("icosphere");
-            let solver = SolverSpec { method, max_iterations: 200_000, rel_energy_change: 0.0, max_stress: 1e-10 };
+            let solver = SolverSpec {
+                method,
+                max_iterations: 200_000,
+                rel_energy_change: 0.0,
+                max_stress: 1e-10,
+                newton_hessian,
+            };
             let material = Material { young: 1.0, poisson: 0.3, thickness: 0.3, bending_scale: 1.0 };
             let mut sim = Simulation::new(mesh, Vec::new(), SimConfig { material, solver, ..SimConfig::default() })
                 .expect("simulation");
@@ -285,7 +298,7 @@ fn every_solver_reaches_the_same_equilibrium() {
             );
             energies.push(sim.energy().total());
         }
-        results.push((method, energies));
+        results.push(((method, newton_hessian), energies));
     }
     for case in 0..2 {
         let reference = results[2].1[case];

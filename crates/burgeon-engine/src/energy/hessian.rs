@@ -10,20 +10,38 @@
 //!   `T_pq = tr(ā⁻¹E_p ā⁻¹E_q)`, so `∂W/∂a = (λ tr ε/2) g + (μ/2)(Ta − g)` and `∂²W/∂a² = (λ/4) g gᵀ + (μ/2) T`.
 //!   Then `∂²E_t/∂x² = k_t Ā_t [J_aᵀ (∂²W/∂a²) J_a + Σ_p (∂W/∂a_p) ∂²a_p/∂x²]`, where
 //!   `∂²a11/∂e1² = 2I`, `∂²a12/∂e1∂e2 = I`, `∂²a22/∂e2² = 2I`.
-//! * **Bending** (one dense `3m × 3m` block per interior vertex `v`, `m` = 1 + valence, exact, not Gauss–Newton).
-//!   `E_v = k_b Ā_v (H_v − H̄_v)²` is a function of the seven numbers `u = (S_v, N_v, A_v)`, each a sum over the
-//!   ring faces of a per-face function `φ_f` of that face's three corners (cotangent terms, face normal, mixed
-//!   Voronoi area). Both are differentiated to second order in forward mode with a small "jet" number (value,
-//!   gradient, dense Hessian): `E(u)` with 7 variables, each `φ_f` with 9. The chain rule then gives
-//!   `∇²E_v = J_uᵀ (∂²E/∂u²) J_u + Σ_f Σ_p (∂E/∂u_p) ∇²φ_{f,p}`, with `J_u = Σ_f ∇φ_f`. The mixed area's branch
-//!   (obtuse or not) is taken from the current values, as the energy does; the Hessian is that of the branch.
-//!   Boundary vertices, and vertices with a degenerate ring (`A_v ≤ 0` or `N_v = 0`), contribute nothing;
-//!   degenerate faces are skipped, as in the energy.
-//! * **PSD projection** (optional, per element): each dense element block is eigendecomposed (cyclic Jacobi,
-//!   [`symmetric_eigen`]) and, if it has an eigenvalue below `−PSD_TOL · max|λ|`, rebuilt as `V max(Λ, 0) Vᵀ`; a
-//!   block with no such eigenvalue is left untouched, so the projected Hessian equals the unprojected one when
-//!   every element block is already positive semi-definite. The sum of projected blocks is positive
-//!   semi-definite (up to the eigensolver's rounding).
+//! * **Bending** (exact). `E_v = k_b Ā_v (H_v − H̄_v)²` is a function of the seven numbers `u = (S_v, N_v, A_v)`,
+//!   each a sum over the ring faces of a per-face function `φ_{f,v}` of that face's three corners (cotangent
+//!   terms, face normal, mixed Voronoi area). Both are differentiated to second order in forward mode with a small
+//!   "jet" number (value, gradient, dense Hessian): `E(u)` with 7 variables, and, **once per face for its three
+//!   corners**, the `φ_{f,c}` with 9. The chain rule gives
+//!   `∇²E_v = J_vᵀ (∂²E_v/∂u²) J_v + Σ_{f∋v} Σ_p (∂E_v/∂u_p) ∇²φ_{f,v,p}`, `J_v = Σ_f ∇φ_{f,v}`. The first term
+//!   is one dense `3m × 3m` block per interior vertex `v` (`m` = 1 + valence); in [`HessianMode::Exact`] the
+//!   second is summed over the corners of each face into one 9×9 block per face, `∇²ψ_f`,
+//!   `ψ_f = Σ_{c} (∂E_{v_c}/∂u)·φ_{f,c}` (the coefficients come from a first pass over faces for the `u_v`).
+//!   The mixed area's branch (obtuse or not) is taken from the current values, as the energy does; the Hessian is
+//!   that of the branch. Boundary vertices, and vertices with a degenerate ring (`A_v ≤ 0` or `N_v = 0`),
+//!   contribute nothing; degenerate faces are skipped, as in the energy.
+//!
+//! Modes ([`HessianMode`], [`assemble_mode`]):
+//!
+//! * **Exact**: the above, indefinite in general.
+//! * **Projected** (exact per-element PSD projection): every element block — the membrane 9×9 face block and the
+//!   full bending vertex block `J_vᵀ E_uu J_v + Σ_f Σ_p e_p ∇²φ_{f,v,p}` — is eigendecomposed (Householder tridiagonalisation
+//!   and implicit QL, cyclic Jacobi [`symmetric_eigen`] as a fallback) and, if it has an eigenvalue below `−PSD_TOL · max|λ|`, rebuilt as `V max(Λ, 0) Vᵀ`; a
+//!   block with no such eigenvalue is left untouched, so the projected Hessian equals the exact one when every
+//!   element block is already PSD. The sum is PSD (up to the eigensolver's rounding). Membrane shortcuts: in edge
+//!   coordinates `y = (e1, e2)` the block is `w D (J_aᵀ W_aa J_a + S ⊗ I₃) Dᵀ` with `W_aa = (λ/4) g gᵀ + (μ/2) T`
+//!   PSD (`aᵀTa = |ā^{-½} a ā^{-½}|²`), the stress matrix `S = [[2P11, P12], [P12, 2P22]]`, `P = ∂W/∂a`, and
+//!   `D` (corners × edges) of full column rank, so the block is PSD whenever `S` is (no eigensolve then); else
+//!   `D = Q R` (`Q` 3×2 orthonormal) reduces the eigenproblem to the 6×6 `(R ⊗ I₃)(…)(R ⊗ I₃)ᵀ` (the other three
+//!   eigenvalues are the translations' zeros), whose projection mapped back by `Q ⊗ I₃` is the 9×9 projection.
+//! * **GaussNewton** (PSD approximation, no eigensolver): membrane blocks `w D (J_aᵀ W_aa J_a + S₊ ⊗ I₃) Dᵀ`,
+//!   `S₊` = `S` with its negative eigenvalues clamped to 0 (closed form `λ₊/(λ₊ − λ₋) (S − λ₋ I)`) — this drops
+//!   only the negative part of the stress term, and is exact in tension; bending blocks the Gauss–Newton part
+//!   `2 k_b Ā_v ∇H_v ∇H_vᵀ` (rank one, from first-order jets), dropping the curvature term
+//!   `2 k_b Ā_v (H_v − H̄_v) ∇²H_v` — exact where `H_v = H̄_v`. Not an eigen-projection of the exact Hessian: it
+//!   also drops the curvature term's positive part.
 //!
 //! Sparse storage: [`HessianPattern`] is built once per topology and holds the lower-triangular CSC layout of
 //! `∇²E` (diagonal always present) and, for every element, the table that scatters its block into the CSC values;
@@ -89,7 +107,15 @@ pub struct HessianPattern {
     stencil: Vec<u32>,
     ring: Vec<RingFace>,
     vertex_slots: Vec<Slot>,
+    /// Per face and corner `c`: the index into `ring` of the face in the ring of its corner `c`'s bending element,
+    /// or [`NO_RING`] when that corner has no element (boundary vertex).
+    corner_ring: Vec<[u32; 3]>,
+    /// Per `ring` entry: the index of its bending element in `vertices`.
+    ring_elem: Vec<u32>,
 }
+
+/// Marks a face corner without a bending element in [`HessianPattern::corner_ring`].
+const NO_RING: u32 = u32::MAX;
 
 impl HessianPattern {
     /// Builds the pattern of `topology`: the union of the membrane face stencils and of the bending vertex
@@ -107,6 +133,8 @@ impl HessianPattern {
         let mut vertices = Vec::new();
         let mut stencil: Vec<u32> = Vec::new();
         let mut ring = Vec::new();
+        let mut corner_ring = vec![[NO_RING; 3]; faces.len()];
+        let mut ring_elem = Vec::new();
         for v in 0..n {
             if topology.boundary.get(v).copied().unwrap_or(true) || vertex_faces[v].is_empty() {
                 continue;
@@ -123,6 +151,10 @@ impl HessianPattern {
             let ring_start = ring.len();
             for &f in &vertex_faces[v] {
                 let fv = faces[f as usize];
+                if let Some(c) = fv.iter().position(|&w| w as usize == v) {
+                    corner_ring[f as usize][c] = ring.len() as u32;
+                }
+                ring_elem.push(vertices.len() as u32);
                 ring.push(RingFace { face: f, loc: fv.map(local) });
             }
             vertices.push(VertexElement {
@@ -210,6 +242,8 @@ impl HessianPattern {
             stencil,
             ring,
             vertex_slots,
+            corner_ring,
+            ring_elem,
         }
     }
 
@@ -248,10 +282,26 @@ impl HessianPattern {
 // Assembly
 // ---------------------------------------------------------------------------------------------------------------
 
+/// Which Hessian [`assemble_mode`] builds (module docs for the formulas).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum HessianMode {
+    /// The exact Hessian `∇²(E_membrane + E_bending)`, indefinite in general.
+    #[default]
+    Exact,
+    /// The exact Hessian with every element block (9×9 membrane face, `3m × 3m` bending vertex) projected onto the
+    /// PSD cone by its eigendecomposition; a block that is already PSD is left untouched.
+    Projected,
+    /// A cheap PSD approximation: membrane blocks with the stress term `S ⊗ I₃` replaced by `S₊ ⊗ I₃` (negative
+    /// eigenvalues of the 2×2 stress matrix clamped), bending blocks reduced to their Gauss–Newton part
+    /// `2 k_b Ā_v ∇H_v ∇H_vᵀ`. Equal to [`Exact`](Self::Exact) where the membrane is in tension and `H_v = H̄_v`.
+    GaussNewton,
+}
+
 /// Fills `values` (the CSC values of `pattern`, length [`HessianPattern::nnz`]) with the lower triangle of
 /// `∇²(E_membrane + E_bending)` at pose `x` (the pressure term's Hessian is zero); with `project_psd` each element
 /// block is first projected onto the positive semi-definite cone (module docs). Returns the number of negative
-/// eigenvalues clamped (0 without projection).
+/// eigenvalues clamped (0 without projection). Same as [`assemble_mode`] with [`HessianMode::Projected`] or
+/// [`HessianMode::Exact`].
 ///
 /// # Panics
 /// If `pattern` was not built from `model.topology` (dimension or face count differ), if `x` or `values` has the
@@ -263,16 +313,41 @@ pub fn assemble(
     pattern: &HessianPattern,
     values: &mut [f64],
 ) -> usize {
+    let mode = if project_psd { HessianMode::Projected } else { HessianMode::Exact };
+    assemble_mode(model, x, mode, pattern, values)
+}
+
+/// Fills `values` (the CSC values of `pattern`, length [`HessianPattern::nnz`]) with the lower triangle of the
+/// Hessian of `E_membrane + E_bending` at pose `x` in the given `mode` (module docs). Returns the number of
+/// negative eigenvalues clamped: of the element blocks with [`HessianMode::Projected`], of the membrane stress
+/// terms (three per clamped eigenvalue of a face's 2×2 stress matrix) with [`HessianMode::GaussNewton`], 0 with
+/// [`HessianMode::Exact`].
+///
+/// # Panics
+/// As [`assemble`].
+pub fn assemble_mode(
+    model: &EnergyModel,
+    x: &[f64],
+    mode: HessianMode,
+    pattern: &HessianPattern,
+    values: &mut [f64],
+) -> usize {
     assert_eq!(values.len(), pattern.nnz(), "hessian::assemble: values length differs from the pattern's nnz");
     values.fill(0.0);
-    for_each_block(model, x, project_psd, pattern, |slots, k, block| {
+    for_each_block(model, x, mode, pattern, |slots, k, block| {
         for s in slots {
             let (li, lj) = (3 * s.li as usize, 3 * s.lj as usize);
-            let diag = s.li == s.lj;
-            for b in 0..3 {
-                for a in if diag { b } else { 0 }..3 {
-                    let at = if diag { s.pos[b] + a - b } else { s.pos[b] + a };
-                    values[at] += block[(li + a) * k + lj + b];
+            if s.li == s.lj {
+                for b in 0..3 {
+                    for a in b..3 {
+                        values[s.pos[b] + a - b] += block[(li + a) * k + lj + b];
+                    }
+                }
+            } else {
+                for b in 0..3 {
+                    for a in 0..3 {
+                        values[s.pos[b] + a] += block[(li + a) * k + lj + b];
+                    }
                 }
             }
         }
@@ -285,6 +360,14 @@ pub fn assemble(
 /// # Panics
 /// If `x` has the wrong length or the model's rest data is out of date with its topology.
 pub fn dense_hessian(model: &EnergyModel, x: &[f64], project_psd: bool) -> Vec<f64> {
+    dense_hessian_mode(model, x, if project_psd { HessianMode::Projected } else { HessianMode::Exact })
+}
+
+/// [`dense_hessian`] in the given `mode`.
+///
+/// # Panics
+/// As [`dense_hessian`].
+pub fn dense_hessian_mode(model: &EnergyModel, x: &[f64], mode: HessianMode) -> Vec<f64> {
     let pattern = HessianPattern::new(&model.topology);
     let n = pattern.dim();
     let mut h = vec![0.0; n * n];
@@ -299,7 +382,7 @@ pub fn dense_hessian(model: &EnergyModel, x: &[f64], project_psd: bool) -> Vec<f
             }
         }
     };
-    for_each_element(model, x, project_psd, &pattern, |e, k, block| match e {
+    for_each_element(model, x, mode, &pattern, |e, k, block| match e {
         Element::Face(f) => scatter(&pattern.faces[f], k, block),
         Element::Vertex(i) => scatter(&pattern.stencil[pattern.vertices[i].stencil.clone()], k, block),
     });
@@ -317,20 +400,36 @@ enum Element {
 fn for_each_block(
     model: &EnergyModel,
     x: &[f64],
-    project_psd: bool,
+    mode: HessianMode,
     pattern: &HessianPattern,
     mut sink: impl FnMut(&[Slot], usize, &[f64]),
 ) -> usize {
-    for_each_element(model, x, project_psd, pattern, |e, k, block| match e {
+    for_each_element(model, x, mode, pattern, |e, k, block| match e {
         Element::Face(f) => sink(&pattern.face_slots[pattern.face_slot_ptr[f]..pattern.face_slot_ptr[f + 1]], k, block),
         Element::Vertex(i) => sink(&pattern.vertex_slots[pattern.vertices[i].slots.clone()], k, block),
     })
 }
 
+/// Per bending element: whether it contributes, and the first and second derivatives of `E_v` with respect to
+/// `u = (S_v, N_v, A_v)` (exact and projected modes), or `∇_u H_v` and `2 k_b Ā_v` (Gauss–Newton mode, in `g`
+/// and `h[0][0]`).
+#[derive(Clone, Copy)]
+struct VertexCoef {
+    ok: bool,
+    g: [f64; 7],
+    h: [[f64; 7]; 7],
+}
+
+/// Index of `(r, c)`, `c ≤ r`, in a packed lower triangle.
+#[inline(always)]
+fn tri(r: usize, c: usize) -> usize {
+    r * (r + 1) / 2 + c
+}
+
 fn for_each_element(
     model: &EnergyModel,
     x: &[f64],
-    project_psd: bool,
+    mode: HessianMode,
     pattern: &HessianPattern,
     mut sink: impl FnMut(Element, usize, &[f64]),
 ) -> usize {
@@ -343,41 +442,230 @@ fn for_each_element(
     assert_eq!(x.len(), model.dim(), "hessian: pose length differs from 3 × vertex count");
     let (xs, _) = x.as_chunks::<3>();
     let (lambda, mu, kb) = (model.stiffness.lambda, model.stiffness.mu, model.stiffness.k_bend);
+    let membrane = lambda != 0.0 || mu != 0.0;
+    let bend = kb != 0.0;
+    let gn = mode == HessianMode::GaussNewton;
     let mut eig = EigenWork::default();
     let mut clamped = 0;
-    if lambda != 0.0 || mu != 0.0 {
+    if membrane {
         assert!(
             model.rest_faces.len() >= nf && model.face_stiffness.len() >= nf,
             "hessian: rest data out of date with the topology (call update_rest)"
         );
-        let mut block = [0.0; 81];
-        for (fi, f) in t.faces.iter().enumerate() {
-            let p = f.map(|c| xs[c as usize]);
-            let w = model.rest_faces[fi].area * model.face_stiffness[fi];
-            membrane_block(&model.rest_faces[fi], w, lambda, mu, p, &mut block);
-            if project_psd {
-                clamped += project_block(&mut block, 9, &mut eig);
-            }
-            sink(Element::Face(fi), 9, &block);
-        }
     }
-    if kb != 0.0 {
+    let corners = |f: &[u32; 3]| f.map(|c| xs[c as usize]);
+    // Bending, first pass: the sums u_v of every element, then the vertex coefficients.
+    let ne = pattern.vertices.len();
+    let mut coef = Vec::new();
+    if bend {
         let n = t.vertex_count;
         assert!(
             model.rest_curv.len() >= n && model.rest_vertex_area.len() >= n,
             "hessian: rest data out of date with the topology (call update_rest)"
         );
-        let mut work = VertexWork::new(3 * pattern.max_stencil());
-        for (i, e) in pattern.vertices.iter().enumerate() {
-            let v = e.v as usize;
-            let k = 3 * e.stencil.len();
-            let ring = &pattern.ring[e.ring.clone()];
-            if !bending_block(xs, &t.faces, ring, k, model.rest_curv[v], model.rest_vertex_area[v], kb, &mut work) {
+        let mut u = vec![[0.0; 7]; ne];
+        for (f, cr) in t.faces.iter().zip(&pattern.corner_ring) {
+            if cr.iter().all(|&r| r == NO_RING) {
                 continue;
             }
-            let block = &mut work.block[..k * k];
-            if project_psd {
-                clamped += project_block(block, k, &mut eig);
+            let Some(phi) = face_phi::<0, 0>(corners(f)) else { continue };
+            for (c, &r) in cr.iter().enumerate() {
+                if r != NO_RING {
+                    let ue = &mut u[pattern.ring_elem[r as usize] as usize];
+                    for (p, up) in ue.iter_mut().enumerate() {
+                        *up += phi.get(c, p).v;
+                    }
+                }
+            }
+        }
+        coef = pattern
+            .vertices
+            .iter()
+            .zip(&u)
+            .map(|(e, u)| {
+                let v = e.v as usize;
+                let (hb, ab) = (model.rest_curv[v], model.rest_vertex_area[v]);
+                let mut out = VertexCoef { ok: false, g: [0.0; 7], h: [[0.0; 7]; 7] };
+                if gn {
+                    if let Some(h) = vertex_curvature_jet::<0>(*u) {
+                        out = VertexCoef { ok: true, g: h.g, h: out.h };
+                        out.h[0][0] = 2.0 * kb * ab;
+                    }
+                } else if let Some(h) = vertex_curvature_jet::<7>(*u) {
+                    let diff = h + Jet::cst(-hb);
+                    let en = diff * diff * (kb * ab);
+                    out = VertexCoef {
+                        ok: true,
+                        g: en.g,
+                        h: std::array::from_fn(|p| std::array::from_fn(|q| en.hess(p, q))),
+                    };
+                }
+                out
+            })
+            .collect();
+    }
+    // Bending per-element accumulators: J_u (7 × k row-major) or, Gauss–Newton, J_uᵀ ∇_u H (k); with projection,
+    // the contracted curvature term of every ring face (packed lower 9×9 triangles).
+    let st_total = pattern.stencil.len();
+    let mut jac = vec![
+        0.0;
+        if !bend {
+            0
+        } else if gn {
+            3 * st_total
+        } else {
+            21 * st_total
+        }
+    ];
+    let mut locals = vec![0.0; if bend && mode == HessianMode::Projected { 45 * pattern.ring.len() } else { 0 }];
+    // Face pass: membrane blocks and the bending face derivatives, each face once.
+    let mut block = [0.0; 81];
+    for (fi, f) in t.faces.iter().enumerate() {
+        let p = corners(f);
+        let mut any = false;
+        if membrane {
+            let w = model.rest_faces[fi].area * model.face_stiffness[fi];
+            clamped += membrane_block(&model.rest_faces[fi], w, lambda, mu, p, mode, &mut block, &mut eig);
+            any = true;
+        } else {
+            block.fill(0.0);
+        }
+        if bend {
+            let cr = pattern.corner_ring[fi];
+            let active = cr.map(|r| r != NO_RING && coef[pattern.ring_elem[r as usize] as usize].ok);
+            if active.iter().any(|&a| a) {
+                if gn {
+                    if let Some(phi) = face_phi::<9, 0>(p) {
+                        for c in (0..3).filter(|&c| active[c]) {
+                            let r = cr[c] as usize;
+                            let el = &pattern.vertices[pattern.ring_elem[r] as usize];
+                            let cg = &coef[pattern.ring_elem[r] as usize].g;
+                            let loc = pattern.ring[r].loc;
+                            let w = &mut jac[3 * el.stencil.start..3 * el.stencil.end];
+                            let mut gsum = [0.0; 9];
+                            for (pi, &cp) in cg.iter().enumerate() {
+                                let jet = phi.get(c, pi);
+                                for (gs, jg) in gsum.iter_mut().zip(&jet.g) {
+                                    *gs += cp * jg;
+                                }
+                            }
+                            for cc in 0..3 {
+                                for q in 0..3 {
+                                    w[3 * loc[cc] as usize + q] += gsum[3 * cc + q];
+                                }
+                            }
+                        }
+                    }
+                } else if let Some(phi) = face_phi::<9, 9>(p) {
+                    let mut psi = [0.0; 45];
+                    for c in (0..3).filter(|&c| active[c]) {
+                        let r = cr[c] as usize;
+                        let ei = pattern.ring_elem[r] as usize;
+                        let el = &pattern.vertices[ei];
+                        let k = 3 * el.stencil.len();
+                        let loc = pattern.ring[r].loc;
+                        let jr = &mut jac[21 * el.stencil.start..21 * el.stencil.end];
+                        for pi in 0..7 {
+                            let jet = phi.get(c, pi);
+                            for cc in 0..3 {
+                                let col = pi * k + 3 * loc[cc] as usize;
+                                for q in 0..3 {
+                                    jr[col + q] += jet.g[3 * cc + q];
+                                }
+                            }
+                        }
+                        let local: &mut [f64] =
+                            if mode == HessianMode::Projected { &mut locals[45 * r..45 * r + 45] } else { &mut psi };
+                        for (pi, &ep) in coef[ei].g.iter().enumerate() {
+                            let jet = phi.get(c, pi);
+                            for rr in 0..9 {
+                                let row = &jet.h[rr][..=rr];
+                                let dst = &mut local[tri(rr, 0)..tri(rr, 0) + rr + 1];
+                                for (d, h) in dst.iter_mut().zip(row) {
+                                    *d += ep * h;
+                                }
+                            }
+                        }
+                    }
+                    if mode == HessianMode::Exact {
+                        for rr in 0..9 {
+                            for cc in 0..rr {
+                                block[rr * 9 + cc] += psi[tri(rr, cc)];
+                                block[cc * 9 + rr] += psi[tri(rr, cc)];
+                            }
+                            block[rr * 10] += psi[tri(rr, rr)];
+                        }
+                        any = true;
+                    }
+                }
+            }
+        }
+        if any {
+            sink(Element::Face(fi), 9, &block);
+        }
+    }
+    // Vertex pass: the bending element blocks.
+    if bend {
+        let kmax = 3 * pattern.max_stencil();
+        let mut tmp = vec![0.0; 7 * kmax];
+        let mut blk = vec![0.0; kmax * kmax];
+        for (i, e) in pattern.vertices.iter().enumerate() {
+            let cf = &coef[i];
+            if !cf.ok {
+                continue;
+            }
+            let k = 3 * e.stencil.len();
+            let block = &mut blk[..k * k];
+            if gn {
+                let w = &jac[3 * e.stencil.start..3 * e.stencil.end];
+                let s = cf.h[0][0];
+                for r in 0..k {
+                    let sw = s * w[r];
+                    for (b, wc) in block[r * k..r * k + k].iter_mut().zip(w) {
+                        *b = sw * wc;
+                    }
+                }
+            } else {
+                let jr = &jac[21 * e.stencil.start..21 * e.stencil.end];
+                let tmp = &mut tmp[..7 * k];
+                for p in 0..7 {
+                    let row = &mut tmp[p * k..p * k + k];
+                    row.fill(0.0);
+                    for q in 0..7 {
+                        let hpq = cf.h[p][q];
+                        for (t, j) in row.iter_mut().zip(&jr[q * k..q * k + k]) {
+                            *t += hpq * j;
+                        }
+                    }
+                }
+                for r in 0..k {
+                    for col in 0..=r {
+                        let mut s = 0.0;
+                        for p in 0..7 {
+                            s += jr[p * k + r] * tmp[p * k + col];
+                        }
+                        block[r * k + col] = s;
+                        block[col * k + r] = s;
+                    }
+                }
+                if mode == HessianMode::Projected {
+                    for ri in e.ring.clone() {
+                        let loc = pattern.ring[ri].loc;
+                        let local = &locals[45 * ri..45 * ri + 45];
+                        for rr in 0..9 {
+                            for cc in 0..=rr {
+                                let v = local[tri(rr, cc)];
+                                let gr = 3 * loc[rr / 3] as usize + rr % 3;
+                                let gc = 3 * loc[cc / 3] as usize + cc % 3;
+                                block[gr * k + gc] += v;
+                                if gr != gc {
+                                    block[gc * k + gr] += v;
+                                }
+                            }
+                        }
+                    }
+                    clamped += project_block(block, k, &mut eig);
+                }
             }
             sink(Element::Vertex(i), k, block);
         }
@@ -389,9 +677,19 @@ fn for_each_element(
 // Membrane
 // ---------------------------------------------------------------------------------------------------------------
 
-/// Exact 9×9 Hessian (row-major, corner-major dofs `3c + k`) of `w W(a)` for one triangle with corners `p` (module
-/// docs for the formulas), `w = k_t Ā_t`.
-fn membrane_block(rest: &RestTriangle, w: f64, lambda: f64, mu: f64, p: [[f64; 3]; 3], out: &mut [f64; 81]) {
+/// 9×9 Hessian block (row-major, corner-major dofs `3c + k`) of `w W(a)` for one triangle with corners `p`, `w =
+/// k_t Ā_t`, in `mode` (module docs for the formulas); returns the number of eigenvalues clamped.
+#[allow(clippy::too_many_arguments)]
+fn membrane_block(
+    rest: &RestTriangle,
+    w: f64,
+    lambda: f64,
+    mu: f64,
+    p: [[f64; 3]; 3],
+    mode: HessianMode,
+    out: &mut [f64; 81],
+    eig: &mut EigenWork,
+) -> usize {
     let [i11, i12, i22] = rest.metric_inv;
     let inv = [[i11, i12], [i12, i22]];
     let basis = [[[1.0, 0.0], [0.0, 0.0]], [[0.0, 1.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]]];
@@ -440,11 +738,70 @@ fn membrane_block(rest: &RestTriangle, w: f64, lambda: f64, mu: f64, p: [[f64; 3
             hy[r][c] = s;
         }
     }
+    // The stress term S ⊗ I₃ in edge coordinates, S = [[2 ∂W/∂a11, ∂W/∂a12], [∂W/∂a12, 2 ∂W/∂a22]], and whether S
+    // has an eigenvalue below −PSD_TOL times the block's magnitude (then the block may be indefinite).
+    let mut st = [[2.0 * wa[0], wa[1]], [wa[1], 2.0 * wa[2]]];
+    let (mid, rad) = (0.5 * (st[0][0] + st[1][1]), (0.25 * (st[0][0] - st[1][1]).powi(2) + st[0][1].powi(2)).sqrt());
+    let (lo, hi) = (mid - rad, mid + rad);
+    let scale = hi.abs().max(lo.abs()) + (0..6).map(|i| hy[i][i]).sum::<f64>();
+    let indefinite = lo < -PSD_TOL * scale;
+    let mut clamped = 0;
+    if mode == HessianMode::GaussNewton && indefinite {
+        // S₊ = λ₊/(λ₊ − λ₋) (S − λ₋ I) when λ₋ < 0 < λ₊, 0 when both are negative.
+        if hi > 0.0 {
+            let f = hi / (hi - lo);
+            st = [[f * (st[0][0] - lo), f * st[0][1]], [f * st[1][0], f * (st[1][1] - lo)]];
+            clamped = 3;
+        } else {
+            st = [[0.0; 2]; 2];
+            clamped = if hi < -PSD_TOL * scale { 6 } else { 3 };
+        }
+    }
     for k in 0..3 {
-        hy[k][k] += 2.0 * wa[0];
-        hy[k][3 + k] += wa[1];
-        hy[3 + k][k] += wa[1];
-        hy[3 + k][3 + k] += 2.0 * wa[2];
+        hy[k][k] += st[0][0];
+        hy[k][3 + k] += st[0][1];
+        hy[3 + k][k] += st[1][0];
+        hy[3 + k][3 + k] += st[1][1];
+    }
+    if mode == HessianMode::Projected && indefinite {
+        // D = Q R with Q (3×2) orthonormal: the block is w (Q ⊗ I₃) M (Q ⊗ I₃)ᵀ, M = (R ⊗ I₃) hy (R ⊗ I₃)ᵀ, whose
+        // eigenvalues are those of the block apart from the three translations' zeros: project the 6×6 M instead.
+        let (r00, r01, r11) = (std::f64::consts::SQRT_2, std::f64::consts::FRAC_1_SQRT_2, 1.5f64.sqrt());
+        let mut ry = [[0.0; 6]; 6];
+        for c in 0..6 {
+            for a in 0..3 {
+                ry[a][c] = r00 * hy[a][c] + r01 * hy[3 + a][c];
+                ry[3 + a][c] = r11 * hy[3 + a][c];
+            }
+        }
+        let mut m = [0.0; 36];
+        for r in 0..6 {
+            for a in 0..3 {
+                m[r * 6 + a] = w * (r00 * ry[r][a] + r01 * ry[r][3 + a]);
+                m[r * 6 + 3 + a] = w * r11 * ry[r][3 + a];
+            }
+        }
+        let n = project_block(&mut m, 6, eig);
+        if n > 0 {
+            let (s2, s6) = (std::f64::consts::FRAC_1_SQRT_2, 1.0 / 6f64.sqrt());
+            let q = [[-s2, -s6], [s2, -s6], [0.0, 2.0 * s6]];
+            for ci in 0..3 {
+                for cj in 0..3 {
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            let mut s = 0.0;
+                            for al in 0..2 {
+                                for be in 0..2 {
+                                    s += q[ci][al] * q[cj][be] * m[(3 * al + a) * 6 + 3 * be + b];
+                                }
+                            }
+                            out[(3 * ci + a) * 9 + 3 * cj + b] = s;
+                        }
+                    }
+                }
+            }
+            return n;
+        }
     }
     // y = D x with e1 = x1 − x0, e2 = x2 − x0: d[c][α] is the coefficient of corner c in edge α.
     let d = [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]];
@@ -463,6 +820,7 @@ fn membrane_block(rest: &RestTriangle, w: f64, lambda: f64, mu: f64, p: [[f64; 3
             }
         }
     }
+    clamped
 }
 
 fn mat2(a: [[f64; 2]; 2], b: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
@@ -484,134 +842,47 @@ fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
 // Bending
 // ---------------------------------------------------------------------------------------------------------------
 
-/// Scratch of the bending kernel, sized for the largest stencil.
-struct VertexWork {
-    /// Per ring face: the 9-variable jets of its contributions `(S, N, A)` to the vertex.
-    faces: Vec<[Jet<9>; 7]>,
-    /// Stencil-local corner indices of those faces.
-    loc: Vec<[u32; 3]>,
-    /// `J_u` (7 × k, row-major) and `(∂²E/∂u²) J_u`.
-    jac: Vec<f64>,
-    tmp: Vec<f64>,
-    /// The element block, `k × k` row-major.
-    block: Vec<f64>,
-}
-
-impl VertexWork {
-    fn new(kmax: usize) -> Self {
-        Self {
-            faces: Vec::new(),
-            loc: Vec::new(),
-            jac: vec![0.0; 7 * kmax],
-            tmp: vec![0.0; 7 * kmax],
-            block: vec![0.0; kmax * kmax],
-        }
-    }
-}
-
-/// Exact Hessian of `E_v = k_b Ā_v (H_v − H̄_v)²` over the stencil (k = 3m dofs) into `work.block`; `false` when
-/// the vertex contributes nothing (degenerate ring).
-fn bending_block(
-    xs: &[[f64; 3]],
-    faces: &[[u32; 3]],
-    ring: &[RingFace],
-    k: usize,
-    rest_curv: f64,
-    rest_area: f64,
-    kb: f64,
-    work: &mut VertexWork,
-) -> bool {
-    work.faces.clear();
-    work.loc.clear();
-    let mut u = [0.0; 7];
-    for rf in ring {
-        let f = faces[rf.face as usize];
-        let Some(c) = rf.loc.iter().position(|&l| l == 0) else { continue };
-        let Some(phi) = face_corner_jets(f.map(|i| xs[i as usize]), c) else { continue };
-        for (ui, p) in u.iter_mut().zip(&phi) {
-            *ui += p.v;
-        }
-        work.faces.push(phi);
-        work.loc.push(rf.loc);
-    }
-    let Some(e) = vertex_energy_jet(u, rest_curv, rest_area, kb) else { return false };
-    let jac = &mut work.jac[..7 * k];
-    jac.fill(0.0);
-    for (phi, loc) in work.faces.iter().zip(&work.loc) {
-        for (p, jet) in phi.iter().enumerate() {
-            for c in 0..3 {
-                for q in 0..3 {
-                    jac[p * k + 3 * loc[c] as usize + q] += jet.g[3 * c + q];
-                }
-            }
-        }
-    }
-    let tmp = &mut work.tmp[..7 * k];
-    for p in 0..7 {
-        for col in 0..k {
-            tmp[p * k + col] = (0..7).map(|q| e.hess(p, q) * jac[q * k + col]).sum();
-        }
-    }
-    let block = &mut work.block[..k * k];
-    for r in 0..k {
-        for col in 0..=r {
-            let s: f64 = (0..7).map(|p| jac[p * k + r] * tmp[p * k + col]).sum();
-            block[r * k + col] = s;
-            block[col * k + r] = s;
-        }
-    }
-    for (phi, loc) in work.faces.iter().zip(&work.loc) {
-        let mut local = [[0.0; 9]; 9];
-        for (p, jet) in phi.iter().enumerate() {
-            let ep = e.g[p];
-            for r in 0..9 {
-                for c in 0..=r {
-                    local[r][c] += ep * jet.h[r][c];
-                }
-            }
-        }
-        for r in 0..9 {
-            for c in r + 1..9 {
-                local[r][c] = local[c][r];
-            }
-        }
-        for ci in 0..3 {
-            for cj in 0..3 {
-                let (r0, c0) = (3 * loc[ci] as usize, 3 * loc[cj] as usize);
-                for a in 0..3 {
-                    for b in 0..3 {
-                        block[(r0 + a) * k + c0 + b] += local[3 * ci + a][3 * cj + b];
-                    }
-                }
-            }
-        }
-    }
-    true
-}
-
-/// `E_v` as a jet of `u = (S_v, N_v, A_v)`: `k_b Ā_v (S·N/(4 A |N|) − H̄_v)²`, or `None` where the energy skips
-/// the vertex (`A ≤ 0` or `N = 0`).
-fn vertex_energy_jet(u: [f64; 7], rest_curv: f64, rest_area: f64, kb: f64) -> Option<Jet<7>> {
+/// `H_v = S·N/(4 A |N|)` as a jet of `u = (S_v, N_v, A_v)` (Hessian computed when `L = 7`), or `None` where the
+/// energy skips the vertex (`A ≤ 0` or `N = 0`).
+fn vertex_curvature_jet<const L: usize>(u: [f64; 7]) -> Option<Jet<7, L>> {
     let nn2 = u[3] * u[3] + u[4] * u[4] + u[5] * u[5];
     if !(u[6] > 0.0) || !(nn2.sqrt() > 0.0) {
         return None;
     }
-    let j: [Jet<7>; 7] = std::array::from_fn(|i| Jet::var(u[i], i));
+    let j: [Jet<7, L>; 7] = std::array::from_fn(|i| Jet::var(u[i], i));
     let s = [j[0], j[1], j[2]];
     let n = [j[3], j[4], j[5]];
     let nn = dot(n, n).sqrt();
-    let h = dot(s, n) * (nn * j[6]).recip() * 0.25;
-    let diff = h + Jet::cst(-rest_curv);
-    Some(diff * diff * (kb * rest_area))
+    Some(dot(s, n) * (nn * j[6]).recip() * 0.25)
 }
 
-/// Contributions of one face with corners `p` to the sums of its corner `c` (`S_c` 3, `N_f` 3, `A_c` 1), as jets
-/// of the face's 9 corner coordinates; `None` for a degenerate face. Same formulas and branches as the energy's
-/// face kernel: `E_i = p_{i+1} − p_{i+2}`, `d_i = −E_{i+1}·E_{i+2}`, `N_f = E_1 × E_2`, `cot_i = d_i/|N_f|`,
-/// `S_c = cot_{c+2} E_{c+2} − cot_{c+1} E_{c+1}`, and the mixed area
-/// `(|E_{c+1}|² cot_{c+1} + |E_{c+2}|² cot_{c+2})/8` or a fraction (½ obtuse corner, ¼ others) of `|N_f|/2`.
-fn face_corner_jets(p: [[f64; 3]; 3], c: usize) -> Option<[Jet<9>; 7]> {
-    let pj: [[Jet<9>; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|k| Jet::var(p[i][k], 3 * i + k)));
+/// One face's contributions to the sums of its three corners, as jets of its 9 corner coordinates (variable
+/// `3c + k` is coordinate `k` of corner `c`): `s[c]` to `S_c`, `n` to every `N_c`, `a[c]` to `A_c`.
+struct FacePhi<const K: usize, const L: usize> {
+    s: [[Jet<K, L>; 3]; 3],
+    n: [Jet<K, L>; 3],
+    a: [Jet<K, L>; 3],
+}
+
+impl<const K: usize, const L: usize> FacePhi<K, L> {
+    /// Component `p` of corner `c`'s contribution `(S_c, N_f, A_c)`.
+    #[inline(always)]
+    fn get(&self, c: usize, p: usize) -> &Jet<K, L> {
+        match p {
+            0..=2 => &self.s[c][p],
+            3..=5 => &self.n[p - 3],
+            _ => &self.a[c],
+        }
+    }
+}
+
+/// Contributions of one face with corners `p` to the sums of its corners, all three at once; `None` for a
+/// degenerate face. Same formulas and branches as the energy's face kernel: `E_i = p_{i+1} − p_{i+2}`,
+/// `d_i = −E_{i+1}·E_{i+2}`, `N_f = E_1 × E_2`, `cot_i = d_i/|N_f|`, `S_c = cot_{c+2} E_{c+2} − cot_{c+1} E_{c+1}`,
+/// and the mixed area `(|E_{c+1}|² cot_{c+1} + |E_{c+2}|² cot_{c+2})/8` or a fraction (½ obtuse corner, ¼
+/// others) of `|N_f|/2`.
+fn face_phi<const K: usize, const L: usize>(p: [[f64; 3]; 3]) -> Option<FacePhi<K, L>> {
+    let pj: [[Jet<K, L>; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|k| Jet::var(p[i][k], 3 * i + k)));
     let e = [vsub(pj[1], pj[2]), vsub(pj[2], pj[0]), vsub(pj[0], pj[1])];
     let nf = cross(e[1], e[2]);
     let nlen2 = dot(nf, nf);
@@ -620,35 +891,35 @@ fn face_corner_jets(p: [[f64; 3]; 3], c: usize) -> Option<[Jet<9>; 7]> {
     }
     let nlen = nlen2.sqrt();
     let inv = nlen.recip();
-    let cot: [Jet<9>; 3] = std::array::from_fn(|i| Jet::cst(0.0) - dot(e[(i + 1) % 3], e[(i + 2) % 3]) * inv);
-    let (c1, c2) = ((c + 1) % 3, (c + 2) % 3);
-    let t1 = vscale(e[c1], cot[c1]);
-    let t2 = vscale(e[c2], cot[c2]);
-    let s = vsub(t2, t1);
-    let area = if cot.iter().any(|ct| ct.v < 0.0) {
-        nlen * (if cot[c].v < 0.0 { 0.25 } else { 0.125 })
+    let cot: [Jet<K, L>; 3] = std::array::from_fn(|i| Jet::cst(0.0) - dot(e[(i + 1) % 3], e[(i + 2) % 3]) * inv);
+    let t: [[Jet<K, L>; 3]; 3] = std::array::from_fn(|i| vscale(e[i], cot[i]));
+    let s = std::array::from_fn(|c| vsub(t[(c + 2) % 3], t[(c + 1) % 3]));
+    let a = if cot.iter().any(|ct| ct.v < 0.0) {
+        std::array::from_fn(|c| nlen * (if cot[c].v < 0.0 { 0.25 } else { 0.125 }))
     } else {
-        (dot(e[c1], e[c1]) * cot[c1] + dot(e[c2], e[c2]) * cot[c2]) * 0.125
+        let q: [Jet<K, L>; 3] = std::array::from_fn(|i| dot(e[i], e[i]) * cot[i]);
+        std::array::from_fn(|c| (q[(c + 1) % 3] + q[(c + 2) % 3]) * 0.125)
     };
-    Some([s[0], s[1], s[2], nf[0], nf[1], nf[2], area])
+    Some(FacePhi { s, n: nf, a })
 }
 
 // ---------------------------------------------------------------------------------------------------------------
 // Second-order forward-mode numbers
 // ---------------------------------------------------------------------------------------------------------------
 
-/// A second-order jet in `K` variables: value, gradient and symmetric Hessian, of which only the lower triangle
+/// A forward-mode jet in `K` variables: value, gradient and, for the first `L` variables (`L = K` for a
+/// second-order jet, 0 for a first-order one), the symmetric Hessian, of which only the lower triangle
 /// `h[i][j]`, `j ≤ i`, is computed (read it through [`Jet::hess`]).
 #[derive(Clone, Copy, Debug)]
-struct Jet<const K: usize> {
+struct Jet<const K: usize, const L: usize> {
     v: f64,
     g: [f64; K],
-    h: [[f64; K]; K],
+    h: [[f64; L]; L],
 }
 
-impl<const K: usize> Jet<K> {
+impl<const K: usize, const L: usize> Jet<K, L> {
     fn cst(v: f64) -> Self {
-        Self { v, g: [0.0; K], h: [[0.0; K]; K] }
+        Self { v, g: [0.0; K], h: [[0.0; L]; L] }
     }
 
     /// Hessian entry `(i, j)`, from the stored lower triangle.
@@ -658,15 +929,20 @@ impl<const K: usize> Jet<K> {
 
     fn var(v: f64, i: usize) -> Self {
         let mut j = Self::cst(v);
-        j.g[i] = 1.0;
+        if i < K {
+            j.g[i] = 1.0;
+        }
         j
     }
 
     /// `f(self)` from `f`, `f'` and `f''` at the value.
+    #[inline(always)]
     fn chain(&self, f: f64, d1: f64, d2: f64) -> Self {
         let mut r = Self::cst(f);
         for i in 0..K {
             r.g[i] = d1 * self.g[i];
+        }
+        for i in 0..L {
             for j in 0..=i {
                 r.h[i][j] = d1 * self.h[i][j] + d2 * self.g[i] * self.g[j];
             }
@@ -685,12 +961,15 @@ impl<const K: usize> Jet<K> {
     }
 }
 
-impl<const K: usize> Add for Jet<K> {
+impl<const K: usize, const L: usize> Add for Jet<K, L> {
     type Output = Self;
+    #[inline(always)]
     fn add(mut self, o: Self) -> Self {
         self.v += o.v;
         for i in 0..K {
             self.g[i] += o.g[i];
+        }
+        for i in 0..L {
             for j in 0..=i {
                 self.h[i][j] += o.h[i][j];
             }
@@ -699,12 +978,15 @@ impl<const K: usize> Add for Jet<K> {
     }
 }
 
-impl<const K: usize> Sub for Jet<K> {
+impl<const K: usize, const L: usize> Sub for Jet<K, L> {
     type Output = Self;
+    #[inline(always)]
     fn sub(mut self, o: Self) -> Self {
         self.v -= o.v;
         for i in 0..K {
             self.g[i] -= o.g[i];
+        }
+        for i in 0..L {
             for j in 0..=i {
                 self.h[i][j] -= o.h[i][j];
             }
@@ -713,12 +995,15 @@ impl<const K: usize> Sub for Jet<K> {
     }
 }
 
-impl<const K: usize> Mul for Jet<K> {
+impl<const K: usize, const L: usize> Mul for Jet<K, L> {
     type Output = Self;
+    #[inline(always)]
     fn mul(self, o: Self) -> Self {
         let mut r = Self::cst(self.v * o.v);
         for i in 0..K {
             r.g[i] = self.v * o.g[i] + o.v * self.g[i];
+        }
+        for i in 0..L {
             for j in 0..=i {
                 r.h[i][j] = self.v * o.h[i][j] + o.v * self.h[i][j] + self.g[i] * o.g[j] + o.g[i] * self.g[j];
             }
@@ -727,12 +1012,15 @@ impl<const K: usize> Mul for Jet<K> {
     }
 }
 
-impl<const K: usize> Mul<f64> for Jet<K> {
+impl<const K: usize, const L: usize> Mul<f64> for Jet<K, L> {
     type Output = Self;
+    #[inline(always)]
     fn mul(mut self, s: f64) -> Self {
         self.v *= s;
         for i in 0..K {
             self.g[i] *= s;
+        }
+        for i in 0..L {
             for j in 0..=i {
                 self.h[i][j] *= s;
             }
@@ -741,19 +1029,19 @@ impl<const K: usize> Mul<f64> for Jet<K> {
     }
 }
 
-fn vsub<const K: usize>(a: [Jet<K>; 3], b: [Jet<K>; 3]) -> [Jet<K>; 3] {
+fn vsub<const K: usize, const L: usize>(a: [Jet<K, L>; 3], b: [Jet<K, L>; 3]) -> [Jet<K, L>; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-fn dot<const K: usize>(a: [Jet<K>; 3], b: [Jet<K>; 3]) -> Jet<K> {
+fn dot<const K: usize, const L: usize>(a: [Jet<K, L>; 3], b: [Jet<K, L>; 3]) -> Jet<K, L> {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-fn cross<const K: usize>(a: [Jet<K>; 3], b: [Jet<K>; 3]) -> [Jet<K>; 3] {
+fn cross<const K: usize, const L: usize>(a: [Jet<K, L>; 3], b: [Jet<K, L>; 3]) -> [Jet<K, L>; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
-fn vscale<const K: usize>(a: [Jet<K>; 3], s: Jet<K>) -> [Jet<K>; 3] {
+fn vscale<const K: usize, const L: usize>(a: [Jet<K, L>; 3], s: Jet<K, L>) -> [Jet<K, L>; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
@@ -765,6 +1053,8 @@ fn vscale<const K: usize>(a: [Jet<K>; 3], s: Jet<K>) -> [Jet<K>; 3] {
 struct EigenWork {
     a: Vec<f64>,
     v: Vec<f64>,
+    lam: Vec<f64>,
+    e: Vec<f64>,
 }
 
 /// Eigendecomposition of the symmetric `n × n` row-major matrix `a` by cyclic Jacobi rotations: on return the
@@ -827,14 +1117,168 @@ pub fn symmetric_eigen(a: &mut [f64], n: usize, vecs: &mut [f64]) {
     }
 }
 
+/// Eigendecomposition of the symmetric `n × n` row-major matrix `a` by Householder tridiagonalisation and the
+/// implicit QL algorithm (Numerical Recipes' `tred2`/`tqli`), about five times cheaper than [`symmetric_eigen`] on
+/// the bending blocks: on return `vecs` (row-major, overwritten) holds the unit eigenvectors in its columns and
+/// `lam` the eigenvalues; `a` is clobbered. Returns `false` (outputs unspecified) if QL failed to converge.
+fn tridiagonal_eigen(a: &mut [f64], n: usize, lam: &mut Vec<f64>, e: &mut Vec<f64>) -> bool {
+    // 1-based indexing as in the reference, into the row-major `a` (which becomes the eigenvector matrix).
+    let ix = |i: usize, j: usize| (i - 1) * n + (j - 1);
+    lam.clear();
+    lam.resize(n + 1, 0.0);
+    e.clear();
+    e.resize(n + 1, 0.0);
+    let d = lam;
+    for i in (2..=n).rev() {
+        let l = i - 1;
+        let mut h = 0.0;
+        if l > 1 {
+            let scale: f64 = (1..=l).map(|k| a[ix(i, k)].abs()).sum();
+            if scale == 0.0 {
+                e[i] = a[ix(i, l)];
+            } else {
+                for k in 1..=l {
+                    a[ix(i, k)] /= scale;
+                    h += a[ix(i, k)] * a[ix(i, k)];
+                }
+                let f = a[ix(i, l)];
+                let g = if f >= 0.0 { -h.sqrt() } else { h.sqrt() };
+                e[i] = scale * g;
+                h -= f * g;
+                a[ix(i, l)] = f - g;
+                let mut f = 0.0;
+                for j in 1..=l {
+                    a[ix(j, i)] = a[ix(i, j)] / h;
+                    let mut g = 0.0;
+                    for k in 1..=j {
+                        g += a[ix(j, k)] * a[ix(i, k)];
+                    }
+                    for k in j + 1..=l {
+                        g += a[ix(k, j)] * a[ix(i, k)];
+                    }
+                    e[j] = g / h;
+                    f += e[j] * a[ix(i, j)];
+                }
+                let hh = f / (h + h);
+                for j in 1..=l {
+                    let f = a[ix(i, j)];
+                    let g = e[j] - hh * f;
+                    e[j] = g;
+                    for k in 1..=j {
+                        a[ix(j, k)] -= f * e[k] + g * a[ix(i, k)];
+                    }
+                }
+            }
+        } else {
+            e[i] = a[ix(i, l)];
+        }
+        d[i] = h;
+    }
+    d[1] = 0.0;
+    e[1] = 0.0;
+    for i in 1..=n {
+        let l = i - 1;
+        if d[i] != 0.0 {
+            for j in 1..=l {
+                let mut g = 0.0;
+                for k in 1..=l {
+                    g += a[ix(i, k)] * a[ix(k, j)];
+                }
+                for k in 1..=l {
+                    a[ix(k, j)] -= g * a[ix(k, i)];
+                }
+            }
+        }
+        d[i] = a[ix(i, i)];
+        a[ix(i, i)] = 1.0;
+        for j in 1..=l {
+            a[ix(j, i)] = 0.0;
+            a[ix(i, j)] = 0.0;
+        }
+    }
+    // Implicit QL on the tridiagonal (d, e), accumulating the rotations into the columns of a.
+    for i in 2..=n {
+        e[i - 1] = e[i];
+    }
+    e[n] = 0.0;
+    for l in 1..=n {
+        let mut iter = 0;
+        loop {
+            let mut m = l;
+            while m < n {
+                let dd = d[m].abs() + d[m + 1].abs();
+                if e[m].abs() + dd == dd {
+                    break;
+                }
+                m += 1;
+            }
+            if m == l {
+                break;
+            }
+            iter += 1;
+            if iter > 60 {
+                return false;
+            }
+            let mut g = (d[l + 1] - d[l]) / (2.0 * e[l]);
+            let mut r = g.hypot(1.0);
+            g = d[m] - d[l] + e[l] / (g + r.copysign(g));
+            let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
+            let mut i = m - 1;
+            let mut early = false;
+            loop {
+                let f = s * e[i];
+                let b = c * e[i];
+                r = f.hypot(g);
+                e[i + 1] = r;
+                if r == 0.0 {
+                    d[i + 1] -= p;
+                    e[m] = 0.0;
+                    early = true;
+                    break;
+                }
+                s = f / r;
+                c = g / r;
+                g = d[i + 1] - p;
+                r = (d[i] - g) * s + 2.0 * c * b;
+                p = s * r;
+                d[i + 1] = g + p;
+                g = c * r - b;
+                for k in 1..=n {
+                    let f = a[ix(k, i + 1)];
+                    a[ix(k, i + 1)] = s * a[ix(k, i)] + c * f;
+                    a[ix(k, i)] = c * a[ix(k, i)] - s * f;
+                }
+                if i == l {
+                    break;
+                }
+                i -= 1;
+            }
+            if early {
+                continue;
+            }
+            d[l] -= p;
+            e[l] = g;
+            e[m] = 0.0;
+        }
+    }
+    d.remove(0);
+    d.iter().all(|v| v.is_finite())
+}
+
 /// Projects the symmetric `k × k` block onto the PSD cone when it has an eigenvalue below `−PSD_TOL · max|λ|`
 /// (module docs); returns how many such eigenvalues were clamped.
 fn project_block(block: &mut [f64], k: usize, work: &mut EigenWork) -> usize {
-    work.a.clear();
-    work.a.extend_from_slice(&block[..k * k]);
-    work.v.resize(k * k, 0.0);
-    symmetric_eigen(&mut work.a, k, &mut work.v);
-    let lam: Vec<f64> = (0..k).map(|i| work.a[i * k + i]).collect();
+    work.v.clear();
+    work.v.extend_from_slice(&block[..k * k]);
+    if k < 4 || !tridiagonal_eigen(&mut work.v, k, &mut work.lam, &mut work.e) {
+        work.a.clear();
+        work.a.extend_from_slice(&block[..k * k]);
+        work.v.resize(k * k, 0.0);
+        symmetric_eigen(&mut work.a, k, &mut work.v);
+        work.lam.clear();
+        work.lam.extend((0..k).map(|i| work.a[i * k + i]));
+    }
+    let lam = &work.lam;
     let scale = lam.iter().fold(0.0f64, |m, l| m.max(l.abs()));
     let clamped = lam.iter().filter(|&&l| l < -PSD_TOL * scale).count();
     if clamped == 0 {
@@ -849,4 +1293,61 @@ fn project_block(block: &mut [f64], k: usize, work: &mut EigenWork) -> usize {
         }
     }
     clamped
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `A V = V Λ` and `Vᵀ V = I` for [`tridiagonal_eigen`] on random, rank-deficient and diagonal matrices.
+    #[test]
+    fn tridiagonal_eigen_diagonalises() {
+        let mut seed = 12345u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in [1, 2, 3, 10, 17, 24] {
+            for kind in 0..3 {
+                let mut a = vec![0.0; n * n];
+                match kind {
+                    0 => {
+                        for i in 0..n {
+                            for j in 0..=i {
+                                let v = rnd();
+                                a[i * n + j] = v;
+                                a[j * n + i] = v;
+                            }
+                        }
+                    }
+                    1 => {
+                        // Rank two (repeated zero eigenvalues), like the rank-deficient bending blocks.
+                        let (u, w): (Vec<f64>, Vec<f64>) = (0..n).map(|_| (rnd(), rnd())).unzip();
+                        for i in 0..n {
+                            for j in 0..n {
+                                a[i * n + j] = u[i] * u[j] - 2.0 * w[i] * w[j];
+                            }
+                        }
+                    }
+                    _ => {
+                        for i in 0..n {
+                            a[i * n + i] = (i % 3) as f64 - 1.0;
+                        }
+                    }
+                }
+                let mut v = a.clone();
+                let (mut lam, mut e) = (Vec::new(), Vec::new());
+                assert!(tridiagonal_eigen(&mut v, n, &mut lam, &mut e), "n = {n}, kind {kind}: no convergence");
+                assert_eq!(lam.len(), n);
+                for i in 0..n {
+                    for k in 0..n {
+                        let av: f64 = (0..n).map(|j| a[i * n + j] * v[j * n + k]).sum();
+                        assert!((av - v[i * n + k] * lam[k]).abs() < 1e-12, "n = {n}, kind {kind}: A V ≠ V Λ");
+                        let vv: f64 = (0..n).map(|j| v[j * n + i] * v[j * n + k]).sum();
+                        assert!((vv - if i == k { 1.0 } else { 0.0 }).abs() < 1e-12, "n = {n}, kind {kind}: Vᵀ V ≠ I");
+                    }
+                }
+            }
+        }
+    }
 }
