@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use burgeon_mesh::{DVec3, EdgeAttr, EdgeTransfer, Mesh, VertexAttr, VertexTransfer};
 use burgeon_solver::{
-    Method, NewtonOptions, NewtonWorkspace, Options, Report, SecondOrderObjective, SparsePattern, StopReason,
-    Workspace, minimize, minimize_newton,
+    Method, NewtonOptions, NewtonWorkspace, Options, Report, SecondOrderObjective, StopReason, Workspace, minimize,
+    minimize_newton,
 };
 
 use crate::energy::hessian::{self, HessianPattern};
@@ -132,7 +132,7 @@ pub struct Simulation {
     scratch: Scratch,
     workspace: Workspace,
     /// Hessian pattern of the current topology and the solver's copy of it (built on first Newton solve).
-    newton_pattern: Option<(HessianPattern, SparsePattern)>,
+    newton_pattern: Option<HessianPattern>,
     newton_workspace: NewtonWorkspace,
     stats: Stats,
     last_report: Option<Report>,
@@ -485,11 +485,9 @@ impl Simulation {
         let time = self.time;
         let err = |source| EngineError::Solver { time, source };
         if self.newton_pattern.is_none() {
-            let hp = HessianPattern::new(&self.model.topology);
-            let sp = SparsePattern::from_entries(hp.dim(), hp.entries()).map_err(err)?;
-            self.newton_pattern = Some((hp, sp));
+            self.newton_pattern = Some(HessianPattern::new(&self.model.topology));
         }
-        let Some((hp, sp)) = &self.newton_pattern else {
+        let Some(hp) = &self.newton_pattern else {
             return Ok(Report {
                 method: Method::Lbfgs,
                 reason: StopReason::AlreadyConverged,
@@ -507,7 +505,7 @@ impl Simulation {
             NewtonHessian::Projected => hessian::HessianMode::Projected,
         };
         let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp, mode };
-        let r = minimize_newton(x, &mut objective, sp, &newton, &mut self.newton_workspace).map_err(err)?;
+        let r = minimize_newton(x, &mut objective, hp.sparse(), &newton, &mut self.newton_workspace).map_err(err)?;
         Ok(Report {
             method: Method::Lbfgs,
             reason: r.reason,

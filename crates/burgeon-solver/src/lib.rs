@@ -55,6 +55,7 @@
 //! # Ok::<(), burgeon_solver::SolverError>(())
 //! ```
 
+mod common;
 mod line_search;
 mod minimize;
 mod newton;

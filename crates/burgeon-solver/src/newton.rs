@@ -17,8 +17,11 @@ use faer::sparse::linalg::cholesky::{
 };
 use faer::{Conj, MatMut, Par, Side};
 
-use crate::line_search::{LineFunction, LineSearchStatus, strong_wolfe};
-use crate::vector::{all_finite, dot, max_block_norm_unchecked, norm_inf, norm2};
+use crate::common::{
+    SecondOrderCounts, check_pattern, check_start, initial_stop, is_descent, progress_stop, refresh_factor,
+    second_order_search, steepest_descent,
+};
+use crate::vector::{dot, norm2};
 use crate::{LineSearchOptions, Method, Options, SolverError, SparsePattern, StopCriteria, StopReason};
 
 /// A twice-differentiable objective for [`minimize_newton`]: the
@@ -441,12 +444,7 @@ pub fn minimize_newton<O: SecondOrderObjective + ?Sized>(
 ) -> Result<NewtonReport, SolverError> {
     let n = x.len();
     options.validate(n)?;
-    if pattern.dim() != n {
-        return Err(SolverError::InvalidOptions(format!(
-            "sparsity pattern dimension {} does not match x.len() = {n}",
-            pattern.dim()
-        )));
-    }
+    check_pattern(pattern, n)?;
     // Sequential factorization: a parallel supernodal Cholesky may sum in a thread-dependent order, and Burgeon
     // promises the same bits whatever the thread count.
     let par = Par::Seq;
@@ -460,27 +458,14 @@ pub fn minimize_newton<O: SecondOrderObjective + ?Sized>(
     let ls = &options.line_search;
 
     let mut energy = objective.energy_gradient(x, g);
-    let mut evaluations = 1;
-    if !energy.is_finite() {
-        return Err(SolverError::NonFinite { evaluation: 1, what: "energy" });
-    }
-    if !all_finite(g) {
-        return Err(SolverError::NonFinite { evaluation: 1, what: "gradient" });
-    }
+    let mut counts = SecondOrderCounts { evaluations: 1, ..SecondOrderCounts::default() };
+    check_start(energy, g)?;
     let initial_energy = energy;
     let mut gnorm = norm2(g);
-    let mut iterations = 0;
-    let mut hessian_evaluations = 0;
-    let mut factorizations = 0;
-    let mut steepest_descent_steps = 0;
-    let mut max_regularization = 0.0_f64;
 
     let reason = 'solve: {
-        if gnorm == 0.0 || tolerance_met(stop, g, gnorm).is_some() {
-            break 'solve StopReason::AlreadyConverged;
-        }
-        if stop.max_iterations == 0 {
-            break 'solve StopReason::IterationCap;
+        if let Some(reason) = initial_stop(stop, g, gnorm) {
+            break 'solve reason;
         }
         // Iterations since the factor was computed; forces a refactor when
         // it reaches `reuse_factorization_every`.
@@ -490,72 +475,37 @@ pub fn minimize_newton<O: SecondOrderObjective + ?Sized>(
             let mut fresh = false;
             let mut steepest = force_steepest;
             if !steepest && (factor_age >= options.reuse_factorization_every || !factor.valid) {
-                objective.hessian(x, hessian);
-                hessian_evaluations += 1;
                 fresh = true;
                 factor_age = 0;
-                if all_finite(hessian) {
-                    let result = factorize(factor, hessian, shifted, stack, par, options);
-                    factorizations += result.attempts;
-                    match result.shift {
-                        Some(tau) => max_regularization = max_regularization.max(tau),
-                        None => steepest = true,
-                    }
-                } else if hessian_evaluations == 1 {
-                    return Err(SolverError::NonFinite { evaluation: 1, what: "hessian" });
-                } else {
-                    factor.valid = false;
-                    steepest = true;
-                }
+                steepest = !refresh_factor(objective, x, hessian, shifted, factor, stack, par, options, &mut counts)?;
             }
             let mut slope = f64::NAN;
             if !steepest {
                 newton_direction(factor, g, d, stack, par);
                 slope = dot(g, d);
-                steepest = !(slope < 0.0 && slope.is_finite() && all_finite(d));
+                steepest = !is_descent(slope, d);
             }
             if steepest {
-                for (di, gi) in d.iter_mut().zip(g.iter()) {
-                    *di = -gi;
-                }
-                slope = -gnorm * gnorm;
+                slope = steepest_descent(d, g, gnorm);
             }
-            let d_inf = norm_inf(d);
-            let alpha_max = ls.max_step / d_inf;
-            let alpha0 = if steepest { ls.initial_step / d_inf } else { 1.0 }.min(alpha_max);
+            let (result, from_best) =
+                second_order_search(objective, x, d, trial_x, trial_g, best_x, best_g, energy, slope, steepest, ls);
+            counts.evaluations += result.evaluations;
 
-            let mut ray = Ray {
-                objective: &mut *objective,
-                x0: x,
-                d,
-                trial_x: &mut *trial_x,
-                trial_g: &mut *trial_g,
-                best_x: &mut *best_x,
-                best_g: &mut *best_g,
-                last_in_best: false,
-            };
-            let result = strong_wolfe(&mut ray, energy, slope, alpha0, alpha_max, ls);
-            let last_in_best = ray.last_in_best;
-            evaluations += result.evaluations;
-
-            let from_best = match result.status {
-                LineSearchStatus::NoDecrease => {
-                    if steepest {
-                        break 'solve StopReason::LineSearchFailed;
-                    }
-                    if fresh {
-                        force_steepest = true;
-                    } else {
-                        // A stale factor: refresh it before giving up on Newton.
-                        factor_age = usize::MAX;
-                    }
-                    continue;
+            let Some(from_best) = from_best else {
+                if steepest {
+                    break 'solve StopReason::LineSearchFailed;
                 }
-                LineSearchStatus::StrongWolfe => last_in_best,
-                LineSearchStatus::Decrease => true,
+                if fresh {
+                    force_steepest = true;
+                } else {
+                    // A stale factor: refresh it before giving up on Newton.
+                    factor_age = usize::MAX;
+                }
+                continue;
             };
             if steepest {
-                steepest_descent_steps += 1;
+                counts.steepest_descent_steps += 1;
             }
             force_steepest = false;
             factor_age = factor_age.saturating_add(1);
@@ -565,79 +515,15 @@ pub fn minimize_newton<O: SecondOrderObjective + ?Sized>(
             let previous_energy = energy;
             energy = result.value;
             gnorm = norm2(g);
-            iterations += 1;
+            counts.iterations += 1;
 
-            if let Some(reason) = tolerance_met(stop, g, gnorm) {
+            if let Some(reason) = progress_stop(stop, g, gnorm, energy, previous_energy, counts.iterations) {
                 break 'solve reason;
-            }
-            if gnorm == 0.0 {
-                break 'solve StopReason::GradientNorm;
-            }
-            let scale = energy.abs().max(stop.energy_scale);
-            if (energy - previous_energy).abs() <= stop.rel_energy_change * scale {
-                break 'solve StopReason::EnergyChange;
-            }
-            if iterations >= stop.max_iterations {
-                break 'solve StopReason::IterationCap;
             }
         }
     };
 
-    Ok(NewtonReport {
-        reason,
-        iterations,
-        evaluations,
-        hessian_evaluations,
-        factorizations,
-        steepest_descent_steps,
-        max_regularization,
-        initial_energy,
-        energy,
-        max_force: max_block_norm_unchecked(g, stop.block_size),
-        gradient_norm: gnorm,
-    })
-}
-
-/// The force / gradient-norm tests (the enabled ones), in that order.
-pub(crate) fn tolerance_met(stop: &StopCriteria, g: &[f64], gnorm: f64) -> Option<StopReason> {
-    if stop.max_force > 0.0 && max_block_norm_unchecked(g, stop.block_size) <= stop.max_force {
-        return Some(StopReason::MaxForce);
-    }
-    if stop.gradient_norm > 0.0 && gnorm <= stop.gradient_norm {
-        return Some(StopReason::GradientNorm);
-    }
-    None
-}
-
-/// `φ(α) = E(x0 + α d)` over the workspace buffers; the lowest trial is
-/// swapped into `best_*` so the accepted point needs no re-evaluation.
-pub(crate) struct Ray<'a, O: ?Sized> {
-    pub(crate) objective: &'a mut O,
-    pub(crate) x0: &'a [f64],
-    pub(crate) d: &'a [f64],
-    pub(crate) trial_x: &'a mut Vec<f64>,
-    pub(crate) trial_g: &'a mut Vec<f64>,
-    pub(crate) best_x: &'a mut Vec<f64>,
-    pub(crate) best_g: &'a mut Vec<f64>,
-    /// The last evaluated point was swapped into `best_*`.
-    pub(crate) last_in_best: bool,
-}
-
-impl<O: SecondOrderObjective + ?Sized> LineFunction for Ray<'_, O> {
-    fn evaluate(&mut self, alpha: f64) -> (f64, f64) {
-        for ((t, x0), d) in self.trial_x.iter_mut().zip(self.x0).zip(self.d) {
-            *t = x0 + alpha * d;
-        }
-        let value = self.objective.energy_gradient(self.trial_x, self.trial_g);
-        self.last_in_best = false;
-        (value, dot(self.trial_g, self.d))
-    }
-
-    fn record_best(&mut self) {
-        std::mem::swap(self.trial_x, self.best_x);
-        std::mem::swap(self.trial_g, self.best_g);
-        self.last_in_best = true;
-    }
+    Ok(counts.report(reason, initial_energy, energy, g, gnorm, stop))
 }
 
 #[cfg(test)]

@@ -28,6 +28,13 @@ pub struct SparsePattern {
     row_idx: Vec<usize>,
 }
 
+impl Default for SparsePattern {
+    /// The empty `0 × 0` pattern (`col_ptr = [0]`, no entries).
+    fn default() -> Self {
+        Self { n: 0, col_ptr: vec![0], row_idx: Vec::new() }
+    }
+}
+
 impl SparsePattern {
     /// Pattern of the symmetric matrix with nonzeros at `entries`.
     ///
@@ -68,6 +75,47 @@ impl SparsePattern {
                 next.next();
             }
             col_ptr.push(row_idx.len());
+        }
+        Ok(Self { n, col_ptr, row_idx })
+    }
+
+    /// Pattern with the given lower-triangular CSC layout, checked: `col_ptr`
+    /// has `n + 1` entries, starts at `0`, is non-decreasing and ends at
+    /// `row_idx.len()`; in every column `j` the rows are strictly increasing,
+    /// all `< n`, and the first one is `j` itself (so every column is
+    /// non-empty and all rows are `≥ j`). For callers that build the layout
+    /// themselves (e.g. with scatter tables into it); cost `O(n + nnz)`.
+    ///
+    /// # Errors
+    /// [`SolverError::InvalidOptions`] describing the first violation.
+    pub fn from_csc(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>) -> Result<Self, SolverError> {
+        let invalid = |msg: String| Err(SolverError::InvalidOptions(format!("CSC sparsity pattern: {msg}")));
+        if col_ptr.len() != n + 1 {
+            return invalid(format!("col_ptr has {} entries, expected n + 1 = {}", col_ptr.len(), n + 1));
+        }
+        if col_ptr[0] != 0 {
+            return invalid(format!("col_ptr[0] is {}, expected 0", col_ptr[0]));
+        }
+        if col_ptr[n] != row_idx.len() {
+            return invalid(format!("col_ptr[n] is {}, expected row_idx.len() = {}", col_ptr[n], row_idx.len()));
+        }
+        for j in 0..n {
+            let (start, end) = (col_ptr[j], col_ptr[j + 1]);
+            if start > end || end > row_idx.len() {
+                return invalid(format!("col_ptr is not non-decreasing at column {j}"));
+            }
+            let rows = &row_idx[start..end];
+            if rows.first() != Some(&j) {
+                return invalid(format!("column {j} does not start with its diagonal entry"));
+            }
+            if let Some(w) = rows.windows(2).find(|w| w[0] >= w[1]) {
+                return invalid(format!("rows of column {j} are not strictly increasing ({} then {})", w[0], w[1]));
+            }
+            if let Some(&last) = rows.last()
+                && last >= n
+            {
+                return invalid(format!("row {last} in column {j} is out of range for dimension {n}"));
+            }
         }
         Ok(Self { n, col_ptr, row_idx })
     }
@@ -131,6 +179,27 @@ mod tests {
             assert_eq!(p.row_idx()[p.diagonal_index(j)], j);
         }
         assert_eq!(p.as_faer().compute_nnz(), 7);
+        Ok(())
+    }
+
+    #[test]
+    fn from_csc_accepts_a_valid_layout_and_rejects_broken_ones() -> Result<(), SolverError> {
+        let p = SparsePattern::from_entries(4, [(0, 3), (3, 0), (2, 1), (1, 1), (3, 1)])?;
+        let q = SparsePattern::from_csc(4, p.col_ptr().to_vec(), p.row_idx().to_vec())?;
+        assert_eq!(p, q);
+        assert_eq!(SparsePattern::from_csc(0, vec![0], vec![])?.nnz(), 0);
+        let bad: [(usize, Vec<usize>, Vec<usize>); 7] = [
+            (2, vec![0, 1], vec![0]),                   // col_ptr too short
+            (1, vec![1, 1], vec![0]),                   // col_ptr[0] != 0
+            (2, vec![0, 1, 3], vec![0, 1]),             // col_ptr[n] != nnz
+            (2, vec![0, 2, 1], vec![0, 1]),             // decreasing col_ptr
+            (2, vec![0, 1, 2], vec![1, 1]),             // column 0 without diagonal
+            (3, vec![0, 3, 4, 5], vec![0, 2, 1, 1, 2]), // unsorted rows
+            (2, vec![0, 2, 3], vec![0, 2, 1]),          // row out of range
+        ];
+        for (n, col_ptr, row_idx) in bad {
+            assert!(SparsePattern::from_csc(n, col_ptr, row_idx).is_err());
+        }
         Ok(())
     }
 }

@@ -49,6 +49,8 @@
 
 use std::ops::{Add, Mul, Sub};
 
+use burgeon_solver::SparsePattern;
+
 use super::{EnergyModel, RestTriangle, Topology};
 
 /// Relative threshold under which an element block's eigenvalue counts as negative in the PSD projection:
@@ -93,13 +95,13 @@ struct VertexElement {
 ///
 /// Column `c` holds rows `row_idx[col_ptr[c]..col_ptr[c + 1]]`, sorted increasingly, all `≥ c`, and the first is
 /// the diagonal `c` itself (present for every column, also of isolated vertices). Dof `3i + k` is coordinate `k`
-/// of vertex `i`, as in the pose. Rebuild it whenever the connectivity (or the boundary flags) change.
+/// of vertex `i`, as in the pose. The layout is a [`SparsePattern`] ([`sparse`](Self::sparse)), ready for the
+/// Newton solver. Rebuild it whenever the connectivity (or the boundary flags) change.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct HessianPattern {
-    dim: usize,
     faces: Vec<[u32; 3]>,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    /// The lower-triangular CSC layout, `3N × 3N`.
+    sparse: SparsePattern,
     /// Slots of face `f` are `face_slots[face_slot_ptr[f]..face_slot_ptr[f + 1]]`.
     face_slot_ptr: Vec<usize>,
     face_slots: Vec<Slot>,
@@ -231,11 +233,12 @@ impl HessianPattern {
             vertex_slots.extend(s);
             e.slots = start..vertex_slots.len();
         }
+        let Ok(sparse) = SparsePattern::from_csc(dim, col_ptr, row_idx) else {
+            unreachable!("the scalar CSC layout is built sorted, lower-triangular and diagonal-first");
+        };
         Self {
-            dim,
             faces: faces.clone(),
-            col_ptr,
-            row_idx,
+            sparse,
             face_slot_ptr,
             face_slots,
             vertices,
@@ -249,27 +252,34 @@ impl HessianPattern {
 
     /// Matrix size, `3N`.
     pub fn dim(&self) -> usize {
-        self.dim
+        self.sparse.dim()
     }
 
     /// Number of stored (lower-triangular) entries, the length of the values array.
     pub fn nnz(&self) -> usize {
-        self.row_idx.len()
+        self.sparse.nnz()
     }
 
     /// CSC column pointers (`dim + 1` entries).
     pub fn col_ptr(&self) -> &[usize] {
-        &self.col_ptr
+        self.sparse.col_ptr()
     }
 
     /// CSC row indices, sorted within each column, diagonal first.
     pub fn row_idx(&self) -> &[usize] {
-        &self.row_idx
+        self.sparse.row_idx()
+    }
+
+    /// The CSC layout as the solver's [`SparsePattern`], in the same values order (pass it to
+    /// [`minimize_newton`](burgeon_solver::minimize_newton) with the values of [`assemble`]).
+    pub fn sparse(&self) -> &SparsePattern {
+        &self.sparse
     }
 
     /// The stored `(row, col)` pairs (`row ≥ col`) in values order.
     pub fn entries(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        (0..self.dim).flat_map(move |c| self.row_idx[self.col_ptr[c]..self.col_ptr[c + 1]].iter().map(move |&r| (r, c)))
+        let (col_ptr, row_idx) = (self.col_ptr(), self.row_idx());
+        (0..self.dim()).flat_map(move |c| row_idx[col_ptr[c]..col_ptr[c + 1]].iter().map(move |&r| (r, c)))
     }
 
     /// Largest bending stencil, in vertices.
@@ -436,7 +446,7 @@ fn for_each_element(
     let t = &model.topology;
     let nf = t.faces.len();
     assert!(
-        pattern.dim == model.dim() && pattern.faces.len() == nf,
+        pattern.dim() == model.dim() && pattern.faces.len() == nf,
         "hessian: pattern built for another topology (rebuild it after remeshing)"
     );
     assert_eq!(x.len(), model.dim(), "hessian: pose length differs from 3 × vertex count");
