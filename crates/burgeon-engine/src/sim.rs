@@ -484,21 +484,7 @@ impl Simulation {
     fn solve_newton(&mut self, x: &mut [f64], options: &Options) -> Result<Report, EngineError> {
         let time = self.time;
         let err = |source| EngineError::Solver { time, source };
-        if self.newton_pattern.is_none() {
-            self.newton_pattern = Some(HessianPattern::new(&self.model.topology));
-        }
-        let Some(hp) = &self.newton_pattern else {
-            return Ok(Report {
-                method: Method::Lbfgs,
-                reason: StopReason::AlreadyConverged,
-                iterations: 0,
-                evaluations: 0,
-                initial_energy: 0.0,
-                energy: 0.0,
-                max_force: 0.0,
-                gradient_norm: 0.0,
-            });
-        };
+        let hp = self.newton_pattern.get_or_insert_with(|| HessianPattern::new(&self.model.topology));
         let newton = NewtonOptions { stop: options.stop.clone(), ..NewtonOptions::default() };
         let mode = match self.config.solver.newton_hessian {
             NewtonHessian::GaussNewton => hessian::HessianMode::GaussNewton,
@@ -506,6 +492,7 @@ impl Simulation {
         };
         let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp, mode };
         let r = minimize_newton(x, &mut objective, hp.sparse(), &newton, &mut self.newton_workspace).map_err(err)?;
+        // `Report::method` names first-order methods only; the summary takes the solver's name from the scene.
         Ok(Report {
             method: Method::Lbfgs,
             reason: r.reason,
