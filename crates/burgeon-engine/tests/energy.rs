@@ -6,20 +6,10 @@ use burgeon_engine::energy::{EnergyModel, RestState, Scratch, Topology, bending,
 use burgeon_engine::material::Stiffness;
 use common::*;
 
-/// The suite of test meshes: flat jittered grids (with obtuse triangles and a boundary), a closed sphere and a
-/// noisy sphere.
+/// The suite of test meshes: the shared hand-built ones (jittered grid with obtuse triangles and a boundary,
+/// curved patch, sphere, noisy sphere) and the built-in shapes.
 fn suite() -> Vec<(&'static str, Topology, Vec<f64>)> {
-    let mut out = Vec::new();
-    let (x, f) = grid(5, 0.35, 7);
-    out.push(("jittered grid", Topology::from_faces(x.len() / 3, &f), x));
-    let (mut x, f) = grid(4, 0.3, 11);
-    jitter(&mut x, 0.05, 3); // lift off the plane: a curved open patch
-    out.push(("curved patch", Topology::from_faces(x.len() / 3, &f), x));
-    let (x, f) = octasphere(2);
-    out.push(("sphere", Topology::from_faces(x.len() / 3, &f), x));
-    let (mut x, f) = octasphere(2);
-    jitter(&mut x, 0.04, 5);
-    out.push(("noisy sphere", Topology::from_faces(x.len() / 3, &f), x));
+    let mut out = base_suite();
     // The built-in shapes, through the half-edge mesh's own connectivity.
     let shapes = [
         ("icosphere", burgeon_mesh::shapes::icosphere(1.3, 2)),

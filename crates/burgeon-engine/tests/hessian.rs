@@ -8,21 +8,10 @@ use burgeon_engine::energy::{EnergyModel, RestState, Topology, bending, membrane
 use burgeon_engine::material::Stiffness;
 use common::*;
 
-/// The test meshes of `tests/energy.rs`: a jittered flat grid (obtuse triangles, a boundary), a curved open patch,
-/// a closed sphere and a noisy sphere.
+/// The hand-built meshes of `tests/energy.rs`: a jittered flat grid (obtuse triangles, a boundary), a curved open
+/// patch, a closed sphere and a noisy sphere.
 fn suite() -> Vec<(&'static str, Topology, Vec<f64>)> {
-    let mut out = Vec::new();
-    let (x, f) = grid(5, 0.35, 7);
-    out.push(("jittered grid", Topology::from_faces(x.len() / 3, &f), x));
-    let (mut x, f) = grid(4, 0.3, 11);
-    jitter(&mut x, 0.05, 3);
-    out.push(("curved patch", Topology::from_faces(x.len() / 3, &f), x));
-    let (x, f) = octasphere(2);
-    out.push(("sphere", Topology::from_faces(x.len() / 3, &f), x));
-    let (mut x, f) = octasphere(2);
-    jitter(&mut x, 0.04, 5);
-    out.push(("noisy sphere", Topology::from_faces(x.len() / 3, &f), x));
-    out
+    base_suite()
 }
 
 /// Small meshes for the eigenvalue tests.

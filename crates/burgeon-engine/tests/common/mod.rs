@@ -84,6 +84,23 @@ pub fn jitter(x: &mut [f64], amp: f64, seed: u64) {
     }
 }
 
+/// The hand-built test meshes shared by the energy and Hessian tests: a jittered flat grid (obtuse triangles, a
+/// boundary), a curved open patch, a closed sphere and a noisy sphere.
+pub fn base_suite() -> Vec<(&'static str, Topology, Vec<f64>)> {
+    let mut out = Vec::new();
+    let (x, f) = grid(5, 0.35, 7);
+    out.push(("jittered grid", Topology::from_faces(x.len() / 3, &f), x));
+    let (mut x, f) = grid(4, 0.3, 11);
+    jitter(&mut x, 0.05, 3); // lift off the plane: a curved open patch
+    out.push(("curved patch", Topology::from_faces(x.len() / 3, &f), x));
+    let (x, f) = octasphere(2);
+    out.push(("sphere", Topology::from_faces(x.len() / 3, &f), x));
+    let (mut x, f) = octasphere(2);
+    jitter(&mut x, 0.04, 5);
+    out.push(("noisy sphere", Topology::from_faces(x.len() / 3, &f), x));
+    out
+}
+
 pub fn stiffness() -> Stiffness {
     Stiffness { lambda: 0.8, mu: 1.3, k_bend: 0.07 }
 }
