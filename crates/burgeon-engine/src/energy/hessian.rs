@@ -795,41 +795,13 @@ fn membrane_block(
         if n > 0 {
             let (s2, s6) = (std::f64::consts::FRAC_1_SQRT_2, 1.0 / 6f64.sqrt());
             let q = [[-s2, -s6], [s2, -s6], [0.0, 2.0 * s6]];
-            for ci in 0..3 {
-                for cj in 0..3 {
-                    for a in 0..3 {
-                        for b in 0..3 {
-                            let mut s = 0.0;
-                            for al in 0..2 {
-                                for be in 0..2 {
-                                    s += q[ci][al] * q[cj][be] * m[(3 * al + a) * 6 + 3 * be + b];
-                                }
-                            }
-                            out[(3 * ci + a) * 9 + 3 * cj + b] = s;
-                        }
-                    }
-                }
-            }
+            corner_congruence(&q, |i, j| m[i * 6 + j], 1.0, out);
             return n;
         }
     }
     // y = D x with e1 = x1 − x0, e2 = x2 − x0: d[c][α] is the coefficient of corner c in edge α.
     let d = [[-1.0, -1.0], [1.0, 0.0], [0.0, 1.0]];
-    for ci in 0..3 {
-        for cj in 0..3 {
-            for a in 0..3 {
-                for b in 0..3 {
-                    let mut s = 0.0;
-                    for al in 0..2 {
-                        for be in 0..2 {
-                            s += d[ci][al] * d[cj][be] * hy[3 * al + a][3 * be + b];
-                        }
-                    }
-                    out[(3 * ci + a) * 9 + 3 * cj + b] = w * s;
-                }
-            }
-        }
-    }
+    corner_congruence(&d, |i, j| hy[i][j], w, out);
     clamped
 }
 
@@ -1303,6 +1275,27 @@ fn project_block(block: &mut [f64], k: usize, work: &mut EigenWork) -> usize {
         }
     }
     clamped
+}
+
+/// Maps a 6×6 block over two edge (or reduced) coordinates `(α, a)` to the 9×9 corner block:
+/// `out[(3c + a), (3c' + b)] = scale · Σ_{α,β} coef[c][α] coef[c'][β] block(3α + a, 3β + b)`, i.e. the congruence
+/// `(C ⊗ I₃) B (C ⊗ I₃)ᵀ` with the 3×2 matrix `C = coef`.
+fn corner_congruence(coef: &[[f64; 2]; 3], block: impl Fn(usize, usize) -> f64, scale: f64, out: &mut [f64]) {
+    for ci in 0..3 {
+        for cj in 0..3 {
+            for a in 0..3 {
+                for b in 0..3 {
+                    let mut s = 0.0;
+                    for al in 0..2 {
+                        for be in 0..2 {
+                            s += coef[ci][al] * coef[cj][be] * block(3 * al + a, 3 * be + b);
+                        }
+                    }
+                    out[(3 * ci + a) * 9 + 3 * cj + b] = scale * s;
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
