@@ -10,12 +10,14 @@
 //! * [`material`]: physical constants `E, ν, h` and the stiffnesses they give;
 //! * [`energy`]: the three energy terms (small per-element kernels) and their assembler;
 //! * [`growth`]: expansion tensors, activation `I(t)`, edge growth, rest curvature, plasticity;
+//! * [`kernel`]: influence kernels `w(x)` of the growing tools;
 //! * [`remesh`]: split / collapse / flip keeping edges within `[l_min, l_max]`;
 //! * [`sim`]: the clock and the growth → plasticity → remesh → solve loop;
 //! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
 
 pub mod energy;
 pub mod growth;
+pub mod kernel;
 pub mod material;
 pub mod remesh;
 pub mod run;
