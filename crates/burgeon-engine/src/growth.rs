@@ -17,10 +17,11 @@
 //! * **Kernel weight and composition.** A region gives each vertex a weight `w ∈ [0, ∞)`; the vertex's tensor is
 //!   `𝒟_P = 𝒟^w` (eigenvalues `D^w`), so `w = 0` means no growth. Regions compose by adding log-rates: over a step
 //!   `[t1, t2]` region `r` contributes `J_r ln 𝒢_r(e)` to `ln l̄_e`, with `J_r = ∫_{t1}^{t2} I_r(t) dt`.
-//! * **Edge growth** (§3.1): `𝒢(e) = ½ (𝒢_{𝒟_{P1}}(u_1) + 𝒢_{𝒟_{P2}}(u_2))` where `u_i` is the edge direction
-//!   projected on the tangent plane at tip `P_i`. Over a step the rest length becomes
-//!   `l̄_e ← l̄_e · 𝒢(e)^{Δt·I}` (exactly `exp(Σ_r J_r ln 𝒢_r(e))`), which composes multiplicatively in time: one step of
-//!   `Δt = 1` equals ten of `0.1` as long as the geometry is held.
+//! * **Edge growth** (§3.1): with `u_i` the edge direction projected on the tangent plane at tip `P_i`, the edge's
+//!   log-rate is the mean of the tips' log-rates, `ln 𝒢(e) = ½ (ln 𝒢_{𝒟_{P1}}(u_1) + ln 𝒢_{𝒟_{P2}}(u_2))`, the
+//!   sub-step limit of the paper's `½ (𝒢_{P1} + 𝒢_{P2})` (see [`LogGrowth`]). Over a step
+//!   `l̄_e ← l̄_e · exp(Σ_tools ½ (J_a ln 𝒢_a + J_b ln 𝒢_b))`, linear in the activation integrals `J`, so it composes
+//!   multiplicatively in time: one step of `Δt = 1` equals ten of `0.1` as long as the geometry is held.
 //! * **Rest curvature** follows the local isotropic part of growth, `κ̄_v ← κ̄_v · (D1 D2)^{−w J / 2}`, so uniform
 //!   isotropic growth by `g` scales `κ̄` by `1/g` and the free equilibrium is the shape scaled by `g`.
 
@@ -257,8 +258,76 @@ pub struct GrowthSource {
     pub activation: Activation,
 }
 
-/// Per-vertex inputs of the growth computation (compact arrays).
-pub struct GrowthInputs<'a> {
+/// Per-vertex integrated log-growth tensors over one sub-step `[t1, t2]`, each expressed in its vertex's tangent
+/// frame `(t1, t2 = n̂ × t1)` as `[Lxx, Lxy, Lyy]`:
+/// `L_v = Σ_tools J_v w_v (ln D1 d1 d1ᵀ + ln D2 d2 d2ᵀ)`, with `J_v = ∫ I dt` the tool's activation integral at the
+/// vertex and `w_v` its kernel weight. Tools compose by adding log-rates, so the field is a plain sum.
+///
+/// The log-stretch of a unit tangent direction `u` at the vertex is `uᵀ L_v u`; edge `e = (a, b)` then changes
+/// by `Δ ln l̄_e = ½ (u_aᵀ L_a u_a + u_bᵀ L_b u_b)` ([`edge_log_change`]): the geometric mean of the two tips'
+/// stretches. This is the sub-step limit of the paper's arithmetic mean `𝒢(e) = ½(𝒢_{P1} + 𝒢_{P2})` (§3.1):
+/// `ln ½(e^{Δt a} + e^{Δt b}) = Δt (a + b)/2 + O(Δt²)`, and being linear in `J` it integrates exactly in time
+/// even when every vertex has its own activation (time offsets and paces, §4.2, §4.3).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LogGrowth {
+    /// `[Lxx, Lxy, Lyy]` per vertex in the vertex's `(t1, t2)` basis.
+    pub l: Vec<[f64; 3]>,
+}
+
+impl LogGrowth {
+    /// A zero field on `n` vertices.
+    pub fn zeros(n: usize) -> Self {
+        Self { l: vec![[0.0; 3]; n] }
+    }
+
+    /// Adds `l1 d1 d1ᵀ + l2 d2 d2ᵀ` at vertex `v` with the first principal direction at angle `phi` from `t1`
+    /// (`l1`, `l2` already include `J · w`).
+    #[inline]
+    pub fn add_angle(&mut self, v: usize, l1: f64, l2: f64, phi: f64) {
+        let (s, c) = phi.sin_cos();
+        self.add_cs(v, l1, l2, c, s);
+    }
+
+    #[inline]
+    fn add_cs(&mut self, v: usize, l1: f64, l2: f64, c: f64, s: f64) {
+        let m = &mut self.l[v];
+        m[0] += l1 * c * c + l2 * s * s;
+        m[1] += (l1 - l2) * c * s;
+        m[2] += l1 * s * s + l2 * c * c;
+    }
+
+    /// Adds `l1 d1 d1ᵀ + l2 d2 d2ᵀ` at vertex `v` with the first principal direction along world vector `d`
+    /// projected onto the tangent plane of unit normal `n` with frame `t1`. A `d` along the normal gives an
+    /// isotropic contribution `(l1 + l2)/2`.
+    #[inline]
+    pub fn add_dir(&mut self, v: usize, l1: f64, l2: f64, d: [f64; 3], n: [f64; 3], t1: [f64; 3]) {
+        let t2 = cross(n, t1);
+        let (c, s) = (dot(d, t1), dot(d, t2));
+        let len = (c * c + s * s).sqrt();
+        if len > 1e-12 * dot(d, d).sqrt() && len > 0.0 {
+            self.add_cs(v, l1, l2, c / len, s / len);
+        } else {
+            let m = 0.5 * (l1 + l2);
+            self.add_cs(v, m, m, 1.0, 0.0);
+        }
+    }
+
+    /// `uᵀ L_v u` for the tangent components `(c, s)` of a unit direction.
+    #[inline]
+    pub fn log_stretch(&self, v: usize, c: f64, s: f64) -> f64 {
+        let m = self.l[v];
+        m[0] * c * c + 2.0 * m[1] * c * s + m[2] * s * s
+    }
+
+    /// Isotropic part `½ tr L_v` (the log of the local area growth's square root).
+    #[inline]
+    pub fn log_isotropic(&self, v: usize) -> f64 {
+        0.5 * (self.l[v][0] + self.l[v][2])
+    }
+}
+
+/// Current geometry the growth of a sub-step is measured on (compact arrays).
+pub struct GrowthGeometry<'a> {
     /// Current positions, `3N`.
     pub positions: &'a [f64],
     /// Unit vertex normals, `3N`.
@@ -267,8 +336,6 @@ pub struct GrowthInputs<'a> {
     pub frames: &'a [f64],
     /// Edge end points.
     pub edges: &'a [[u32; 2]],
-    /// Weight of each source at each vertex: `weights[r][v]`.
-    pub weights: &'a [Vec<f64>],
 }
 
 #[inline]
@@ -276,89 +343,89 @@ fn v3(a: &[f64], i: usize) -> [f64; 3] {
     [a[3 * i], a[3 * i + 1], a[3 * i + 2]]
 }
 
-/// `ln 𝒢` of edge direction `d` at vertex `v` for `tensor^w`.
-#[inline]
-fn tip_log_stretch(inp: &GrowthInputs<'_>, v: usize, d: [f64; 3], tensor: &Tensor, w: f64) -> f64 {
-    if w == 0.0 {
-        return 0.0;
+impl GrowthGeometry<'_> {
+    /// Position of vertex `v`.
+    #[inline]
+    pub fn position(&self, v: usize) -> [f64; 3] {
+        v3(self.positions, v)
     }
-    let n = v3(inp.normals, v);
-    let t1 = v3(inp.frames, v);
-    let t2 = cross(n, t1);
-    let (c, s) = (dot(d, t1), dot(d, t2));
-    let len = (c * c + s * s).sqrt();
-    if len > 0.0 {
-        tensor.log_stretch(c / len, s / len, w)
-    } else {
-        // Edge along the normal: no tangent direction; use the mean of the principal stretches.
-        0.5 * w * (tensor.d1.ln() + tensor.d2.ln())
+    /// Unit normal of vertex `v`.
+    #[inline]
+    pub fn normal(&self, v: usize) -> [f64; 3] {
+        v3(self.normals, v)
+    }
+    /// Tangent frame `t1` of vertex `v`.
+    #[inline]
+    pub fn frame(&self, v: usize) -> [f64; 3] {
+        v3(self.frames, v)
+    }
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len() / 3
     }
 }
 
-/// `ln 𝒢_r(e)` per edge for every source (the unit-time edge growth, before activation).
-pub fn edge_log_rates(inp: &GrowthInputs<'_>, sources: &[GrowthSource]) -> Vec<Vec<f64>> {
-    sources
+/// `uᵀ L u` at vertex `v` for edge direction `d` projected on its tangent plane (isotropic part when `d` is normal).
+#[inline]
+fn tip_log_stretch(geo: &GrowthGeometry<'_>, field: &LogGrowth, v: usize, d: [f64; 3]) -> f64 {
+    let n = geo.normal(v);
+    let t1 = geo.frame(v);
+    let t2 = cross(n, t1);
+    let (c, s) = (dot(d, t1), dot(d, t2));
+    let len = (c * c + s * s).sqrt();
+    if len > 0.0 { field.log_stretch(v, c / len, s / len) } else { field.log_isotropic(v) }
+}
+
+/// `Δ ln l̄_e = ½ (u_aᵀ L_a u_a + u_bᵀ L_b u_b)` for every edge (conventions in [`LogGrowth`]).
+pub fn edge_log_change(geo: &GrowthGeometry<'_>, field: &LogGrowth) -> Vec<f64> {
+    geo.edges
         .iter()
-        .enumerate()
-        .map(|(r, src)| {
-            let w = &inp.weights[r];
-            inp.edges
-                .iter()
-                .map(|&[a, b]| {
-                    let (a, b) = (a as usize, b as usize);
-                    if w[a] == 0.0 && w[b] == 0.0 {
-                        return 0.0;
-                    }
-                    let d = sub(v3(inp.positions, b), v3(inp.positions, a));
-                    let ga = tip_log_stretch(inp, a, d, &src.tensor, w[a]).exp();
-                    let gb = tip_log_stretch(inp, b, d, &src.tensor, w[b]).exp();
-                    (0.5 * (ga + gb)).ln()
-                })
-                .collect()
+        .map(|&[a, b]| {
+            let (a, b) = (a as usize, b as usize);
+            if field.l[a] == [0.0; 3] && field.l[b] == [0.0; 3] {
+                return 0.0;
+            }
+            let d = sub(geo.position(b), geo.position(a));
+            0.5 * (tip_log_stretch(geo, field, a, d) + tip_log_stretch(geo, field, b, d))
         })
         .collect()
 }
 
-/// Applies growth over `[t1, t2]`: `l̄_e ← l̄_e exp(Σ_r J_r ln 𝒢_r(e))` and
-/// `κ̄_v ← κ̄_v exp(−Σ_r J_r w_r(v) (ln D1 + ln D2)/2)`. Returns the largest `|Δ ln l̄_e|`.
-pub fn apply(
-    rates: &[Vec<f64>],
-    sources: &[GrowthSource],
-    weights: &[Vec<f64>],
-    t1: f64,
-    t2: f64,
+/// Applies a sub-step's growth: `l̄_e ← l̄_e exp(Δ ln l̄_e)` and `κ̄_v ← κ̄_v exp(−½ tr L_v)` (rest curvature follows
+/// the local isotropic growth, so uniform growth by `g` scales `κ̄` by `1/g`). Returns the largest `|Δ ln l̄_e|`.
+pub fn apply_field(
+    geo: &GrowthGeometry<'_>,
+    field: &LogGrowth,
     rest_len: &mut [f64],
     rest_curv: &mut [f64],
 ) -> f64 {
-    let js: Vec<f64> = sources.iter().map(|s| s.activation.integral(t1, t2)).collect();
+    let change = edge_log_change(geo, field);
     let mut max_change: f64 = 0.0;
-    for (e, l) in rest_len.iter_mut().enumerate() {
-        let d: f64 = js.iter().zip(rates).map(|(j, r)| j * r[e]).sum();
+    for (l, d) in rest_len.iter_mut().zip(&change) {
         *l *= d.exp();
         max_change = max_change.max(d.abs());
     }
     for (v, k) in rest_curv.iter_mut().enumerate() {
-        let d: f64 = js.iter().zip(sources).zip(weights).map(|((j, s), w)| j * w[v] * s.tensor.log_isotropic()).sum();
-        *k *= (-d).exp();
+        *k *= (-field.log_isotropic(v)).exp();
     }
     max_change
 }
 
-/// The largest `|Δ ln l̄_e|` that growth over `[t1, t2]` would cause (used to choose the number of sub-steps).
-pub fn max_log_change(rates: &[Vec<f64>], sources: &[GrowthSource], t1: f64, t2: f64) -> f64 {
-    let js: Vec<f64> = sources.iter().map(|s| s.activation.integral(t1, t2)).collect();
-    let n = rates.first().map_or(0, Vec::len);
-    (0..n).map(|e| js.iter().zip(rates).map(|(j, r)| j * r[e]).sum::<f64>().abs()).fold(0.0, f64::max)
-}
-
-/// Isotropic log growth rate per unit time at time `t` of each vertex, `Σ_r I_r(t) w_r(v) (ln D1 + ln D2)/2`
-/// (written to frames as the `growth_rate` property).
-pub fn vertex_growth_rate(sources: &[GrowthSource], weights: &[Vec<f64>], t: f64, n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|v| {
-            sources.iter().zip(weights).map(|(s, w)| s.activation.intensity(t) * w[v] * s.tensor.log_isotropic()).sum()
-        })
-        .collect()
+/// Adds the contribution of region sources over `[t1, t2]` (weights `weights[r][v]` from the material
+/// coordinates): `J_r w_r(v) ln 𝒰_r` with the tensor's `θ` measured from the vertex frame.
+pub fn add_sources(field: &mut LogGrowth, sources: &[GrowthSource], weights: &[Vec<f64>], t1: f64, t2: f64) {
+    for (src, w) in sources.iter().zip(weights) {
+        let j = src.activation.integral(t1, t2);
+        if j == 0.0 {
+            continue;
+        }
+        let (l1, l2) = (src.tensor.d1.ln(), src.tensor.d2.ln());
+        for (v, &wv) in w.iter().enumerate() {
+            if wv != 0.0 {
+                field.add_angle(v, j * wv * l1, j * wv * l2, src.tensor.theta);
+            }
+        }
+    }
 }
 
 /// Plasticity of §3.1 with threshold `α_plast` and rate `k_plast`: when `l̄_e < (1 − α) l_e`,

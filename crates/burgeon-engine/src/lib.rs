@@ -23,6 +23,7 @@ pub mod remesh;
 pub mod run;
 pub mod scene;
 pub mod sim;
+pub mod tools;
 
 pub use scene::Scene;
 pub use sim::{EngineError, SimConfig, Simulation};

@@ -115,6 +115,8 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
     let config = SimConfig {
         material: scene.material.clone(),
         sources: scene.sources(),
+        spots: scene.spot.clone(),
+        curves: scene.curve.clone(),
         pressure: scene.pressure.clone(),
         plasticity: scene.plasticity.clone(),
         solver: scene.solver.clone(),

@@ -22,6 +22,20 @@
 //! angle_deg = 0.0              # θ, from the tangent frame axis
 //! activation = { kind = "constant", start = 0.0, duration = 2.0 }
 //!
+//! [[spot]]                     # hot spots (§4.1), anchored at the surface point closest to `position`
+//! position = [0.0, 1.0, 0.0]
+//! radius = 0.3
+//! rate = 1.2                   # or d1, d2, angle_deg (from the spot's frame), twist_deg per time unit
+//! kernel = "smoothstep"        # constant, smoothstep, gaussian
+//! split = { time = 1.5, count = 3 }
+//!
+//! [[curve]]                    # hot curves (§4.2) through surface-anchored control points
+//! points = [[-0.5, 0.0, 0.0], [0.5, 0.0, 0.0]]
+//! radius = 0.1
+//! d_t = 1.0                    # tangential, one value or one per point
+//! d_n = 1.3                    # across the curve
+//! normalize = 1.0              # §4.2's D_T = 1 + λ (D_N − 1) r_e γ (absent: off)
+//!
 //! [time]
 //! end = 2.0
 //! dt = 0.1
@@ -35,6 +49,7 @@ use serde::{Deserialize, Serialize};
 use crate::energy::pressure::Side;
 use crate::growth::{Activation, GrowthSource, Region, Tensor};
 use crate::material::Material;
+use crate::tools::{CurveSpec, SpotSpec};
 
 /// A whole scene file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -51,6 +66,12 @@ pub struct Scene {
     /// Growth sources.
     #[serde(default)]
     pub growth: Vec<GrowthSpec>,
+    /// Hot spots (§4.1), `[[spot]]` tables.
+    #[serde(default)]
+    pub spot: Vec<SpotSpec>,
+    /// Hot curves (§4.2), `[[curve]]` tables.
+    #[serde(default)]
+    pub curve: Vec<CurveSpec>,
     /// The pressure (normal-stress) term.
     #[serde(default)]
     pub pressure: PressureSpec,
@@ -544,6 +565,12 @@ impl Scene {
                 }
                 Region::Everywhere => {}
             }
+        }
+        for (i, sp) in self.spot.iter().enumerate() {
+            sp.check().map_err(|(k, m)| fail(&format!("spot[{i}].{k}"), m))?;
+        }
+        for (i, c) in self.curve.iter().enumerate() {
+            c.check().map_err(|(k, m)| fail(&format!("curve[{i}].{k}"), m))?;
         }
         if !(self.pressure.strength.is_finite() && self.pressure.strength >= 0.0) {
             return Err(fail("pressure.strength", "must be ≥ 0".into()));

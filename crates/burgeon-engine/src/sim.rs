@@ -8,6 +8,7 @@
 //! with `n = ⌈max_e |Δ ln l̄_e| / ln(1 + max_growth_per_substep)⌉`, so no rest length changes by more than the
 //! set fraction between two equilibria; each sub-step is warm-started from the previous equilibrium.
 
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 use burgeon_mesh::{DVec3, EdgeAttr, EdgeTransfer, Mesh, VertexAttr, VertexTransfer};
@@ -20,10 +21,11 @@ use crate::energy::hessian::{self, HessianPattern};
 
 use crate::energy::pressure::PressureLoad;
 use crate::energy::{EnergyModel, EnergyParts, RestState, Scratch, Topology, bending, membrane};
-use crate::growth::{self, GrowthInputs, GrowthSource};
+use crate::growth::{self, GrowthGeometry, GrowthSource, LogGrowth};
 use crate::material::Material;
 use crate::remesh::{RemeshOptions, RemeshReport, remesh};
 use crate::scene::{NewtonHessian, PlasticitySpec, PressureSpec, SolverName, SolverSpec};
+use crate::tools::{Anchor, CurveId, CurveSpec, HotCurve, HotSpot, SpotId, SpotSpec};
 
 /// Engine errors.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +42,17 @@ pub enum EngineError {
     /// Invalid configuration.
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// A tool could not be placed (bad parameters, or a mesh without faces).
+    #[error("{what}: {message}")]
+    Tool {
+        /// Which tool and key, e.g. `spot 2: radius`.
+        what: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// No tool has this handle.
+    #[error("no {0} with this handle")]
+    UnknownTool(&'static str),
     /// A per-vertex property named by a growth region is missing.
     #[error("growth region uses vertex property `{0}`, which the input mesh does not have")]
     MissingProperty(String),
@@ -50,8 +63,12 @@ pub enum EngineError {
 pub struct SimConfig {
     /// Elastic constants.
     pub material: Material,
-    /// Growth sources.
+    /// Growth sources (regions on material coordinates).
     pub sources: Vec<GrowthSource>,
+    /// Hot spots placed at the start (§4.1).
+    pub spots: Vec<SpotSpec>,
+    /// Hot curves placed at the start (§4.2).
+    pub curves: Vec<CurveSpec>,
     /// Pressure term.
     pub pressure: PressureSpec,
     /// Plasticity.
@@ -71,6 +88,8 @@ impl Default for SimConfig {
         Self {
             material: Material::default(),
             sources: Vec::new(),
+            spots: Vec::new(),
+            curves: Vec::new(),
             pressure: PressureSpec::default(),
             plasticity: PlasticitySpec::default(),
             solver: SolverSpec::default(),
@@ -109,6 +128,8 @@ pub struct Stats {
     pub remesh_s: f64,
     /// Seconds applying growth and plasticity.
     pub growth_s: f64,
+    /// Hot spots split into children.
+    pub spot_splits: usize,
 }
 
 /// Handles of the mesh columns that hold the reference state and growth data.
@@ -138,6 +159,11 @@ pub struct Simulation {
     last_report: Option<Report>,
     /// Mean edge length of the start, the force scale's length.
     length_scale: f64,
+    /// Hot spots by handle (ordered, so iteration is deterministic).
+    spots: BTreeMap<SpotId, HotSpot>,
+    /// Hot curves by handle.
+    curves: BTreeMap<CurveId, HotCurve>,
+    next_tool: u32,
 }
 
 /// Name of the rest-length edge column (`l̄_e`).
@@ -207,6 +233,9 @@ impl Simulation {
             last_report: None,
             length_scale,
             mesh,
+            spots: BTreeMap::new(),
+            curves: BTreeMap::new(),
+            next_tool: 0,
         };
         let (h, _) = bending::curvature_and_area(&sim.model, &x, &mut sim.scratch.bending);
         sim.mesh.vertex_attr_mut(rest_curv)[..n].copy_from_slice(&h);
@@ -219,7 +248,119 @@ impl Simulation {
             sim.mesh.vertex_attr_mut(frame)[3 * v..3 * v + 3].copy_from_slice(&t);
         }
         sim.sync_model();
+        for (i, spec) in sim.config.spots.clone().iter().enumerate() {
+            sim.add_spot(spec).map_err(|e| name_tool(e, &format!("spot {i}")))?;
+        }
+        for (i, spec) in sim.config.curves.clone().iter().enumerate() {
+            sim.add_curve(spec).map_err(|e| name_tool(e, &format!("curve {i}")))?;
+        }
         Ok(sim)
+    }
+
+    fn material_coords(&self) -> &[f64] {
+        &self.mesh.vertex_attr(self.cols.material)[..3 * self.mesh.vertex_count()]
+    }
+
+    fn anchor_at(&self, p: [f64; 3]) -> Result<Anchor, EngineError> {
+        let x = self.pose();
+        Anchor::closest(&x, self.material_coords(), &self.model.topology.faces, p)
+            .ok_or_else(|| EngineError::Tool { what: "anchor".into(), message: "the mesh has no faces".into() })
+    }
+
+    fn new_id(&mut self) -> u32 {
+        self.next_tool += 1;
+        self.next_tool - 1
+    }
+
+    /// Places a hot spot at the surface point closest to `spec.position` (§4.1); its frame is the spec's (or the
+    /// scene's) frame axis projected on the tangent plane there.
+    pub fn add_spot(&mut self, spec: &SpotSpec) -> Result<SpotId, EngineError> {
+        spec.check().map_err(|(k, m)| EngineError::Tool { what: k, message: m })?;
+        self.sync_model();
+        let anchor = self.anchor_at(spec.position)?;
+        let x = self.pose();
+        let n = anchor.normal(&x, &self.model.topology.faces);
+        let frame = growth::initial_frame(n, spec.frame_axis.unwrap_or(self.config.frame_axis));
+        let spot = HotSpot {
+            anchor,
+            tensor: spec.tensor(),
+            radius: spec.radius,
+            kernel: spec.kernel,
+            activation: spec.activation.clone(),
+            frame,
+            twist_rate: spec.twist_deg.to_radians(),
+            split: spec.split.clone(),
+            generation: 0,
+        };
+        let id = SpotId(self.new_id());
+        self.spots.insert(id, spot);
+        Ok(id)
+    }
+
+    /// Places a hot curve whose control points are the surface points closest to `spec.points` (§4.2).
+    pub fn add_curve(&mut self, spec: &CurveSpec) -> Result<CurveId, EngineError> {
+        spec.check().map_err(|(k, m)| EngineError::Tool { what: k, message: m })?;
+        self.sync_model();
+        let points = spec.points.iter().map(|p| self.anchor_at(*p)).collect::<Result<Vec<_>, _>>()?;
+        let curve = HotCurve {
+            points,
+            closed: spec.closed,
+            smooth: spec.smooth,
+            radius: spec.radius,
+            kernel: spec.kernel,
+            d_t: spec.d_t.clone(),
+            d_n: spec.d_n.clone(),
+            intensity_along: spec.intensity_along.clone(),
+            activation: spec.activation.clone(),
+            time_offset: spec.time_offset.clone(),
+            pace: spec.pace.clone(),
+            normalize: spec.normalize,
+        };
+        let id = CurveId(self.new_id());
+        self.curves.insert(id, curve);
+        Ok(id)
+    }
+
+    /// The hot spots, in handle order.
+    pub fn spots(&self) -> impl Iterator<Item = (SpotId, &HotSpot)> {
+        self.spots.iter().map(|(k, v)| (*k, v))
+    }
+
+    /// A hot spot, for editing its parameters.
+    pub fn spot_mut(&mut self, id: SpotId) -> Result<&mut HotSpot, EngineError> {
+        self.spots.get_mut(&id).ok_or(EngineError::UnknownTool("hot spot"))
+    }
+
+    /// Removes a hot spot.
+    pub fn remove_spot(&mut self, id: SpotId) -> Result<HotSpot, EngineError> {
+        self.spots.remove(&id).ok_or(EngineError::UnknownTool("hot spot"))
+    }
+
+    /// The hot curves, in handle order.
+    pub fn curves(&self) -> impl Iterator<Item = (CurveId, &HotCurve)> {
+        self.curves.iter().map(|(k, v)| (*k, v))
+    }
+
+    /// A hot curve, for editing its parameters.
+    pub fn curve_mut(&mut self, id: CurveId) -> Result<&mut HotCurve, EngineError> {
+        self.curves.get_mut(&id).ok_or(EngineError::UnknownTool("hot curve"))
+    }
+
+    /// Removes a hot curve.
+    pub fn remove_curve(&mut self, id: CurveId) -> Result<HotCurve, EngineError> {
+        self.curves.remove(&id).ok_or(EngineError::UnknownTool("hot curve"))
+    }
+
+    /// Current position of a hot spot's anchor.
+    pub fn spot_position(&self, id: SpotId) -> Result<[f64; 3], EngineError> {
+        let s = self.spots.get(&id).ok_or(EngineError::UnknownTool("hot spot"))?;
+        Ok(s.anchor.position(&self.pose(), &self.model.topology.faces))
+    }
+
+    /// Current positions of a hot curve's control points.
+    pub fn curve_positions(&self, id: CurveId) -> Result<Vec<[f64; 3]>, EngineError> {
+        let c = self.curves.get(&id).ok_or(EngineError::UnknownTool("hot curve"))?;
+        Ok(c.control_positions(&self.pose(), &self.model.topology.faces))
     }
 
     /// The current mesh (compact between steps).
@@ -303,6 +444,17 @@ impl Simulation {
             self.model.topology = Topology::from_mesh(&self.mesh);
             self.topology_dirty = false;
             self.newton_pattern = None;
+            let n = self.mesh.vertex_count();
+            let mat = &self.mesh.vertex_attr(self.cols.material)[..3 * n];
+            let faces = &self.model.topology.faces;
+            for s in self.spots.values_mut() {
+                s.anchor.relocate(mat, faces);
+            }
+            for c in self.curves.values_mut() {
+                for a in &mut c.points {
+                    a.relocate(mat, faces);
+                }
+            }
         }
         let rest = self.rest_state();
         self.model.stiffness = self.config.material.stiffness();
@@ -329,33 +481,69 @@ impl Simulation {
             .collect()
     }
 
-    fn edge_rates(&self, weights: &[Vec<f64>]) -> Vec<Vec<f64>> {
-        let x = self.pose();
-        let normals: Vec<f64> = self.vertex_normals().into_iter().flatten().collect();
-        let inputs = GrowthInputs {
-            positions: &x,
-            normals: &normals,
+    /// The integrated log-growth field of every tool over `[t1, t2]` at the current geometry (model synced).
+    fn growth_field(&self, t1: f64, t2: f64, x: &[f64], normals: &[f64]) -> LogGrowth {
+        let n = self.mesh.vertex_count();
+        let mut field = LogGrowth::zeros(n);
+        let weights = self.source_weights();
+        growth::add_sources(&mut field, &self.config.sources, &weights, t1, t2);
+        let geo = self.geometry(x, normals);
+        let faces = &self.model.topology.faces;
+        for s in self.spots.values() {
+            s.contribute(&geo, faces, t1, t2, &mut field);
+        }
+        for c in self.curves.values() {
+            c.contribute(&geo, faces, t1, t2, &mut field);
+        }
+        field
+    }
+
+    fn geometry<'a>(&'a self, x: &'a [f64], normals: &'a [f64]) -> GrowthGeometry<'a> {
+        GrowthGeometry {
+            positions: x,
+            normals,
             frames: self.mesh.vertex_attr(self.cols.frame),
             edges: &self.model.topology.edges,
-            weights,
-        };
-        growth::edge_log_rates(&inputs, &self.config.sources)
+        }
+    }
+
+    fn flat_normals(&self) -> Vec<f64> {
+        self.vertex_normals().into_iter().flatten().collect()
     }
 
     /// Grows the reference state over `[t1, t2]` with the current geometry and frames, without solving.
     /// Returns the largest `|Δ ln l̄_e|`.
     pub fn grow_rest_state(&mut self, t1: f64, t2: f64) -> f64 {
         self.sync_model();
-        let weights = self.source_weights();
-        let rates = self.edge_rates(&weights);
+        let x = self.pose();
+        let normals = self.flat_normals();
+        let field = self.growth_field(t1, t2, &x, &normals);
         let ne = self.mesh.edge_count();
         let nv = self.mesh.vertex_count();
         let mut rest = self.rest_state();
-        let change =
-            growth::apply(&rates, &self.config.sources, &weights, t1, t2, &mut rest.rest_len, &mut rest.rest_curv);
+        let change = growth::apply_field(&self.geometry(&x, &normals), &field, &mut rest.rest_len, &mut rest.rest_curv);
         self.mesh.edge_attr_mut(self.cols.rest_len)[..ne].copy_from_slice(&rest.rest_len);
         self.mesh.vertex_attr_mut(self.cols.rest_curv)[..nv].copy_from_slice(&rest.rest_curv);
         change
+    }
+
+    /// Splits the hot spots whose split time has come (at time `t`), replacing each by its children.
+    fn split_spots(&mut self, t: f64) {
+        let due: Vec<SpotId> =
+            self.spots.iter().filter(|(_, s)| s.split.as_ref().is_some_and(|r| r.time <= t)).map(|(k, _)| *k).collect();
+        if due.is_empty() {
+            return;
+        }
+        let x = self.pose();
+        for id in due {
+            let Some(parent) = self.spots.remove(&id) else { continue };
+            let children = parent.children(&x, self.material_coords(), &self.model.topology.faces, t);
+            for c in children {
+                let cid = SpotId(self.new_id());
+                self.spots.insert(cid, c);
+            }
+            self.stats.spot_splits += 1;
+        }
     }
 
     /// Advances the clock by one step to `t2`: sub-steps of growth → plasticity → remesh → solve.
@@ -365,9 +553,11 @@ impl Simulation {
             return Ok(());
         }
         self.sync_model();
-        let weights = self.source_weights();
-        let rates = self.edge_rates(&weights);
-        let max = growth::max_log_change(&rates, &self.config.sources, t1, t2);
+        self.split_spots(t1);
+        let x = self.pose();
+        let normals = self.flat_normals();
+        let field = self.growth_field(t1, t2, &x, &normals);
+        let max = growth::edge_log_change(&self.geometry(&x, &normals), &field).iter().fold(0.0, |m: f64, d| m.max(d.abs()));
         let per = (1.0 + self.config.max_growth_per_substep).ln();
         let n = ((max / per).ceil() as usize).clamp(1, 100_000);
         for k in 0..n {
@@ -382,6 +572,7 @@ impl Simulation {
 
     fn substep(&mut self, a: f64, b: f64) -> Result<(), EngineError> {
         let started = Instant::now();
+        self.split_spots(a);
         self.grow_rest_state(a, b);
         if self.config.plasticity.k > 0.0 {
             let x = self.pose();
@@ -512,17 +703,24 @@ impl Simulation {
             let t = growth::transport_frame([fr[3 * v], fr[3 * v + 1], fr[3 * v + 2]], *n);
             fr[3 * v..3 * v + 3].copy_from_slice(&t);
         }
+        let x = self.pose();
+        for s in self.spots.values_mut() {
+            s.transport(&x, &self.model.topology.faces);
+        }
     }
 
-    /// Per-vertex output properties at the current state: `growth_rate` (isotropic log rate per unit time at
-    /// `t`), `mean_curvature` (H, 0 on the boundary), `voronoi_area` (current mixed area), `membrane_stress`
+    /// Per-vertex output properties at the current state: `growth_rate` (isotropic log rate per unit time just
+    /// after `t`, every tool included), `mean_curvature` (H, 0 on the boundary), `voronoi_area` (current mixed area), `membrane_stress`
     /// (rest-area-weighted mean of the faces' `|S|`), `rest_curvature` (κ̄).
     pub fn vertex_properties(&mut self) -> Vec<(&'static str, Vec<f64>)> {
         self.sync_model();
         let x = self.pose();
         let n = self.mesh.vertex_count();
-        let weights = self.source_weights();
-        let rate = growth::vertex_growth_rate(&self.config.sources, &weights, self.time, n);
+        // Isotropic log rate per unit time just after `t`, from the field over a short window.
+        let h = 1e-6 * self.time.abs().max(1.0);
+        let normals = self.flat_normals();
+        let field = self.growth_field(self.time, self.time + h, &x, &normals);
+        let rate: Vec<f64> = (0..n).map(|v| field.log_isotropic(v) / h).collect();
         let (h, area) = bending::curvature_and_area(&self.model, &x, &mut self.scratch.bending);
         let mut stress = vec![0.0; n];
         let mut wsum = vec![0.0; n];
@@ -588,5 +786,12 @@ impl SecondOrderObjective for NewtonObjective<'_> {
 
     fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
         hessian::assemble_mode(self.model, x, self.mode, self.pattern, values);
+    }
+}
+
+fn name_tool(e: EngineError, who: &str) -> EngineError {
+    match e {
+        EngineError::Tool { what, message } => EngineError::Tool { what: format!("{who}: {what}"), message },
+        other => other,
     }
 }
