@@ -312,6 +312,27 @@ impl LogGrowth {
         }
     }
 
+    /// Adds the restriction of a world-space symmetric tensor `t = [txx, txy, txz, tyy, tyz, tzz]` (already
+    /// including `J · w`) to the tangent plane of vertex `v` (unit normal `n`, frame `t1`):
+    /// `L += [t1ᵀ T t1, t1ᵀ T t2, t2ᵀ T t2]`. This is how a tool's own frame acts on a curved surface: a direction
+    /// nearly normal to the vertex contributes little, smoothly, instead of a noisy projected direction.
+    #[inline]
+    pub fn add_tensor3(&mut self, v: usize, t: [f64; 6], n: [f64; 3], t1: [f64; 3]) {
+        let t2 = cross(n, t1);
+        let apply = |u: [f64; 3]| {
+            [
+                t[0] * u[0] + t[1] * u[1] + t[2] * u[2],
+                t[1] * u[0] + t[3] * u[1] + t[4] * u[2],
+                t[2] * u[0] + t[4] * u[1] + t[5] * u[2],
+            ]
+        };
+        let (a1, a2) = (apply(t1), apply(t2));
+        let m = &mut self.l[v];
+        m[0] += dot(t1, a1);
+        m[1] += dot(t1, a2);
+        m[2] += dot(t2, a2);
+    }
+
     /// `uᵀ L_v u` for the tangent components `(c, s)` of a unit direction.
     #[inline]
     pub fn log_stretch(&self, v: usize, c: f64, s: f64) -> f64 {
@@ -324,6 +345,20 @@ impl LogGrowth {
     pub fn log_isotropic(&self, v: usize) -> f64 {
         0.5 * (self.l[v][0] + self.l[v][2])
     }
+}
+
+/// `Σ_i l_i d_i d_iᵀ` as `[xx, xy, xz, yy, yz, zz]` for unit vectors `d_i`.
+pub fn tensor3(terms: &[(f64, [f64; 3])]) -> [f64; 6] {
+    let mut t = [0.0; 6];
+    for &(l, d) in terms {
+        t[0] += l * d[0] * d[0];
+        t[1] += l * d[0] * d[1];
+        t[2] += l * d[0] * d[2];
+        t[3] += l * d[1] * d[1];
+        t[4] += l * d[1] * d[2];
+        t[5] += l * d[2] * d[2];
+    }
+    t
 }
 
 /// Current geometry the growth of a sub-step is measured on (compact arrays).
@@ -393,12 +428,7 @@ pub fn edge_log_change(geo: &GrowthGeometry<'_>, field: &LogGrowth) -> Vec<f64> 
 
 /// Applies a sub-step's growth: `l̄_e ← l̄_e exp(Δ ln l̄_e)` and `κ̄_v ← κ̄_v exp(−½ tr L_v)` (rest curvature follows
 /// the local isotropic growth, so uniform growth by `g` scales `κ̄` by `1/g`). Returns the largest `|Δ ln l̄_e|`.
-pub fn apply_field(
-    geo: &GrowthGeometry<'_>,
-    field: &LogGrowth,
-    rest_len: &mut [f64],
-    rest_curv: &mut [f64],
-) -> f64 {
+pub fn apply_field(geo: &GrowthGeometry<'_>, field: &LogGrowth, rest_len: &mut [f64], rest_curv: &mut [f64]) -> f64 {
     let change = edge_log_change(geo, field);
     let mut max_change: f64 = 0.0;
     for (l, d) in rest_len.iter_mut().zip(&change) {

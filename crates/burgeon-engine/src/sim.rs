@@ -557,7 +557,8 @@ impl Simulation {
         let x = self.pose();
         let normals = self.flat_normals();
         let field = self.growth_field(t1, t2, &x, &normals);
-        let max = growth::edge_log_change(&self.geometry(&x, &normals), &field).iter().fold(0.0, |m: f64, d| m.max(d.abs()));
+        let max =
+            growth::edge_log_change(&self.geometry(&x, &normals), &field).iter().fold(0.0, |m: f64, d| m.max(d.abs()));
         let per = (1.0 + self.config.max_growth_per_substep).ln();
         let n = ((max / per).ceil() as usize).clamp(1, 100_000);
         for k in 0..n {

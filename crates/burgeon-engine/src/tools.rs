@@ -13,11 +13,14 @@
 //! Each tool adds `J w (ln D1 d1 d1ᵀ + ln D2 d2 d2ᵀ)` to the sub-step's [`LogGrowth`] field at the vertices within
 //! its radius `r`, with `w = kernel(d / r)` ([`Kernel`]), `d` the current Euclidean distance from the vertex to
 //! the tool, and `J = ∫ I(t) dt` over the sub-step. Tools compose by adding log-rates ([`crate::growth`]).
-//! * **Hot spot** (§4.1): `d1` is the spot's frame rotated by `θ(t) = θ + twist_rate · t` about the anchor's normal
-//!   and projected onto each vertex's tangent plane. A spot can split once into `k` children placed at
+//! * **Hot spot** (§4.1): the spot's tensor is built in its own frame, `ln D1 d1 d1ᵀ + ln D2 d2 d2ᵀ + ½ (ln D1 +
+//!   ln D2) n nᵀ` with `d1` the spot's frame rotated by `θ(t) = θ + twist_rate · t` about the anchor's normal `n`
+//!   and `d2 = n × d1`, and each vertex takes its restriction to its own tangent plane (so the sides of a grown
+//!   branch, whose tangent planes contain `n`, keep growing along the branch). A spot can split once into `k` children placed at
 //!   `spread · r` around it (branching).
-//! * **Hot curve** (§4.2): a polyline or Catmull-Rom spline through anchored control points; `d1` is the curve's
-//!   tangent at the closest point (`D1 = D_T`, tangential) and `d2` the in-surface normal (`D2 = D_N`). Values are
+//! * **Hot curve** (§4.2): a polyline or Catmull-Rom spline through anchored control points, with `T` the curve's
+//!   tangent `T` at the closest point: the tensor `ln D_T T Tᵀ + ln D_N (I − T Tᵀ)` restricted to each vertex's
+//!   tangent plane (`D_T` along the curve, `D_N` across it). Values are
 //!   given per control point and interpolated along the curve; `I(u)` along the normalised arc length `u`
 //!   modulates the weight; the activation runs in local time `τ = (t − t0(u)) · pace(u)` over the normalised
 //!   range `[0, 1)` when a pace is given (else in absolute time shifted by `t0(u)`). With the normalisation on,
@@ -249,8 +252,13 @@ impl HotSpot {
             return;
         }
         let p = self.anchor.position(geo.positions, faces);
-        let d = self.direction(geo.positions, faces, 0.5 * (t1 + t2));
+        let n = self.anchor.normal(geo.positions, faces);
+        let d1 = self.direction(geo.positions, faces, 0.5 * (t1 + t2));
+        let d2 = cross(n, d1);
         let (l1, l2) = (self.tensor.d1.ln(), self.tensor.d2.ln());
+        // The spot's tensor in its own frame, with the mean rate along its normal so an isotropic spot is
+        // isotropic in 3-D; each vertex takes its restriction to its tangent plane.
+        let t = crate::growth::tensor3(&[(l1, d1), (l2, d2), (0.5 * (l1 + l2), n)]);
         for v in 0..geo.vertex_count() {
             let dist = norm(sub(geo.position(v), p));
             if dist >= self.radius {
@@ -258,7 +266,7 @@ impl HotSpot {
             }
             let w = j * self.kernel.weight(dist / self.radius);
             if w != 0.0 {
-                field.add_dir(v, w * l1, w * l2, d, geo.normal(v), geo.frame(v));
+                field.add_tensor3(v, t.map(|c| w * c), geo.normal(v), geo.frame(v));
             }
         }
     }
@@ -403,11 +411,7 @@ impl HotCurve {
         }
         let segs = if self.closed { n } else { n - 1 };
         let get = |i: isize| -> [f64; 3] {
-            if self.closed {
-                cp[i.rem_euclid(n as isize) as usize]
-            } else {
-                cp[i.clamp(0, n as isize - 1) as usize]
-            }
+            if self.closed { cp[i.rem_euclid(n as isize) as usize] } else { cp[i.clamp(0, n as isize - 1) as usize] }
         };
         let per = if self.smooth { SAMPLES_PER_SEGMENT } else { 1 };
         let mut out = CurveSamples::default();
@@ -528,8 +532,15 @@ impl HotCurve {
                 let gamma = lerp(&smp.curvature);
                 d_t = (1.0 + lambda * (d_n - 1.0) * r_e * gamma).max(1e-3);
             }
-            let tangent = sub(smp.points[i + 1], smp.points[i]);
-            field.add_dir(v, j * w * d_t.ln(), j * w * d_n.ln(), tangent, geo.normal(v), geo.frame(v));
+            // `D_T` along the tangent, `D_N` across it (in every direction normal to the curve), restricted to the
+            // vertex's tangent plane.
+            let tangent = normalized(sub(smp.points[i + 1], smp.points[i]));
+            let (lt, ln) = (j * w * d_t.ln(), j * w * d_n.ln());
+            let mut t = crate::growth::tensor3(&[(lt - ln, tangent)]);
+            t[0] += ln;
+            t[3] += ln;
+            t[5] += ln;
+            field.add_tensor3(v, t, geo.normal(v), geo.frame(v));
         }
     }
 }
@@ -801,7 +812,8 @@ impl CurveSpec {
         if !(self.radius.is_finite() && self.radius > 0.0) {
             return e("radius", format!("must be a positive number, got {}", self.radius));
         }
-        let mut lists = vec![("d_t", &self.d_t, true), ("d_n", &self.d_n, true), ("time_offset", &self.time_offset, false)];
+        let mut lists =
+            vec![("d_t", &self.d_t, true), ("d_n", &self.d_n, true), ("time_offset", &self.time_offset, false)];
         if let Some(p) = &self.pace {
             lists.push(("pace", p, false));
         }
