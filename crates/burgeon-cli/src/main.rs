@@ -38,6 +38,9 @@ enum Command {
         /// Print nothing but errors.
         #[arg(short, long)]
         quiet: bool,
+        /// Quick look: about half the resolution and the first quarter of the time span.
+        #[arg(long)]
+        preview: bool,
     },
     /// Check a scene file (syntax, keys, values, referenced files) without running it.
     Validate {
@@ -67,7 +70,7 @@ const EXIT_INPUT: u8 = 2;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scene, output, solver, quiet } => cmd_run(&scene, &output, solver, quiet),
+        Command::Run { scene, output, solver, quiet, preview } => cmd_run(&scene, &output, solver, quiet, preview),
         Command::Validate { scene } => cmd_validate(&scene),
         Command::Info { mesh } => cmd_info(&mesh),
     };
@@ -142,8 +145,11 @@ fn cmd_info(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool) -> Result<()> {
-    let scene = load_scene(path, solver)?;
+fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, preview: bool) -> Result<()> {
+    let mut scene = load_scene(path, solver)?;
+    if preview {
+        scene.preview();
+    }
     let mut sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
     if out.exists() && !out.is_dir() {
         bail!(InputError(format!("output path {} exists and is not a folder", out.display())));

@@ -633,6 +633,45 @@ impl Scene {
             .collect()
     }
 
+    /// Reduces the scene for a quick preview (and for tests of the bundled examples): built-in shapes at about
+    /// half the resolution (one icosphere level less, half the rings, cells, side subdivisions and rows, never
+    /// below the minimum), an explicit remeshing edge length doubled, and the first quarter of the time span with
+    /// the same step. Mesh files are kept as they are.
+    pub fn preview(&mut self) {
+        let half = |v: &mut Option<u32>, min: u32| {
+            if let Some(n) = v {
+                *n = (*n / 2).max(min);
+            }
+        };
+        let sh = &mut self.shape;
+        match sh.kind {
+            Some(ShapeKind::Icosphere) => {
+                if let Some(s) = &mut sh.subdivisions {
+                    *s = s.saturating_sub(1).max(1);
+                }
+            }
+            Some(ShapeKind::Triangle) => half(&mut sh.subdivisions, 2),
+            Some(ShapeKind::Disk) => half(&mut sh.rings, 2),
+            Some(ShapeKind::Sheet) => {
+                half(&mut sh.nx, 2);
+                half(&mut sh.nz, 2);
+            }
+            Some(ShapeKind::Cylinder) => {
+                half(&mut sh.around, 3);
+                half(&mut sh.along, 1);
+            }
+            Some(ShapeKind::File) | None => {}
+        }
+        if let Some(l) = &mut self.remesh.edge_length {
+            *l *= 2.0;
+        }
+        let dt = self.dt();
+        let t = &mut self.time;
+        t.end = t.start + (t.end - t.start) / 4.0;
+        t.dt = Some(dt.min(t.end - t.start));
+        t.frame_interval = None;
+    }
+
     /// Step `Δt`.
     pub fn dt(&self) -> f64 {
         self.time.dt.unwrap_or((self.time.end - self.time.start) / 20.0)
