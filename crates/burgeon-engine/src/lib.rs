@@ -11,6 +11,7 @@
 //! * [`energy`]: the three energy terms (small per-element kernels) and their assembler;
 //! * [`growth`]: expansion tensors, activation `I(t)`, edge growth, rest curvature, plasticity;
 //! * [`kernel`]: influence kernels `w(x)` of the growing tools;
+//! * [`paint`]: hot surfaces (§4.3): the per-vertex painted layer and brush strokes (with eraser, orientation);
 //! * [`remesh`]: split / collapse / flip keeping edges within `[l_min, l_max]`;
 //! * [`sim`]: the clock and the growth → plasticity → remesh → solve loop;
 //! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
@@ -19,6 +20,7 @@ pub mod energy;
 pub mod growth;
 pub mod kernel;
 pub mod material;
+pub mod paint;
 pub mod remesh;
 pub mod run;
 pub mod scene;
