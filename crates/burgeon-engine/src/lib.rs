@@ -12,6 +12,7 @@
 //! * [`growth`]: expansion tensors, activation `I(t)`, edge growth, rest curvature, plasticity;
 //! * [`kernel`]: influence kernels `w(x)` of the growing tools;
 //! * [`paint`]: hot surfaces (§4.3): the per-vertex painted layer and brush strokes (with eraser, orientation);
+//! * [`texture`]: expansion textures (§4.3): PNG images through planar / cylindrical / spherical projections;
 //! * [`remesh`]: split / collapse / flip keeping edges within `[l_min, l_max]`;
 //! * [`sim`]: the clock and the growth → plasticity → remesh → solve loop;
 //! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
@@ -25,6 +26,7 @@ pub mod remesh;
 pub mod run;
 pub mod scene;
 pub mod sim;
+pub mod texture;
 
 pub use scene::Scene;
 pub use sim::{EngineError, SimConfig, Simulation};
