@@ -13,12 +13,14 @@
 //! * [`kernel`]: influence kernels `w(x)` of the growing tools;
 //! * [`paint`]: hot surfaces (§4.3): the per-vertex painted layer and brush strokes (with eraser, orientation);
 //! * [`texture`]: expansion textures (§4.3): PNG images through planar / cylindrical / spherical projections;
+//! * [`interpolate`]: cotangent Laplacian, Laplace interpolation, implicit diffusion and tensor interpolation (§4.3);
 //! * [`remesh`]: split / collapse / flip keeping edges within `[l_min, l_max]`;
 //! * [`sim`]: the clock and the growth → plasticity → remesh → solve loop;
 //! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
 
 pub mod energy;
 pub mod growth;
+pub mod interpolate;
 pub mod kernel;
 pub mod material;
 pub mod paint;
