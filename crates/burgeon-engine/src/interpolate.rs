@@ -28,20 +28,22 @@
 //! The interpolated coefficients are those of the **anisotropy-weighted direction tensor**
 //! `T = |ln D1 − ln D2| d1 d1ᵀ` (3 × 3, world space, six coefficients). It is sign-free, so `d1` and `−d1` (the
 //! same axis) agree, and weighted by the anisotropy, so vertices whose growth is isotropic (or unpainted:
-//! `ln D1 = ln D2 = 0`), whose direction means nothing, impose no orientation: on a flat region `T` is, up to
-//! the sign convention of the labels, the deviatoric part `½(ln D1 − ln D2)(d1 d1ᵀ − d2 d2ᵀ)` of the full log
-//! tensor `ln D1 d1 d1ᵀ + ln D2 d2 d2ᵀ` (the `n̂ n̂ᵀ`-dependent part of `d2 d2ᵀ = I − n̂ n̂ᵀ − d1 d1ᵀ` is left out,
-//! as it would bias the directions toward the tilt of the neighbours' normals on a curved surface). At a free
-//! vertex the interpolated `T` is projected on the tangent plane (`n̂` from `normals`): in a tangent basis
-//! `(e1, e2)`, `a = e1ᵀ T e1`, `b = e1ᵀ T e2`, `c = e2ᵀ T e2`, and the new `d1` is the principal eigenvector,
-//! `d1 = cos θ e1 + sin θ e2`, `θ = ½ atan2(2b, a − c)` (signed to agree with the old `d1`); `d2 = n̂ × d1`
-//! completes the orthonormal frame. The eigenvalues `ln D1`, `ln D2` are Laplace-interpolated separately as
+//! `ln D1 = ln D2 = 0`), whose direction means nothing, impose no orientation. On a flat region it differs from
+//! the deviatoric part `½(ln D1 − ln D2)(d1 d1ᵀ − d2 d2ᵀ)` of the full log tensor `ln D1 d1 d1ᵀ + ln D2 d2 d2ᵀ`
+//! only by an isotropic term (for `ln D1 ≥ ln D2`), so both give the same eigenvectors; the `n̂ n̂ᵀ` part hidden
+//! in `d2 d2ᵀ = I − n̂ n̂ᵀ − d1 d1ᵀ` is left out because on a curved surface it would bias the directions toward
+//! the tilt of the neighbours' normals.
+//!
+//! At a free vertex the interpolated `T` is projected on the tangent plane (`n̂` from `normals`): in a tangent
+//! basis `(e1, e2)`, `a = e1ᵀ T e1`, `b = e1ᵀ T e2`, `c = e2ᵀ T e2`, and the new `d1` is the principal
+//! eigenvector, `d1 = cos θ e1 + sin θ e2`, `θ = ½ atan2(2b, a − c)` (signed to agree with the old `d1`);
+//! `d2 = n̂ × d1` completes the orthonormal frame. The eigenvalues `ln D1`, `ln D2` are Laplace-interpolated separately as
 //! scalars. When the projected tensor is isotropic (`(a − c)² + 4b² ≤ 1e-24 (a + c)²`: no anisotropic fixed
 //! vertex, or a singularity between crossing directions) the old direction is kept, re-projected.
 //!
 //! With obtuse triangles the cotangent weights can be negative, so the discrete maximum principle (interpolated
-//! values within the range of the fixed ones) holds exactly only on meshes without obtuse angles (Delaunay-like
-//! meshes keep it approximately).
+//! values within the range of the fixed ones) is guaranteed only on meshes without obtuse angles (Delaunay-like
+//! meshes keep it approximately). Interpolated values are not clamped.
 
 use burgeon_solver::SparsePattern;
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -551,8 +553,8 @@ fn interpolate_layer(
 }
 
 /// Tensor interpolation (§4.3, after Zhang et al. for vectors): Laplace-interpolates the coefficients of the
-/// anisotropy-weighted direction tensor `|ln D1 − ln D2| d1 d1ᵀ` of the fixed vertices, rebuilds an orthonormal tangent frame at each free vertex from
-/// the principal eigenvector of the interpolated tensor projected on its tangent plane (`normals`: unit vertex
+/// anisotropy-weighted direction tensor `|ln D1 − ln D2| d1 d1ᵀ` of the fixed vertices, rebuilds an orthonormal
+/// tangent frame at each free vertex from the principal eigenvector of the interpolated tensor projected on its tangent plane (`normals`: unit vertex
 /// normals), and interpolates the eigenvalues `ln D1`, `ln D2` separately as scalars (module docs). Writes
 /// `log_d1`, `log_d2` and `dir` of the free vertices.
 ///

@@ -360,7 +360,7 @@ impl Texture {
 
     /// RGBA of pixel `(i, j)`: column `i`, row `j` from the top as stored in the file. `None` out of range.
     pub fn pixel(&self, i: u32, j: u32) -> Option<[f64; 4]> {
-        (i < self.width && j < self.height).then(|| self.pixels[(j * self.width + i) as usize])
+        (i < self.width && j < self.height).then(|| self.pixels[j as usize * self.width as usize + i as usize])
     }
 
     /// Bilinear sample at `uv` (module docs: `v = 0` is the bottom row; `u` repeats, `v` clamps). A non-finite
