@@ -292,6 +292,31 @@ fn blend(old: f64, target: f64, alpha: f64) -> f64 {
 ///
 /// # Panics
 /// If `positions` or `normals` is shorter than the layer.
+///
+/// ```
+/// use burgeon_engine::paint::{PaintLayer, Stroke, apply_stroke};
+///
+/// // Three vertices on the x axis of a flat sheet (normals +z).
+/// let positions = [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [2.0, 0.0, 0.0]];
+/// let normals = [[0.0, 0.0, 1.0]; 3];
+/// let mut layer = PaintLayer::new(3, vec![[0.0, 1.0, 0.0]; 3]);
+/// // The same stroke a scene file would hold.
+/// let stroke: Stroke = toml::from_str(
+///     r#"
+///     samples = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+///     radius = 0.3
+///     falloff = "constant"
+///     orient = true
+///     values = { d1 = 2.0 }
+///     "#,
+/// )?;
+/// stroke.check()?;
+/// assert_eq!(apply_stroke(&mut layer, &positions, &normals, &stroke), vec![0, 1]);
+/// assert_eq!(layer.log_d1[1], 2f64.ln());
+/// assert_eq!(layer.dir[1], [1.0, 0.0, 0.0]); // along the stroke's motion
+/// assert_eq!(layer.log_d1[2], 0.0); // out of reach
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn apply_stroke(
     layer: &mut PaintLayer,
     positions: &[[f64; 3]],
