@@ -229,14 +229,35 @@ fn segment_distance(x: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
     dot(d, d).sqrt()
 }
 
-/// Distance from `x` to the stroke polyline and the index of the nearest segment (lowest on ties; 0 for a dab).
-fn polyline_distance(x: [f64; 3], samples: &[[f64; 3]]) -> (f64, usize) {
+/// Axis-aligned box of the points `ps` grown by `r`.
+fn grown_box(ps: &[[f64; 3]], r: f64) -> [[f64; 3]; 2] {
+    let mut b = [[f64::INFINITY; 3], [f64::NEG_INFINITY; 3]];
+    for p in ps {
+        for k in 0..3 {
+            b[0][k] = b[0][k].min(p[k] - r);
+            b[1][k] = b[1][k].max(p[k] + r);
+        }
+    }
+    b
+}
+
+fn in_box(x: [f64; 3], b: &[[f64; 3]; 2]) -> bool {
+    (0..3).all(|k| x[k] >= b[0][k] && x[k] <= b[1][k])
+}
+
+/// Distance from `x` to the stroke polyline and the index of the nearest segment (lowest on ties; 0 for a dab),
+/// over the segments whose box grown by the radius (`boxes`) holds `x`: `(∞, 0)` when none does, as then every
+/// segment is further than the radius.
+fn polyline_distance(x: [f64; 3], samples: &[[f64; 3]], boxes: &[[[f64; 3]; 2]]) -> (f64, usize) {
     if samples.len() == 1 {
         let d = sub(x, samples[0]);
         return (dot(d, d).sqrt(), 0);
     }
     let mut best = (f64::INFINITY, 0);
     for (k, w) in samples.windows(2).enumerate() {
+        if !in_box(x, &boxes[k]) {
+            continue;
+        }
         let d = segment_distance(x, w[0], w[1]);
         if d < best.0 {
             best = (d, k);
@@ -328,15 +349,9 @@ pub fn apply_stroke(
     if stroke.samples.is_empty() || !(stroke.radius > 0.0) {
         return Vec::new();
     }
-    // Bounding box of the stroke grown by the radius: vertices outside cannot be reached.
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for p in &stroke.samples {
-        for k in 0..3 {
-            lo[k] = lo[k].min(p[k] - stroke.radius);
-            hi[k] = hi[k].max(p[k] + stroke.radius);
-        }
-    }
+    // Boxes grown by the radius, of the whole stroke and of each segment: vertices outside cannot be reached.
+    let all = grown_box(&stroke.samples, stroke.radius);
+    let boxes: Vec<[[f64; 3]; 2]> = stroke.samples.windows(2).map(|w| grown_box(w, stroke.radius)).collect();
     let motions = if stroke.orient && !stroke.erase { segment_motions(&stroke.samples) } else { None };
     let v = &stroke.values;
     let log_d1 = v.d1.map(f64::ln);
@@ -345,10 +360,10 @@ pub fn apply_stroke(
     let mut changed = Vec::new();
     for i in 0..n {
         let x = positions[i];
-        if (0..3).any(|k| !(x[k] >= lo[k] && x[k] <= hi[k])) {
+        if !in_box(x, &all) {
             continue;
         }
-        let (d, seg) = polyline_distance(x, &stroke.samples);
+        let (d, seg) = polyline_distance(x, &stroke.samples, &boxes);
         let alpha = stroke.strength * stroke.falloff.weight(d / stroke.radius);
         if !(alpha > 0.0) {
             continue;

@@ -457,6 +457,48 @@ fn png_texture_projected_on_a_flat_sheet_gives_each_vertex_its_pixel() -> Result
 }
 
 #[test]
+fn cylindrical_and_spherical_projections_give_each_vertex_its_pixel() -> Result<(), TextureError> {
+    // An 8 × 4 image with a distinct red value per pixel: R = 7 i + 60 j + 3 (row j from the top).
+    let (w, h) = (8u32, 4u32);
+    let red = |i: u32, j: u32| (7 * i + 60 * j + 3) as u8;
+    let mut data = Vec::new();
+    for j in 0..h {
+        for i in 0..w {
+            data.extend([red(i, j), 0, 0, 255]);
+        }
+    }
+    let tex = Texture::from_rgba8(w, h, data)?;
+    let maps = [ChannelMap { channel: Channel::R, target: Target::T0, min: 0.0, max: 255.0 }];
+    // Vertices at the pixel centres: longitude 2π (i + ½)/8 and v = 1 − (j + ½)/4.
+    let centres: Vec<(u32, u32, f64, f64)> = (0..h)
+        .flat_map(|j| (0..w).map(move |i| (i, j, 2.0 * PI * (i as f64 + 0.5) / 8.0, 1.0 - (j as f64 + 0.5) / 4.0)))
+        .collect();
+    let height = 3.0;
+    let cylinder: Vec<[f64; 3]> =
+        centres.iter().map(|&(_, _, lon, v)| [2.0 * lon.cos() + 1.0, 2.0 * lon.sin(), height * v - 0.5]).collect();
+    let cyl =
+        Projection::Cylindrical { origin: [1.0, 0.0, -0.5], axis: [0.0, 0.0, 1.0], reference: [1.0, 0.0, 0.0], height };
+    let sphere: Vec<[f64; 3]> = centres
+        .iter()
+        .map(|&(_, _, lon, v)| {
+            let colat = PI * (1.0 - v);
+            [colat.sin() * lon.cos(), colat.sin() * lon.sin(), colat.cos()]
+        })
+        .collect();
+    let sph = Projection::Spherical { origin: [0.0; 3], axis: [0.0, 0.0, 1.0], reference: [1.0, 0.0, 0.0] };
+    for (x, proj) in [(cylinder, cyl), (sphere, sph)] {
+        assert_eq!(proj.check(), Ok(()));
+        let mut layer = PaintLayer::new(x.len(), vec![[1.0, 0.0, 0.0]; x.len()]);
+        assert_eq!(apply_texture(&mut layer, &x, None, &tex, &proj, &maps).len(), x.len());
+        for (v, &(i, j, _, _)) in centres.iter().enumerate() {
+            let want = f64::from(red(i, j));
+            assert!((layer.t0[v] - want).abs() < 1e-9, "{proj:?} pixel ({i}, {j}): {} vs {want}", layer.t0[v]);
+        }
+    }
+    Ok(())
+}
+
+#[test]
 fn grey_and_sixteen_bit_pngs_load_as_rgba() -> Result<(), Box<dyn std::error::Error>> {
     let dir = tempfile::tempdir()?;
     let grey = dir.path().join("grey.png");
