@@ -35,7 +35,7 @@
 //! zero-length segments take the motion of the nearest earlier, else later, moving segment). It is projected onto
 //! the vertex's tangent plane, `t = normalise(m − (m·n̂) n̂)`, and blended with the old direction `d` *as axes*:
 //! `t ← −t` if `t·d < 0`, then `d ← normalise(P((1 − α) d + α t))` with `P = I − n̂ n̂ᵀ`. With `α = 1` the
-//! direction is exactly `±t`. A dab (one sample) or a stroke that never moves paints no orientation, nor does a
+//! direction is `±t` (to rounding). A dab (one sample) or a stroke that never moves paints no orientation, nor does a
 //! motion along the normal.
 //!
 //! **Eraser** (`erase = true`): every channel is blended toward its default by `α` with the same formulas

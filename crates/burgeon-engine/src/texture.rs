@@ -17,7 +17,8 @@
 //!   conversion; `luma = 0.2126 R + 0.7152 G + 0.0722 B` (Rec. 709 weights on the stored values).
 //! * **Mapping** ([`ChannelMap`]): a channel value `c ∈ [0, 1]` gives `min + (max − min) c` for `t0`, `pace` and
 //!   `rigidity`; for `D1` and `D2` it interpolates in log space, `ln D = ln min + (ln max − ln min) c`
-//!   (geometrically, as growth composes).
+//!   (geometrically, as growth composes). (Brushes blend rigidity in log space; a texture maps it linearly, so a
+//!   grey ramp gives a linear stiffness ramp.)
 
 use std::path::{Path, PathBuf};
 
