@@ -33,6 +33,9 @@ pub enum RunError {
     /// The simulation failed.
     #[error(transparent)]
     Engine(#[from] EngineError),
+    /// A texture, stroke or interpolation of the scene could not be applied to the start shape.
+    #[error("{0}")]
+    Input(String),
 }
 
 /// Extra per-vertex scalar properties of an input mesh, by name.
@@ -126,6 +129,19 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
     };
     let mut sim = Simulation::new(mesh, props, config)?;
     sim.set_time(scene.time.start);
+    for (i, t) in scene.texture.iter().enumerate() {
+        let path = crate::scene::resolve(scene_file, &t.path);
+        let tex = crate::texture::Texture::load(&path)
+            .map_err(|e| RunError::Input(format!("texture[{i}]: {e}")))?;
+        sim.apply_texture(&tex, &t.projection, &t.maps, t.region.as_ref())
+            .map_err(|e| RunError::Input(format!("texture[{i}]: {e}")))?;
+    }
+    for (i, stroke) in scene.paint.iter().enumerate() {
+        sim.apply_stroke(stroke).map_err(|e| RunError::Input(format!("paint[{i}]: {e}")))?;
+    }
+    for (i, it) in scene.interpolate.iter().enumerate() {
+        sim.interpolate_region(it.region.as_ref()).map_err(|e| RunError::Input(format!("interpolate[{i}]: {e}")))?;
+    }
     Ok(sim)
 }
 

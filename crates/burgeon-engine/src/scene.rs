@@ -36,6 +36,20 @@
 //! d_n = 1.3                    # across the curve
 //! normalize = 1.0              # §4.2's D_T = 1 + λ (D_N − 1) r_e γ (absent: off)
 //!
+//! [[paint]]                    # brush strokes (§4.3): samples on the start shape, radius, values
+//! samples = [[-0.5, 1.0, 0.0], [0.5, 1.0, 0.0]]
+//! radius = 0.2
+//! values = { d1 = 1.3, d2 = 1.1 }
+//! orient = true                # d1 along the stroke's motion
+//!
+//! [[texture]]                  # expansion textures (§4.3), projected on the start shape
+//! path = "leaf.png"
+//! projection = { kind = "planar", origin = [-1.0, 0.0, -1.0], u_axis = [2.0, 0.0, 0.0], v_axis = [0.0, 0.0, 2.0] }
+//! maps = [{ channel = "r", target = "d1", min = 1.0, max = 1.5 }]
+//!
+//! [[interpolate]]              # Laplace-interpolate the painted values over a region's unpainted vertices
+//! region = { kind = "sphere", center = [0.0, 0.0, 0.0], radius = 0.8 }
+//!
 //! [time]
 //! end = 2.0
 //! dt = 0.1
@@ -49,6 +63,8 @@ use serde::{Deserialize, Serialize};
 use crate::energy::pressure::Side;
 use crate::growth::{Activation, GrowthSource, Region, Tensor};
 use crate::material::Material;
+use crate::paint::Stroke;
+use crate::texture::{ChannelMap, Projection};
 use crate::tools::{CurveSpec, SpotSpec};
 
 /// A whole scene file.
@@ -72,6 +88,15 @@ pub struct Scene {
     /// Hot curves (§4.2), `[[curve]]` tables.
     #[serde(default)]
     pub curve: Vec<CurveSpec>,
+    /// Expansion textures projected onto the start shape (§4.3), `[[texture]]` tables; applied first.
+    #[serde(default)]
+    pub texture: Vec<TextureSpec>,
+    /// Brush strokes on the start shape (§4.3), `[[paint]]` tables; applied after the textures, in order.
+    #[serde(default)]
+    pub paint: Vec<Stroke>,
+    /// Laplace interpolations of the painted values (§4.3), `[[interpolate]]` tables; applied last, in order.
+    #[serde(default)]
+    pub interpolate: Vec<InterpolateSpec>,
     /// The pressure (normal-stress) term.
     #[serde(default)]
     pub pressure: PressureSpec,
@@ -237,6 +262,31 @@ pub struct GrowthSpec {
     /// When it acts (default: constant 1 forever).
     #[serde(default)]
     pub activation: Activation,
+}
+
+/// An expansion texture (§4.3): a PNG file projected onto the start shape through a temporary
+/// parameterisation, its channels mapped to painted parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TextureSpec {
+    /// PNG file, relative to the scene file.
+    pub path: PathBuf,
+    /// How material points map to image coordinates.
+    pub projection: Projection,
+    /// Channel → parameter maps (at least one).
+    pub maps: Vec<ChannelMap>,
+    /// Only the vertices in this region (material coordinates; default everywhere).
+    #[serde(default)]
+    pub region: Option<Region>,
+}
+
+/// A Laplace interpolation of the painted values over the unpainted vertices of a region (§4.3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InterpolateSpec {
+    /// The region (material coordinates; default everywhere).
+    #[serde(default)]
+    pub region: Option<Region>,
 }
 
 fn everywhere() -> Region {
@@ -571,6 +621,23 @@ impl Scene {
         }
         for (i, c) in self.curve.iter().enumerate() {
             c.check().map_err(|(k, m)| fail(&format!("curve[{i}].{k}"), m))?;
+        }
+        for (i, t) in self.texture.iter().enumerate() {
+            let key = |k: &str| format!("texture[{i}].{k}");
+            let full = resolve(file, &t.path);
+            if !full.is_file() {
+                return Err(fail(&key("path"), format!("texture file {} does not exist", full.display())));
+            }
+            t.projection.check().map_err(|m| fail(&key("projection"), m))?;
+            if t.maps.is_empty() {
+                return Err(fail(&key("maps"), "give at least one channel map".into()));
+            }
+            for m in &t.maps {
+                m.check().map_err(|msg| fail(&key("maps"), msg))?;
+            }
+        }
+        for (i, p) in self.paint.iter().enumerate() {
+            p.check().map_err(|m| fail(&format!("paint[{i}].samples"), m))?;
         }
         if !(self.pressure.strength.is_finite() && self.pressure.strength >= 0.0) {
             return Err(fail("pressure.strength", "must be ≥ 0".into()));

@@ -25,6 +25,8 @@ use crate::growth::{self, GrowthGeometry, GrowthSource, LogGrowth};
 use crate::material::Material;
 use crate::remesh::{RemeshOptions, RemeshReport, remesh};
 use crate::scene::{NewtonHessian, PlasticitySpec, PressureSpec, SolverName, SolverSpec};
+use crate::paint::{PaintLayer, Stroke};
+use crate::texture::{ChannelMap, Projection, Texture};
 use crate::tools::{Anchor, CurveId, CurveSpec, HotCurve, HotSpot, SpotId, SpotSpec};
 
 /// Engine errors.
@@ -50,6 +52,12 @@ pub enum EngineError {
         /// What is wrong.
         message: String,
     },
+    /// A brush stroke was refused.
+    #[error("paint stroke: {0}")]
+    Stroke(String),
+    /// Laplace interpolation failed.
+    #[error(transparent)]
+    Interpolate(#[from] crate::interpolate::InterpolateError),
     /// No tool has this handle.
     #[error("no {0} with this handle")]
     UnknownTool(&'static str),
@@ -140,6 +148,19 @@ struct Columns {
     material: VertexAttr,
     frame: VertexAttr,
     props: Vec<(String, VertexAttr)>,
+    paint: PaintColumns,
+}
+
+/// The hot-surface layer (§4.3) as vertex columns: values interpolate through remeshing, the direction as a unit
+/// vector.
+#[derive(Clone, Copy, Debug)]
+struct PaintColumns {
+    log_d1: VertexAttr,
+    log_d2: VertexAttr,
+    dir: VertexAttr,
+    t0: VertexAttr,
+    pace: VertexAttr,
+    rigidity: VertexAttr,
 }
 
 /// A growing surface.
@@ -198,6 +219,14 @@ impl Simulation {
         let rest_curv = mesh.add_vertex_attr(REST_CURV, 1, VertexTransfer::Interpolate, &[0.0]);
         let material = mesh.add_vertex_attr(MATERIAL, 3, VertexTransfer::Interpolate, &[0.0; 3]);
         let frame = mesh.add_vertex_attr(FRAME, 3, VertexTransfer::UnitVector, &[1.0, 0.0, 0.0]);
+        let paint = PaintColumns {
+            log_d1: mesh.add_vertex_attr("paint:log_d1", 1, VertexTransfer::Interpolate, &[0.0]),
+            log_d2: mesh.add_vertex_attr("paint:log_d2", 1, VertexTransfer::Interpolate, &[0.0]),
+            dir: mesh.add_vertex_attr("paint:dir", 3, VertexTransfer::UnitVector, &[1.0, 0.0, 0.0]),
+            t0: mesh.add_vertex_attr("paint:t0", 1, VertexTransfer::Interpolate, &[0.0]),
+            pace: mesh.add_vertex_attr("paint:pace", 1, VertexTransfer::Interpolate, &[0.0]),
+            rigidity: mesh.add_vertex_attr("paint:rigidity", 1, VertexTransfer::Interpolate, &[1.0]),
+        };
         let mut props = Vec::new();
         for (name, values) in properties {
             if values.len() != n {
@@ -216,7 +245,7 @@ impl Simulation {
         let length_scale = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
         mesh.edge_attr_mut(rest_len)[..lengths.len()].copy_from_slice(&lengths);
         let mut sim = Self {
-            cols: Columns { rest_len, rest_curv, material, frame, props },
+            cols: Columns { rest_len, rest_curv, material, frame, props, paint },
             model: EnergyModel::new(
                 topology,
                 &RestState { rest_len: lengths, rest_curv: vec![0.0; n] },
@@ -246,6 +275,7 @@ impl Simulation {
             sim.mesh.vertex_attr_mut(material)[3 * v..3 * v + 3].copy_from_slice(&[p.x, p.y, p.z]);
             let t = growth::initial_frame(normals[v], axis);
             sim.mesh.vertex_attr_mut(frame)[3 * v..3 * v + 3].copy_from_slice(&t);
+            sim.mesh.vertex_attr_mut(paint.dir)[3 * v..3 * v + 3].copy_from_slice(&t);
         }
         sim.sync_model();
         for (i, spec) in sim.config.spots.clone().iter().enumerate() {
@@ -255,6 +285,107 @@ impl Simulation {
             sim.add_curve(spec).map_err(|e| name_tool(e, &format!("curve {i}")))?;
         }
         Ok(sim)
+    }
+
+    /// The hot-surface layer (§4.3) as plain data, one entry per vertex.
+    pub fn paint_layer(&self) -> PaintLayer {
+        let n = self.mesh.vertex_count();
+        let c = &self.cols.paint;
+        let col = |a: VertexAttr| self.mesh.vertex_attr(a)[..n].to_vec();
+        let d = self.mesh.vertex_attr(c.dir);
+        PaintLayer {
+            log_d1: col(c.log_d1),
+            log_d2: col(c.log_d2),
+            dir: (0..n).map(|v| [d[3 * v], d[3 * v + 1], d[3 * v + 2]]).collect(),
+            t0: col(c.t0),
+            pace: col(c.pace),
+            rigidity: col(c.rigidity),
+        }
+    }
+
+    /// Replaces the hot-surface layer; it must have one entry per vertex.
+    pub fn set_paint_layer(&mut self, layer: &PaintLayer) -> Result<(), EngineError> {
+        let n = self.mesh.vertex_count();
+        let lens = [layer.log_d1.len(), layer.log_d2.len(), layer.dir.len(), layer.t0.len(), layer.pace.len(), layer.rigidity.len()];
+        if lens.iter().any(|&l| l != n) {
+            return Err(EngineError::Config(format!("paint layer sizes {lens:?} do not match {n} vertices")));
+        }
+        let c = self.cols.paint;
+        for (a, vals) in [
+            (c.log_d1, &layer.log_d1),
+            (c.log_d2, &layer.log_d2),
+            (c.t0, &layer.t0),
+            (c.pace, &layer.pace),
+            (c.rigidity, &layer.rigidity),
+        ] {
+            self.mesh.vertex_attr_mut(a)[..n].copy_from_slice(vals);
+        }
+        let d = self.mesh.vertex_attr_mut(c.dir);
+        for (v, dv) in layer.dir.iter().enumerate() {
+            d[3 * v..3 * v + 3].copy_from_slice(dv);
+        }
+        Ok(())
+    }
+
+    fn points(x: &[f64]) -> Vec<[f64; 3]> {
+        x.chunks(3).map(|c| [c[0], c[1], c[2]]).collect()
+    }
+
+    /// Applies a brush stroke (§4.3) on the current surface; returns the vertices it changed. The stroke's
+    /// samples are world positions on the current shape, as a user paints them.
+    pub fn apply_stroke(&mut self, stroke: &Stroke) -> Result<Vec<usize>, EngineError> {
+        stroke.check().map_err(EngineError::Stroke)?;
+        self.sync_model();
+        let mut layer = self.paint_layer();
+        let x = Self::points(&self.pose());
+        let changed = crate::paint::apply_stroke(&mut layer, &x, &self.vertex_normals(), stroke);
+        self.set_paint_layer(&layer)?;
+        Ok(changed)
+    }
+
+    /// Vertices whose material point lies in `region` (weight > 0), all vertices for `None`.
+    pub fn region_mask(&self, region: Option<&growth::Region>) -> Vec<bool> {
+        let n = self.mesh.vertex_count();
+        let mat = self.material_coords();
+        (0..n)
+            .map(|v| region.is_none_or(|r| r.weight([mat[3 * v], mat[3 * v + 1], mat[3 * v + 2]], None) > 0.0))
+            .collect()
+    }
+
+    /// Projects an expansion texture onto the vertices (in `region`, all for `None`) through `projection`,
+    /// evaluated on the **material** coordinates (the input shape: a temporary parameterisation, §4.3), and
+    /// writes the mapped channels into the hot-surface layer. Returns the vertices written.
+    pub fn apply_texture(
+        &mut self,
+        texture: &Texture,
+        projection: &Projection,
+        maps: &[ChannelMap],
+        region: Option<&growth::Region>,
+    ) -> Result<Vec<usize>, EngineError> {
+        projection.check().map_err(EngineError::Config)?;
+        for m in maps {
+            m.check().map_err(EngineError::Config)?;
+        }
+        let mask = self.region_mask(region);
+        let mut layer = self.paint_layer();
+        let mat = Self::points(self.material_coords());
+        let written = crate::texture::apply_texture(&mut layer, &mat, Some(&mask), texture, projection, maps);
+        self.set_paint_layer(&layer)?;
+        Ok(written)
+    }
+
+    /// Laplace-interpolates the painted values over the unpainted vertices of `region` (§4.3, cotangent
+    /// Laplacian of the current surface, sparse Cholesky); tensors by coefficients with eigenvalues interpolated
+    /// separately. Returns the vertices that received interpolated values.
+    pub fn interpolate_region(&mut self, region: Option<&growth::Region>) -> Result<Vec<usize>, EngineError> {
+        self.sync_model();
+        let mask = self.region_mask(region);
+        let mut layer = self.paint_layer();
+        let x = Self::points(&self.pose());
+        let free =
+            crate::interpolate::interpolate_region(&mut layer, &x, &self.vertex_normals(), &self.model.topology.faces, &mask)?;
+        self.set_paint_layer(&layer)?;
+        Ok(free)
     }
 
     fn material_coords(&self) -> &[f64] {
@@ -495,6 +626,21 @@ impl Simulation {
         for c in self.curves.values() {
             c.contribute(&geo, faces, t1, t2, &mut field);
         }
+        // The hot surface: each painted vertex grows by its own tensor while (t − t0)·pace < 1 (§4.3).
+        let c = &self.cols.paint;
+        let (l1, l2, dir) =
+            (self.mesh.vertex_attr(c.log_d1), self.mesh.vertex_attr(c.log_d2), self.mesh.vertex_attr(c.dir));
+        let (t0, pace) = (self.mesh.vertex_attr(c.t0), self.mesh.vertex_attr(c.pace));
+        for v in 0..n {
+            if l1[v] == 0.0 && l2[v] == 0.0 {
+                continue;
+            }
+            let j = crate::paint::active_time(t0[v], pace[v], t1, t2);
+            if j > 0.0 {
+                let d = [dir[3 * v], dir[3 * v + 1], dir[3 * v + 2]];
+                field.add_dir(v, j * l1[v], j * l2[v], d, geo.normal(v), geo.frame(v));
+            }
+        }
         field
     }
 
@@ -703,6 +849,11 @@ impl Simulation {
         for (v, n) in normals.iter().enumerate() {
             let t = growth::transport_frame([fr[3 * v], fr[3 * v + 1], fr[3 * v + 2]], *n);
             fr[3 * v..3 * v + 3].copy_from_slice(&t);
+        }
+        let pd = self.mesh.vertex_attr_mut(self.cols.paint.dir);
+        for (v, n) in normals.iter().enumerate() {
+            let t = growth::transport_frame([pd[3 * v], pd[3 * v + 1], pd[3 * v + 2]], *n);
+            pd[3 * v..3 * v + 3].copy_from_slice(&t);
         }
         let x = self.pose();
         for s in self.spots.values_mut() {
