@@ -104,6 +104,51 @@ fn bending_gradient_matches_finite_differences() {
 }
 
 #[test]
+fn gradients_with_non_uniform_rigidity_match_finite_differences() {
+    for (name, topo, x) in suite() {
+        let m = with_rigidity(stressed(&topo, &x, stiffness(), 46), 7);
+        for (what, term) in
+            [("membrane", membrane_term as Term), ("bending", bending_term as Term), ("total", total_term as Term)]
+        {
+            let err = fd_error(&m, &x, term);
+            assert!(err < 1e-6, "{name}: {what} gradient with rigidity, relative error {err:e}");
+        }
+        // The rigidity does change the energy and the forces.
+        let mut s = Scratch::default();
+        let (mut g0, mut g1) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+        let plain = EnergyModel { rigidity: Vec::new(), ..m.clone() };
+        let e0 = plain.evaluate(&x, Some(&mut g0), &mut s);
+        let e1 = m.evaluate(&x, Some(&mut g1), &mut s);
+        assert!(e0.membrane != e1.membrane && g0 != g1, "{name}: rigidity has no effect");
+        if e0.bending > 0.0 {
+            assert!(e0.bending != e1.bending, "{name}: rigidity has no effect on bending");
+        }
+    }
+}
+
+#[test]
+fn doubling_rigidity_doubles_membrane_and_bending_energy_exactly() {
+    for (name, topo, x) in suite() {
+        let m = stressed(&topo, &x, stiffness(), 47);
+        let mut s = Scratch::default();
+        let (mut g1, mut g2, mut g_ones) = (vec![0.0; x.len()], vec![0.0; x.len()], vec![0.0; x.len()]);
+        let e1 = m.evaluate(&x, Some(&mut g1), &mut s);
+        let ones = EnergyModel { rigidity: vec![1.0; topo.vertex_count], ..m.clone() };
+        let e_ones = ones.evaluate(&x, Some(&mut g_ones), &mut s);
+        assert_eq!((e_ones, &g_ones), (e1, &g1), "{name}: rigidity 1 everywhere must equal no rigidity");
+        let doubled = EnergyModel { rigidity: vec![2.0; topo.vertex_count], ..m.clone() };
+        let e2 = doubled.evaluate(&x, Some(&mut g2), &mut s);
+        assert!(e1.membrane > 0.0, "{name}: no membrane energy");
+        assert_eq!(e2.membrane, 2.0 * e1.membrane, "{name}: membrane");
+        assert_eq!(e2.bending, 2.0 * e1.bending, "{name}: bending");
+        assert_eq!(e2.pressure, e1.pressure, "{name}: pressure");
+        for (i, (a, b)) in g2.iter().zip(&g1).enumerate() {
+            assert_eq!(*a, 2.0 * b, "{name}: gradient entry {i}");
+        }
+    }
+}
+
+#[test]
 fn pressure_gradient_matches_finite_differences() {
     use burgeon_engine::energy::pressure::{PressureLoad, Side};
     for (name, topo, x) in suite() {

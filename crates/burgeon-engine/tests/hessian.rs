@@ -130,6 +130,66 @@ fn check_fd(stiff: Stiffness, what: &str, seed: u64) {
 }
 
 #[test]
+fn hessians_with_non_uniform_rigidity_match_finite_differences() {
+    for (what, stiff, seed) in
+        [("membrane", membrane_only(), 52), ("bending", bending_only(), 53), ("total", stiffness(), 54)]
+    {
+        for (name, topo, x) in suite() {
+            let m = with_rigidity(stressed(&topo, &x, stiff, seed), 9);
+            let h = hessian::dense_hessian(&m, &x, false);
+            let fd = fd_hessian(&m, &x, 1e-6);
+            let err = rel_err(&h, &fd);
+            assert!(err < 1e-6, "{name}: {what} Hessian with rigidity, relative Frobenius error {err:e}");
+            let plain = hessian::dense_hessian(&EnergyModel { rigidity: Vec::new(), ..m.clone() }, &x, false);
+            assert!(rel_err(&h, &plain) > 1e-3, "{name}: {what}: rigidity has no effect on the Hessian");
+        }
+    }
+}
+
+#[test]
+fn every_hessian_mode_applies_the_rigidity() {
+    // Uniform rigidity 2 doubles every mode's Hessian (the PSD projection commutes with a positive scale).
+    for (name, topo, x) in small_suite() {
+        let m = stressed(&topo, &x, stiffness(), 55);
+        let doubled = EnergyModel { rigidity: vec![2.0; topo.vertex_count], ..m.clone() };
+        let pattern = HessianPattern::new(&topo);
+        for mode in [HessianMode::Exact, HessianMode::Projected, HessianMode::GaussNewton] {
+            let (mut one, mut two) = (vec![0.0; pattern.nnz()], vec![0.0; pattern.nnz()]);
+            hessian::assemble_mode(&m, &x, mode, &pattern, &mut one);
+            hessian::assemble_mode(&doubled, &x, mode, &pattern, &mut two);
+            let twice: Vec<f64> = one.iter().map(|v| 2.0 * v).collect();
+            let err = rel_err(&two, &twice);
+            assert!(err < 1e-12, "{name} {mode:?}: rigidity 2 vs twice the Hessian {err:e}");
+        }
+    }
+    // Non-uniform rigidity: where no mode drops or clamps anything (membrane in tension, curvature at rest) every
+    // mode equals the FD-checked exact Hessian.
+    let (x0, f) = grid(4, 0.3, 23);
+    let topo = Topology::from_faces(x0.len() / 3, &f);
+    let m = with_rigidity(rest_at(&topo, &x0, stiffness()), 11);
+    let pattern = HessianPattern::new(&topo);
+    let stretched: Vec<f64> = x0.iter().map(|v| 1.2 * v).collect();
+    let mut exact = vec![0.0; pattern.nnz()];
+    let mut other = vec![0.0; pattern.nnz()];
+    hessian::assemble_mode(&m, &stretched, HessianMode::Exact, &pattern, &mut exact);
+    let plain = EnergyModel { rigidity: Vec::new(), ..m.clone() };
+    hessian::assemble_mode(&plain, &stretched, HessianMode::Exact, &pattern, &mut other);
+    assert!(rel_err(&exact, &other) > 1e-3, "tension: rigidity has no effect");
+    for mode in [HessianMode::Projected, HessianMode::GaussNewton] {
+        assert_eq!(hessian::assemble_mode(&m, &stretched, mode, &pattern, &mut other), 0);
+        let err = rel_err(&other, &exact);
+        assert!(err < 1e-10, "tension, flat, rigidity: {mode:?} vs Exact {err:e}");
+    }
+    for (name, topo, x) in suite() {
+        let m = with_rigidity(rest_at(&topo, &x, bending_only()), 13);
+        let exact = hessian::dense_hessian_mode(&m, &x, HessianMode::Exact);
+        let gn = hessian::dense_hessian_mode(&m, &x, HessianMode::GaussNewton);
+        let err = rel_err(&gn, &exact);
+        assert!(err < 1e-10, "{name}: GaussNewton vs Exact at rest curvature with rigidity {err:e}");
+    }
+}
+
+#[test]
 fn membrane_hessian_matches_finite_differences() {
     check_fd(membrane_only(), "membrane", 42);
 }

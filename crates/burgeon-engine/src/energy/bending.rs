@@ -1,4 +1,5 @@
-//! Bending energy (§3.2): `E_bending = k_b Σ_v Ā_v (κ_v − κ̄_v)²`.
+//! Bending energy (§3.2): `E_bending = k_b Σ_v r_v Ā_v (κ_v − κ̄_v)²`, with the per-vertex rigidity `r_v`
+//! ([`EnergyModel::rigidity`], 1 when empty).
 //!
 //! * `κ_v` is the signed discrete mean curvature `H = (κ1 + κ2)/2` in the "projected" convention
 //!   `H_v = S_v · n̂_v / (4 A_v)`, with the cotangent vector `S_v = Σ_j (cot α_vj + cot β_vj)(x_v − x_j)`, the
@@ -108,12 +109,24 @@ pub(crate) fn vertex_pass<const ADJ: bool>(model: &EnergyModel, acc: &mut [Verte
     let boundary = &model.topology.boundary[..n];
     let rest_curv = &model.rest_curv[..n];
     let rest_area = &model.rest_vertex_area[..n];
+    let rigidity = model.check_rigidity();
     let mut total = 0.0;
-    for (((v, &b), &hb), &ab) in acc.iter_mut().zip(boundary).zip(rest_curv).zip(rest_area) {
-        let (e, adj) = vertex_term(v, b, hb, ab, kb);
-        total += e;
-        if ADJ {
-            *v = adj;
+    if rigidity.is_empty() {
+        for (((v, &b), &hb), &ab) in acc.iter_mut().zip(boundary).zip(rest_curv).zip(rest_area) {
+            let (e, adj) = vertex_term(v, b, hb, ab, kb);
+            total += e;
+            if ADJ {
+                *v = adj;
+            }
+        }
+    } else {
+        // Vertex v's stiffness is k_b r_v.
+        for ((((v, &b), &hb), &ab), &r) in acc.iter_mut().zip(boundary).zip(rest_curv).zip(rest_area).zip(rigidity) {
+            let (e, adj) = vertex_term(v, b, hb, ab, kb * r);
+            total += e;
+            if ADJ {
+                *v = adj;
+            }
         }
     }
     total

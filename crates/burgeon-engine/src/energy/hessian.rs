@@ -1,6 +1,7 @@
 //! Analytic Hessians of the elastic energy of §3.2, for a second-order (Newton) solve.
 //!
-//! `∇²E = ∇²E_membrane + ∇²E_bending`; the pressure term `−Σ_v (x_v − x̃_v)·F_N^v` is linear in `x` within a solver
+//! `∇²E = ∇²E_membrane + ∇²E_bending`, with the per-vertex rigidity of [`EnergyModel::rigidity`] applied as in the
+//! energy (face weight `k_t Ā_t` with `k_t` including the corners' mean rigidity, vertex stiffness `k_b r_v`); the pressure term `−Σ_v (x_v − x̃_v)·F_N^v` is linear in `x` within a solver
 //! sub-step (its load is frozen, see [`pressure`](super::pressure)), so its Hessian is zero and it does not appear.
 //!
 //! * **Membrane** (one dense 9×9 block per face, exact). With the current metric `a = [a11, a12, a22] =
@@ -463,6 +464,7 @@ fn for_each_element(
             "hessian: rest data out of date with the topology (call update_rest)"
         );
     }
+    let rigidity = model.check_rigidity();
     let corners = |f: &[u32; 3]| f.map(|c| xs[c as usize]);
     // Bending, first pass: the sums u_v of every element, then the vertex coefficients.
     let ne = pattern.vertices.len();
@@ -495,6 +497,8 @@ fn for_each_element(
             .map(|(e, u)| {
                 let v = e.v as usize;
                 let (hb, ab) = (model.rest_curv[v], model.rest_vertex_area[v]);
+                // Vertex v's bending stiffness k_b r_v.
+                let kb = if rigidity.is_empty() { kb } else { kb * rigidity[v] };
                 let mut out = VertexCoef { ok: false, g: [0.0; 7], h: [[0.0; 7]; 7] };
                 if gn {
                     if let Some(h) = vertex_curvature_jet::<0>(*u) {
@@ -534,7 +538,7 @@ fn for_each_element(
         let p = corners(f);
         let mut any = false;
         if membrane {
-            let w = model.rest_faces[fi].area * model.face_stiffness[fi];
+            let w = model.rest_faces[fi].area * EnergyModel::face_weight(model.face_stiffness[fi], rigidity, f);
             clamped += membrane_block(&model.rest_faces[fi], w, lambda, mu, p, mode, &mut block, &mut eig);
             any = true;
         } else {

@@ -3,7 +3,8 @@
 //! For a triangle with corners `x0, x1, x2`, edge vectors `e1 = x1 − x0`, `e2 = x2 − x0` give the current metric
 //! `a = [[e1·e1, e1·e2], [e1·e2, e2·e2]]`; the rest metric `ā` comes from the rest lengths
 //! ([`RestTriangle`](super::RestTriangle)). Green strain `ε = ½(ā⁻¹a − I)`, energy density
-//! `W = λ/2 (tr ε)² + μ tr(ε²)`, and `E_membrane = Σ_t Ā_t W_t` (the paper's `Ā_t · ½ σ:ε`).
+//! `W = λ/2 (tr ε)² + μ tr(ε²)`, and `E_membrane = Σ_t k_t Ā_t W_t` (the paper's `Ā_t · ½ σ:ε`), where the
+//! multiplier `k_t` is the face stiffness times the mean rigidity of its corners ([`EnergyModel::rigidity`]).
 //!
 //! Gradient: `P = ∂W/∂a = (λ tr ε / 2) ā⁻¹ + (μ/2)(ā⁻¹ a ā⁻¹ − ā⁻¹)`, then
 //! `∂W/∂e1 = 2(P11 e1 + P12 e2)`, `∂W/∂e2 = 2(P12 e1 + P22 e2)` and `∂W/∂x0 = −∂W/∂e1 − ∂W/∂e2`; the kernel

@@ -193,6 +193,15 @@ pub struct EnergyModel {
     pub rest_curv: Vec<f64>,
     /// Per-face multiplier of the membrane stiffness (1 = the material's).
     pub face_stiffness: Vec<f64>,
+    /// Per-vertex rigidity `r_v ≥ 0`, a painted stiffness multiplier (§4.2's painted tools applied to the
+    /// material instead of the growth); empty means `r_v = 1` everywhere, otherwise one entry per vertex.
+    ///
+    /// Membrane: face `t` with corners `a, b, c` has its Lamé constants `λ, μ` multiplied by the mean
+    /// `(r_a + r_b + r_c)/3` (on top of [`face_stiffness`](Self::face_stiffness)). Bending: vertex `v`'s term
+    /// `k_b Ā_v (H_v − H̄_v)²` is multiplied by `r_v`. The pressure load is unchanged. Applied alike by
+    /// [`evaluate`](Self::evaluate) and every [`hessian`] mode. Not touched by [`update_rest`](Self::update_rest):
+    /// whoever changes the vertex count sets it again.
+    pub rigidity: Vec<f64>,
     /// Lamé constants and bending stiffness.
     pub stiffness: Stiffness,
     /// Pressure load frozen for the current sub-step, if the term is on.
@@ -275,9 +284,36 @@ impl EnergyModel {
                 self.rest_faces.len() >= n && self.face_stiffness.len() >= n,
                 "EnergyModel: rest data out of date with the topology (call update_rest)"
             );
+            self.check_rigidity();
             (&self.rest_faces[..n], &self.face_stiffness[..n])
         } else {
             (&[], &[])
+        }
+    }
+
+    /// The per-vertex rigidity, empty or checked to have an entry for every vertex.
+    ///
+    /// # Panics
+    /// If [`rigidity`](Self::rigidity) is neither empty nor at least `vertex_count` long.
+    #[inline(always)]
+    pub(crate) fn check_rigidity(&self) -> &[f64] {
+        let n = self.topology.vertex_count;
+        assert!(
+            self.rigidity.is_empty() || self.rigidity.len() >= n,
+            "EnergyModel: rigidity has {} entries for {n} vertices (empty means 1 everywhere)",
+            self.rigidity.len()
+        );
+        if self.rigidity.is_empty() { &[] } else { &self.rigidity[..n] }
+    }
+
+    /// Membrane multiplier `k_t` of face `i` with corners `f`: `face_stiffness[i] · (r_a + r_b + r_c)/3`
+    /// (`face_stiffness[i]` alone without rigidity); `rigidity` is [`check_rigidity`](Self::check_rigidity)'s.
+    #[inline(always)]
+    pub(crate) fn face_weight(face_stiffness: f64, rigidity: &[f64], f: &[u32; 3]) -> f64 {
+        if rigidity.is_empty() {
+            face_stiffness
+        } else {
+            face_stiffness * ((rigidity[f[0] as usize] + rigidity[f[1] as usize] + rigidity[f[2] as usize]) / 3.0)
         }
     }
 
@@ -287,12 +323,14 @@ impl EnergyModel {
     pub(crate) fn forward<const MEM: bool, const BEND: bool>(&self, x: &[f64], acc: &mut [VertexData]) -> f64 {
         let (xs, _) = x.as_chunks::<3>();
         let (rest, stiff) = self.membrane_data::<MEM>();
+        let rig = if MEM { self.check_rigidity() } else { &[] };
         let (lambda, mu) = (self.stiffness.lambda, self.stiffness.mu);
         let mut total = 0.0;
         for (i, f) in self.topology.faces.iter().enumerate() {
             let fe = face_edges(xs, f);
             if MEM {
-                total += membrane::face_energy(&rest[i], stiff[i], lambda, mu, fe.metric());
+                let k = Self::face_weight(stiff[i], rig, f);
+                total += membrane::face_energy(&rest[i], k, lambda, mu, fe.metric());
             }
             if BEND && let Some(fb) = bending::face_bend(&fe) {
                 let c = bending::face_sums(&fe, &fb);
@@ -317,13 +355,15 @@ impl EnergyModel {
         let (xs, _) = x.as_chunks::<3>();
         let (gs, _) = grad.as_chunks_mut::<3>();
         let (rest, stiff) = self.membrane_data::<MEM>();
+        let rig = if MEM { self.check_rigidity() } else { &[] };
         let (lambda, mu) = (self.stiffness.lambda, self.stiffness.mu);
         let mut total = 0.0;
         for (i, f) in self.topology.faces.iter().enumerate() {
             let fe = face_edges(xs, f);
             let mut eg = EdgeGrad::default();
             if MEM {
-                total += membrane::face_energy_grad(&rest[i], stiff[i], lambda, mu, fe.metric(), &mut eg);
+                let k = Self::face_weight(stiff[i], rig, f);
+                total += membrane::face_energy_grad(&rest[i], k, lambda, mu, fe.metric(), &mut eg);
             }
             if BEND && let Some(fb) = bending::face_bend(&fe) {
                 let a = [&adj[f[0] as usize], &adj[f[1] as usize], &adj[f[2] as usize]];

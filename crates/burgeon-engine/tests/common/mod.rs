@@ -125,3 +125,11 @@ pub fn stressed(topo: &Topology, x: &[f64], stiff: Stiffness, seed: u64) -> Ener
     let rest_curv = (0..topo.vertex_count).map(|_| 0.5 * rng.sym()).collect();
     EnergyModel::new(topo.clone(), &RestState { rest_len, rest_curv }, stiff)
 }
+
+/// `m` with a non-uniform per-vertex rigidity, drawn in [0.3, 2.5) (so every face's mean and every vertex's
+/// bending multiplier differ from 1).
+pub fn with_rigidity(mut m: EnergyModel, seed: u64) -> EnergyModel {
+    let mut rng = Lcg(seed);
+    m.rigidity = (0..m.topology.vertex_count).map(|_| 0.3 + 2.2 * rng.next()).collect();
+    m
+}
