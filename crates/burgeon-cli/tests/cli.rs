@@ -269,3 +269,61 @@ fn every_bundled_example_validates() {
     }
     assert!(n >= 4, "expected the bundled examples, found {n}");
 }
+
+/// Every scene under `examples/` (one level of sub-folders, so `examples/tools/` too).
+fn example_scenes() -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut dirs = vec![root().join("examples")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).expect("examples") {
+            let p = e.expect("entry").path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else if p.extension().is_some_and(|x| x == "toml") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn every_tool_example_runs_from_the_cli_at_reduced_resolution() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let scenes: Vec<PathBuf> =
+        example_scenes().into_iter().filter(|p| p.parent().is_some_and(|d| d.ends_with("tools"))).collect();
+    assert!(scenes.len() >= 5, "expected one example per tool, found {}", scenes.len());
+    for (i, scene) in scenes.iter().enumerate() {
+        let out = tmp.path().join(format!("run{i}"));
+        let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "--preview", "--quiet"]);
+        assert!(o.status.success(), "{}: {}", scene.display(), stderr(&o));
+        assert!(out.join("final.obj").is_file() && out.join("summary.json").is_file(), "{}", scene.display());
+    }
+}
+
+#[test]
+fn every_example_in_every_folder_validates() {
+    let scenes = example_scenes();
+    assert!(scenes.len() >= 9, "found {}", scenes.len());
+    for p in scenes {
+        let o = run(&["validate", p.to_str().expect("utf8")]);
+        assert!(o.status.success(), "{}: {}", p.display(), stderr(&o));
+    }
+}
+
+#[test]
+fn a_bad_tool_in_a_scene_is_rejected_with_its_key() {
+    assert_bad_scene(
+        "[shape]\nkind = \"icosphere\"\nradius = 1.0\nsubdivisions = 2\n\n[[spot]]\nposition = [0.0, 1.0, 0.0]\nradius = -0.3\nrate = 1.2\n\n[time]\nend = 1.0\n",
+        &["spot[0].radius", "positive"],
+    );
+    assert_bad_scene(
+        "[shape]\nkind = \"icosphere\"\nradius = 1.0\nsubdivisions = 2\n\n[[curve]]\npoints = [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]\nradius = 0.2\nd_n = [1.2, 1.3, 1.4]\n\n[time]\nend = 1.0\n",
+        &["curve[0].d_n", "3 values for 2 control points"],
+    );
+    assert_bad_scene(
+        "[shape]\nkind = \"sheet\"\nwidth = 1.0\ndepth = 1.0\nnx = 4\nnz = 4\n\n[[paint]]\nsamples = [[0.0, 0.0, 0.0]]\nradius = 0.0\n\n[time]\nend = 1.0\n",
+        &["paint[0]", "radius"],
+    );
+}

@@ -131,8 +131,7 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
     sim.set_time(scene.time.start);
     for (i, t) in scene.texture.iter().enumerate() {
         let path = crate::scene::resolve(scene_file, &t.path);
-        let tex = crate::texture::Texture::load(&path)
-            .map_err(|e| RunError::Input(format!("texture[{i}]: {e}")))?;
+        let tex = crate::texture::Texture::load(&path).map_err(|e| RunError::Input(format!("texture[{i}]: {e}")))?;
         sim.apply_texture(&tex, &t.projection, &t.maps, t.region.as_ref())
             .map_err(|e| RunError::Input(format!("texture[{i}]: {e}")))?;
     }

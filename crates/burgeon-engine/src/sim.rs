@@ -23,9 +23,9 @@ use crate::energy::pressure::PressureLoad;
 use crate::energy::{EnergyModel, EnergyParts, RestState, Scratch, Topology, bending, membrane};
 use crate::growth::{self, GrowthGeometry, GrowthSource, LogGrowth};
 use crate::material::Material;
+use crate::paint::{PaintLayer, Stroke};
 use crate::remesh::{RemeshOptions, RemeshReport, remesh};
 use crate::scene::{NewtonHessian, PlasticitySpec, PressureSpec, SolverName, SolverSpec};
-use crate::paint::{PaintLayer, Stroke};
 use crate::texture::{ChannelMap, Projection, Texture};
 use crate::tools::{Anchor, CurveId, CurveSpec, HotCurve, HotSpot, SpotId, SpotSpec};
 
@@ -306,7 +306,14 @@ impl Simulation {
     /// Replaces the hot-surface layer; it must have one entry per vertex.
     pub fn set_paint_layer(&mut self, layer: &PaintLayer) -> Result<(), EngineError> {
         let n = self.mesh.vertex_count();
-        let lens = [layer.log_d1.len(), layer.log_d2.len(), layer.dir.len(), layer.t0.len(), layer.pace.len(), layer.rigidity.len()];
+        let lens = [
+            layer.log_d1.len(),
+            layer.log_d2.len(),
+            layer.dir.len(),
+            layer.t0.len(),
+            layer.pace.len(),
+            layer.rigidity.len(),
+        ];
         if lens.iter().any(|&l| l != n) {
             return Err(EngineError::Config(format!("paint layer sizes {lens:?} do not match {n} vertices")));
         }
@@ -382,8 +389,13 @@ impl Simulation {
         let mask = self.region_mask(region);
         let mut layer = self.paint_layer();
         let x = Self::points(&self.pose());
-        let free =
-            crate::interpolate::interpolate_region(&mut layer, &x, &self.vertex_normals(), &self.model.topology.faces, &mask)?;
+        let free = crate::interpolate::interpolate_region(
+            &mut layer,
+            &x,
+            &self.vertex_normals(),
+            &self.model.topology.faces,
+            &mask,
+        )?;
         self.set_paint_layer(&layer)?;
         Ok(free)
     }
@@ -590,6 +602,10 @@ impl Simulation {
         let rest = self.rest_state();
         self.model.stiffness = self.config.material.stiffness();
         self.model.update_rest(&rest);
+        // Painted rigidity (§4.3, the pumpkin's rigid lines) multiplies the stiffnesses; empty when all 1.
+        let n = self.mesh.vertex_count();
+        let r = &self.mesh.vertex_attr(self.cols.paint.rigidity)[..n];
+        self.model.rigidity = if r.iter().all(|&k| k == 1.0) { Vec::new() } else { r.to_vec() };
     }
 
     fn source_weights(&self) -> Vec<Vec<f64>> {

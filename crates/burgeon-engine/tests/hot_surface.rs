@@ -177,3 +177,27 @@ end = 1.0
     inside.sort_by(|a, b| a.0.total_cmp(&b.0));
     assert!(inside.first().expect("first").1 > inside.last().expect("last").1);
 }
+
+#[test]
+fn painted_rigidity_stiffens_the_energy_model() {
+    let bare = SCENE.split("[[paint]]").next().expect("head").to_string() + "[time]\nend = 1.0\n";
+    let mut sim = run::prepare(&scene(&bare), Path::new("test.toml")).expect("prepare");
+    // Stretch the rest state a little so there is energy, then paint rigidity ×2 everywhere: energy doubles.
+    for l in sim.rest_len_mut() {
+        *l *= 1.01;
+    }
+    let e1 = sim.energy().total();
+    let everywhere = Stroke {
+        samples: vec![[0.0, 0.0, 0.0]],
+        radius: 10.0,
+        falloff: Kernel::Constant,
+        strength: 1.0,
+        erase: false,
+        values: PaintValues { rigidity: Some(2.0), ..PaintValues::default() },
+        orient: false,
+    };
+    sim.apply_stroke(&everywhere).expect("stroke");
+    let e2 = sim.energy().total();
+    assert!(e1 > 0.0 && (e2 / e1 - 2.0).abs() < 1e-9, "energy {e1} → {e2}");
+    assert_eq!(sim.model().rigidity.len(), sim.mesh().vertex_count());
+}
