@@ -78,6 +78,18 @@ pub enum Activation {
         #[serde(default = "one")]
         intensity: f64,
     },
+    /// Exponential decay from `start`: `I(t) = intensity · e^{−rate (t − start)}` for `t ≥ start`, 0 before
+    /// (a spot that fades out, §4.1).
+    Decay {
+        /// Start time, default 0.
+        #[serde(default)]
+        start: f64,
+        /// Decay rate per unit time (≥ 0; the intensity halves every `ln 2 / rate`).
+        rate: f64,
+        /// Level at `start`, default 1.
+        #[serde(default = "one")]
+        intensity: f64,
+    },
     /// Piecewise-linear `I(t)` through `(t, I)` keyframes with increasing `t`; constant beyond the ends.
     Keyframes {
         /// `[t, I]` pairs.
@@ -109,6 +121,14 @@ impl Activation {
                     return Err(format!("duration must be ≥ 0, got {d}"));
                 }
             }
+            Activation::Decay { start, rate, intensity } => {
+                if !start.is_finite() || !intensity.is_finite() {
+                    return Err("start and intensity must be finite".into());
+                }
+                if !(rate.is_finite() && *rate >= 0.0) {
+                    return Err(format!("decay rate must be ≥ 0, got {rate}"));
+                }
+            }
             Activation::Keyframes { points } => {
                 if points.is_empty() {
                     return Err("keyframes need at least one [t, I] point".into());
@@ -132,6 +152,13 @@ impl Activation {
             Activation::Constant { start, duration, intensity } => {
                 let end = duration.map_or(f64::INFINITY, |d| start + d);
                 if t >= *start && t < end { *intensity } else { 0.0 }
+            }
+            Activation::Decay { start, rate, intensity } => {
+                if t >= *start {
+                    intensity * (-rate * (t - start)).exp()
+                } else {
+                    0.0
+                }
             }
             Activation::Keyframes { points } => {
                 let first = points[0];
@@ -164,6 +191,19 @@ impl Activation {
                 let a = t1.max(*start);
                 let b = t2.min(end);
                 if b > a { intensity * (b - a) } else { 0.0 }
+            }
+            Activation::Decay { start, rate, intensity } => {
+                let a = t1.max(*start);
+                if t2 <= a {
+                    return 0.0;
+                }
+                let (ua, ub) = (a - start, t2 - start);
+                if *rate == 0.0 {
+                    intensity * (ub - ua)
+                } else {
+                    // ∫ e^{−k u} du = (e^{−k ua} − e^{−k ub}) / k, written with exp_m1 for small k·Δu.
+                    intensity * (-rate * ua).exp() * -(-rate * (ub - ua)).exp_m1() / rate
+                }
             }
             Activation::Keyframes { points } => {
                 // Breakpoints inside (t1, t2), then trapezoids (exact for a piecewise-linear integrand).
@@ -519,6 +559,20 @@ mod tests {
         assert_eq!(a.intensity(3.0), 0.0);
         assert!((a.integral(0.0, 10.0) - 1.0).abs() < 1e-15);
         assert!((a.integral(2.5, 3.5) - 0.25).abs() < 1e-15);
+    }
+
+    #[test]
+    fn decay_activation_integral_is_exact_and_additive() {
+        let a = Activation::Decay { start: 1.0, rate: 0.7, intensity: 2.0 };
+        assert_eq!(a.intensity(0.5), 0.0);
+        assert!((a.intensity(2.0) - 2.0 * (-0.7f64).exp()).abs() < 1e-15);
+        // ∫_1^∞ 2 e^{−0.7 (t−1)} dt = 2 / 0.7.
+        assert!((a.integral(0.0, 200.0) - 2.0 / 0.7).abs() < 1e-12);
+        let parts: f64 = (0..40).map(|i| a.integral(i as f64 * 0.1, (i + 1) as f64 * 0.1)).sum();
+        assert!((parts - a.integral(0.0, 4.0)).abs() < 1e-14);
+        let flat = Activation::Decay { start: 0.0, rate: 0.0, intensity: 1.5 };
+        assert!((flat.integral(1.0, 3.0) - 3.0).abs() < 1e-15);
+        assert!(Activation::Decay { start: 0.0, rate: -1.0, intensity: 1.0 }.check().is_err());
     }
 
     #[test]

@@ -433,3 +433,95 @@ fn circular_hot_curve_grows_a_cap_flatter_with_the_normalisation() {
     assert!(results[0].1 > 0.1 && results[1].1 > 0.1, "no cap grew out of the ring: {results:?}");
     assert!(results[1].0 < 0.85 * results[0].0, "normalised cap not flatter: {results:?}");
 }
+
+/// Rotation of the long axis of a grown branch's cross-sections from its base to its tip: the branch above the
+/// sphere (`y > 1.1`, the junction excluded) and below the active zone at the tip (`r_zone`) is cut into
+/// `slices` slabs across y; each slab's long axis is the principal axis of its vertices' (x, z) covariance.
+/// Slabs that are nearly round (axis ratio < 1.1, where the axis means nothing) are skipped; the angles are
+/// unwrapped with period π. Returns the largest cumulative rotation in degrees and the number of slabs used.
+fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f64, usize) {
+    let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
+    let (lo, hi) = (1.1, top - r_zone);
+    let half = 0.5 * (hi - lo) / slices as f64;
+    let mut angles = Vec::new();
+    for k in 1..slices {
+        let y = lo + (2 * k + 1) as f64 * half;
+        let s: Vec<[f64; 3]> = p.iter().copied().filter(|q| (q[1] - y).abs() < half).collect();
+        let m = s.len() as f64;
+        let (mx, mz) = (s.iter().map(|q| q[0]).sum::<f64>() / m, s.iter().map(|q| q[2]).sum::<f64>() / m);
+        let (mut cxx, mut cxz, mut czz) = (0.0, 0.0, 0.0);
+        for q in &s {
+            let (dx, dz) = (q[0] - mx, q[2] - mz);
+            cxx += dx * dx;
+            cxz += dx * dz;
+            czz += dz * dz;
+        }
+        let disc = (0.25 * (cxx - czz) * (cxx - czz) + cxz * cxz).sqrt();
+        let ratio = ((0.5 * (cxx + czz) + disc) / (0.5 * (cxx + czz) - disc).max(1e-30)).sqrt();
+        let angle = 0.5 * (2.0 * cxz).atan2(cxx - czz);
+        println!(
+            "  slab y = {y:.2}: {} vertices, long axis {:.0}°, axis ratio {ratio:.2}",
+            s.len(),
+            angle.to_degrees()
+        );
+        if ratio >= 1.1 {
+            angles.push(angle);
+        }
+    }
+    let mut total: f64 = 0.0;
+    let mut max_turn: f64 = 0.0;
+    for w in angles.windows(2) {
+        let mut d = w[1] - w[0];
+        while d > std::f64::consts::FRAC_PI_2 {
+            d -= std::f64::consts::PI;
+        }
+        while d < -std::f64::consts::FRAC_PI_2 {
+            d += std::f64::consts::PI;
+        }
+        total += d;
+        max_turn = max_turn.max(total.abs());
+    }
+    (max_turn.to_degrees(), angles.len())
+}
+
+#[test]
+fn twisting_hot_spot_frame_twists_the_grown_branch() {
+    // A long branch (length several times the spot's radius, so the matter it leaves behind keeps the
+    // orientation it grew with), anisotropic D1/D2 = 2, the frame turning 25° per time unit; the same without
+    // twist as the control.
+    let mut rotation = Vec::new();
+    for twist_deg in [25.0, 0.0] {
+        let spot = SpotSpec {
+            rate: None,
+            d1: Some(4.0),
+            d2: Some(2.0),
+            radius: 0.45,
+            frame_axis: Some([1.0, 0.0, 0.0]),
+            twist_deg,
+            ..north_spot(1.0, 7.0)
+        };
+        let mesh = burgeon_mesh::shapes::icosphere(1.0, 4).expect("icosphere");
+        let config = SimConfig {
+            material: material(),
+            spots: vec![spot],
+            remesh: Some(remesh_for(&mesh)),
+            max_growth_per_substep: 0.05,
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
+        run(&mut sim, 7.0, 0.25);
+        let p = positions(&sim);
+        let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
+        let (r, used) = cross_section_rotation(&p, 9, 0.3);
+        println!(
+            "twist {twist_deg}°/t: branch height {:.3}, {} vertices, rotation {r:.1}° over {used} slabs",
+            top - 1.0,
+            p.len()
+        );
+        assert!(top - 1.0 > 1.2, "the branch is too short to measure ({})", top - 1.0);
+        assert!(used >= 4, "only {used} elongated cross-sections");
+        rotation.push(r);
+    }
+    assert!(rotation[0] > 45.0, "the twisted branch turned only {:.1}°", rotation[0]);
+    assert!(rotation[1] < 40.0, "without twist the cross-sections already turn {:.1}°", rotation[1]);
+}
