@@ -120,6 +120,57 @@ fn same_scene_gives_identical_outputs() {
     }
 }
 
+/// `examples/bulge.toml` cut down to two steps (still 2,562 vertices, 5,120 faces: above the engine's parallel
+/// threshold, so a two-thread run takes the parallel passes).
+fn small_bulge() -> String {
+    let text = std::fs::read_to_string(root().join("examples/bulge.toml")).expect("bulge.toml");
+    let text = text.replace("end = 2.0", "end = 0.5").replace("frame_interval = 0.5", "frame_interval = 0.25");
+    assert!(text.contains("end = 0.5") && text.contains("frame_interval = 0.25"), "bulge.toml changed shape");
+    text
+}
+
+/// Every file of a run's output folder, name → bytes; `summary.json` without its `timing` object.
+fn outputs(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    for entry in std::fs::read_dir(dir).expect("output dir") {
+        let path = entry.expect("entry").path();
+        let name = path.file_name().expect("name").to_string_lossy().into_owned();
+        let mut bytes = std::fs::read(&path).expect("read output");
+        if name == "summary.json" {
+            let mut v: serde_json::Value = serde_json::from_slice(&bytes).expect("json");
+            let o = v.as_object_mut().expect("summary object");
+            assert!(o.remove("timing").is_some(), "summary.json has no timing");
+            bytes = serde_json::to_vec(&v).expect("json");
+        }
+        out.insert(name, bytes);
+    }
+    out
+}
+
+#[test]
+fn one_and_two_threads_give_identical_output_bytes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write(dir.path(), "bulge.toml", &small_bulge());
+    let mut runs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.path().join(format!("out{threads}"));
+        let o = bin()
+            .args(["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q"])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .expect("burgeon runs");
+        assert!(o.status.success(), "{threads} threads: {}", stderr(&o));
+        runs.push(outputs(&out));
+    }
+    for f in ["final.obj", "final.glb", "summary.json", "frame_0000.ply", "frame_0002.ply"] {
+        assert!(runs[0].contains_key(f), "{f} missing");
+    }
+    assert_eq!(runs[0].keys().collect::<Vec<_>>(), runs[1].keys().collect::<Vec<_>>(), "different files");
+    for (name, a) in &runs[0] {
+        assert!(a == &runs[1][name], "{name} differs between RAYON_NUM_THREADS=1 and 2");
+    }
+}
+
 #[test]
 fn progress_is_plain_lines_when_not_a_terminal() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -24,6 +24,7 @@ fn sphere_model(subdivisions: u32) -> (EnergyModel, Vec<f64>) {
     (EnergyModel::new(topo, &rest, Material::default().stiffness()), x)
 }
 
+/// Energy+gradient per vertex at 10k and 160k vertices, on rayon pools of 1 and 2 threads (`threads/vertices`).
 fn energy_gradient(c: &mut Criterion) {
     let mut g = c.benchmark_group("energy_gradient");
     for s in [5u32, 7] {
@@ -32,9 +33,12 @@ fn energy_gradient(c: &mut Criterion) {
         let mut grad = vec![0.0; x.len()];
         let mut scratch = Scratch::default();
         g.throughput(Throughput::Elements(n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter(|| black_box(model.evaluate(black_box(&x), Some(&mut grad), &mut scratch)))
-        });
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+            g.bench_with_input(BenchmarkId::new(format!("{threads}t"), n), &n, |b, _| {
+                pool.install(|| b.iter(|| black_box(model.evaluate(black_box(&x), Some(&mut grad), &mut scratch))))
+            });
+        }
     }
     g.finish();
 }

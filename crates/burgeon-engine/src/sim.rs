@@ -569,7 +569,17 @@ impl Topology {
             .collect();
         let edges = mesh.edges().map(|e| mesh.edge_vertices(e).map(|v| v.index() as u32)).collect();
         let boundary = mesh.vertices().map(|v| mesh.is_boundary_vertex(v)).collect();
-        Self { vertex_count: mesh.vertex_count(), edge_count: mesh.edge_count(), faces, face_edges, edges, boundary }
+        let mut t = Self {
+            vertex_count: mesh.vertex_count(),
+            edge_count: mesh.edge_count(),
+            faces,
+            face_edges,
+            edges,
+            boundary,
+            ..Self::default()
+        };
+        t.rebuild_incidence();
+        t
     }
 }
 

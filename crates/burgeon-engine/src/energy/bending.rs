@@ -17,7 +17,9 @@
 //! cotangents, normal and area. The per-element kernels here are shared with the fused
 //! [`EnergyModel::evaluate`], which runs the membrane term inside the same face passes.
 
-use super::{EdgeGrad, EnergyModel, FaceEdges, VertexData, axpy, cross, dot, scale, sub};
+use rayon::prelude::*;
+
+use super::{EdgeGrad, EnergyModel, FaceBuffers, FaceEdges, VERTEX_CHUNK, VertexData, axpy, cross, dot, scale, sub};
 
 /// Per-vertex sums and adjoints (one interleaved record per vertex), kept between evaluations to avoid allocation.
 #[derive(Clone, Debug, Default)]
@@ -30,6 +32,13 @@ impl Accumulators {
     pub(crate) fn reset(&mut self, n: usize) {
         self.v.clear();
         self.v.resize(n, VertexData::default());
+    }
+
+    /// `n` records, zeroed when `zero` (else left as they are, for a vertex pass that overwrites them all).
+    pub(crate) fn prepare(&mut self, n: usize, zero: bool) {
+        if zero || self.v.len() != n {
+            self.reset(n);
+        }
     }
 
     pub(crate) fn vertices(&self) -> &[VertexData] {
@@ -100,36 +109,55 @@ fn vertex_term(sum: &VertexData, excluded: bool, rest_curv: f64, rest_area: f64,
     (kb * rest_area * diff * diff, adj)
 }
 
-/// Vertex pass over the sums of a forward pass: returns `E_bending`; with `ADJ` every record is overwritten
-/// with its adjoints.
+/// Vertex pass over the sums of a forward pass: returns `E_bending`; with `ADJ` every record of `acc` is
+/// overwritten with its adjoints. The sums are read from `acc`, or, given `slots` (a chunked forward pass of
+/// [`EnergyModel::evaluate`]), gathered from the chunk slots in chunk order.
+///
+/// The energy is summed per chunk of [`VERTEX_CHUNK`] vertices, then over the chunks in order; on a model large
+/// enough for the parallel path ([`EnergyModel::parallel`]) the chunks run on rayon's pool. Same bits either way.
 #[inline(always)]
-pub(crate) fn vertex_pass<const ADJ: bool>(model: &EnergyModel, acc: &mut [VertexData]) -> f64 {
+pub(crate) fn vertex_pass<const ADJ: bool>(
+    model: &EnergyModel,
+    acc: &mut [VertexData],
+    slots: Option<&FaceBuffers>,
+) -> f64 {
     let n = acc.len();
     let kb = model.stiffness.k_bend;
     let boundary = &model.topology.boundary[..n];
     let rest_curv = &model.rest_curv[..n];
     let rest_area = &model.rest_vertex_area[..n];
     let rigidity = model.check_rigidity();
-    let mut total = 0.0;
-    if rigidity.is_empty() {
-        for (((v, &b), &hb), &ab) in acc.iter_mut().zip(boundary).zip(rest_curv).zip(rest_area) {
-            let (e, adj) = vertex_term(v, b, hb, ab, kb);
+    let chunks = &model.topology.chunks;
+    let chunk = |ci: usize, vs: &mut [VertexData]| -> f64 {
+        let mut total = 0.0;
+        for (j, v) in vs.iter_mut().enumerate() {
+            let i = ci * VERTEX_CHUNK + j;
+            let sum = match slots {
+                Some(b) => {
+                    let mut s = VertexData::default();
+                    for &sl in chunks.slots_of(i) {
+                        s.add(&b.sums[sl as usize]);
+                    }
+                    s
+                }
+                None => *v,
+            };
+            // Vertex i's stiffness is k_b r_i.
+            let k = if rigidity.is_empty() { kb } else { kb * rigidity[i] };
+            let (e, adj) = vertex_term(&sum, boundary[i], rest_curv[i], rest_area[i], k);
             total += e;
             if ADJ {
                 *v = adj;
             }
         }
+        total
+    };
+    if model.parallel() {
+        let parts: Vec<f64> = acc.par_chunks_mut(VERTEX_CHUNK).enumerate().map(|(ci, vs)| chunk(ci, vs)).collect();
+        parts.iter().fold(0.0, |t, p| t + p)
     } else {
-        // Vertex v's stiffness is k_b r_v.
-        for ((((v, &b), &hb), &ab), &r) in acc.iter_mut().zip(boundary).zip(rest_curv).zip(rest_area).zip(rigidity) {
-            let (e, adj) = vertex_term(v, b, hb, ab, kb * r);
-            total += e;
-            if ADJ {
-                *v = adj;
-            }
-        }
+        acc.chunks_mut(VERTEX_CHUNK).enumerate().fold(0.0, |t, (ci, vs)| t + chunk(ci, vs))
     }
-    total
 }
 
 /// Backward kernel: pulls the corner adjoints `adj` back through the face's cotangent vectors, mixed areas and
@@ -193,7 +221,7 @@ pub(crate) fn face_backprop(fe: &FaceEdges, fb: &FaceBend, adj: [&VertexData; 3]
 pub fn curvature_and_area(model: &EnergyModel, x: &[f64], acc: &mut Accumulators) -> (Vec<f64>, Vec<f64>) {
     let n = model.topology.vertex_count;
     acc.reset(n);
-    model.forward::<false, true>(x, &mut acc.v);
+    model.forward::<false, true>(x, &mut acc.v, None);
     let h = acc
         .v
         .iter()
@@ -212,12 +240,12 @@ pub fn energy(model: &EnergyModel, x: &[f64], grad: Option<&mut [f64]>, acc: &mu
         return 0.0;
     }
     acc.reset(model.topology.vertex_count);
-    model.forward::<false, true>(x, &mut acc.v);
+    model.forward::<false, true>(x, &mut acc.v, None);
     match grad {
-        None => vertex_pass::<false>(model, &mut acc.v),
+        None => vertex_pass::<false>(model, &mut acc.v, None),
         Some(g) => {
-            let total = vertex_pass::<true>(model, &mut acc.v);
-            model.backward::<false, true>(x, &acc.v, g);
+            let total = vertex_pass::<true>(model, &mut acc.v, None);
+            model.backward::<false, true>(x, &acc.v, g, None);
             total
         }
     }

@@ -51,6 +51,7 @@
 use std::ops::{Add, Mul, Sub};
 
 use burgeon_solver::SparsePattern;
+use rayon::prelude::*;
 
 use super::{EnergyModel, RestTriangle, Topology};
 
@@ -456,7 +457,7 @@ fn for_each_element(
     let membrane = lambda != 0.0 || mu != 0.0;
     let bend = kb != 0.0;
     let gn = mode == HessianMode::GaussNewton;
-    let mut eig = EigenWork::default();
+    let par = model.parallel();
     let mut clamped = 0;
     if membrane {
         assert!(
@@ -475,48 +476,67 @@ fn for_each_element(
             model.rest_curv.len() >= n && model.rest_vertex_area.len() >= n,
             "hessian: rest data out of date with the topology (call update_rest)"
         );
+        // Each face's values φ_{f,c} (in parallel batches), then every element sums its ring faces' in ring
+        // order, which is increasing face order: the additions of a serial scatter over the faces, in its order.
+        let nf = t.faces.len();
+        let mut phis: Vec<Option<[[f64; 7]; 3]>> = vec![None; nf];
+        run_batch(
+            par,
+            &mut phis,
+            || (),
+            |_, fi, out| {
+                let cr = &pattern.corner_ring[fi];
+                if cr.iter().all(|&r| r == NO_RING) {
+                    return;
+                }
+                *out = face_phi::<0, 0>(corners(&t.faces[fi]))
+                    .map(|phi| std::array::from_fn(|c| std::array::from_fn(|p| phi.get(c, p).v)));
+            },
+        );
         let mut u = vec![[0.0; 7]; ne];
-        for (f, cr) in t.faces.iter().zip(&pattern.corner_ring) {
-            if cr.iter().all(|&r| r == NO_RING) {
-                continue;
-            }
-            let Some(phi) = face_phi::<0, 0>(corners(f)) else { continue };
-            for (c, &r) in cr.iter().enumerate() {
-                if r != NO_RING {
-                    let ue = &mut u[pattern.ring_elem[r as usize] as usize];
+        run_batch(
+            par,
+            &mut u,
+            || (),
+            |_, ei, ue| {
+                let e = &pattern.vertices[ei];
+                for ri in e.ring.clone() {
+                    let face = pattern.ring[ri].face as usize;
+                    let Some(phi) = &phis[face] else { continue };
+                    let Some(c) = t.faces[face].iter().position(|&w| w == e.v) else { continue };
                     for (p, up) in ue.iter_mut().enumerate() {
-                        *up += phi.get(c, p).v;
+                        *up += phi[c][p];
                     }
                 }
-            }
-        }
-        coef = pattern
-            .vertices
-            .iter()
-            .zip(&u)
-            .map(|(e, u)| {
-                let v = e.v as usize;
+            },
+        );
+        coef = vec![VertexCoef { ok: false, g: [0.0; 7], h: [[0.0; 7]; 7] }; ne];
+        run_batch(
+            par,
+            &mut coef,
+            || (),
+            |_, ei, out| {
+                let v = pattern.vertices[ei].v as usize;
+                let u = u[ei];
                 let (hb, ab) = (model.rest_curv[v], model.rest_vertex_area[v]);
                 // Vertex v's bending stiffness k_b r_v.
                 let kb = if rigidity.is_empty() { kb } else { kb * rigidity[v] };
-                let mut out = VertexCoef { ok: false, g: [0.0; 7], h: [[0.0; 7]; 7] };
                 if gn {
-                    if let Some(h) = vertex_curvature_jet::<0>(*u) {
-                        out = VertexCoef { ok: true, g: h.g, h: out.h };
+                    if let Some(h) = vertex_curvature_jet::<0>(u) {
+                        *out = VertexCoef { ok: true, g: h.g, h: out.h };
                         out.h[0][0] = 2.0 * kb * ab;
                     }
-                } else if let Some(h) = vertex_curvature_jet::<7>(*u) {
+                } else if let Some(h) = vertex_curvature_jet::<7>(u) {
                     let diff = h + Jet::cst(-hb);
                     let en = diff * diff * (kb * ab);
-                    out = VertexCoef {
+                    *out = VertexCoef {
                         ok: true,
                         g: en.g,
                         h: std::array::from_fn(|p| std::array::from_fn(|q| en.hess(p, q))),
                     };
                 }
-                out
-            })
-            .collect();
+            },
+        );
     }
     // Bending per-element accumulators: J_u (7 × k row-major) or, Gauss–Newton, J_uᵀ ∇_u H (k); with projection,
     // the contracted curvature term of every ring face (packed lower 9×9 triangles).
@@ -532,159 +552,310 @@ fn for_each_element(
         }
     ];
     let mut locals = vec![0.0; if bend && mode == HessianMode::Projected { 45 * pattern.ring.len() } else { 0 }];
-    // Face pass: membrane blocks and the bending face derivatives, each face once.
-    let mut block = [0.0; 81];
-    for (fi, f) in t.faces.iter().enumerate() {
-        let p = corners(f);
-        let mut any = false;
-        if membrane {
-            let w = model.rest_faces[fi].area * EnergyModel::face_weight(model.face_stiffness[fi], rigidity, f);
-            clamped += membrane_block(&model.rest_faces[fi], w, lambda, mu, p, mode, &mut block, &mut eig);
-            any = true;
-        } else {
-            block.fill(0.0);
-        }
-        if bend {
-            let cr = pattern.corner_ring[fi];
-            let active = cr.map(|r| r != NO_RING && coef[pattern.ring_elem[r as usize] as usize].ok);
-            if active.iter().any(|&a| a) {
-                if gn {
-                    if let Some(phi) = face_phi::<9, 0>(p) {
-                        for c in (0..3).filter(|&c| active[c]) {
-                            let r = cr[c] as usize;
-                            let el = &pattern.vertices[pattern.ring_elem[r] as usize];
-                            let cg = &coef[pattern.ring_elem[r] as usize].g;
-                            let loc = pattern.ring[r].loc;
-                            let w = &mut jac[3 * el.stencil.start..3 * el.stencil.end];
-                            let mut gsum = [0.0; 9];
-                            for (pi, &cp) in cg.iter().enumerate() {
-                                let jet = phi.get(c, pi);
-                                for (gs, jg) in gsum.iter_mut().zip(&jet.g) {
-                                    *gs += cp * jg;
-                                }
-                            }
-                            for cc in 0..3 {
-                                for q in 0..3 {
-                                    w[3 * loc[cc] as usize + q] += gsum[3 * cc + q];
-                                }
+    // Face pass: membrane blocks and the bending face derivatives, each face once: computed in batches of
+    // `FACE_BATCH` faces (in parallel when `par`), then applied in face order.
+    let mode_ctx = FaceCtx { model, pattern, mode, coef: &coef, membrane, bend, lambda, mu, rigidity, xs };
+    let mut outs: Vec<FaceOut> = vec![FaceOut::zero(); FACE_BATCH.min(nf)];
+    for start in (0..nf).step_by(FACE_BATCH) {
+        let outs = &mut outs[..FACE_BATCH.min(nf - start)];
+        run_batch(par, outs, EigenWork::default, |eig, j, out| mode_ctx.face(start + j, out, eig));
+        for (j, out) in outs.iter().enumerate() {
+            let fi = start + j;
+            if out.phi {
+                let cr = pattern.corner_ring[fi];
+                for c in (0..3).filter(|&c| out.active[c]) {
+                    let r = cr[c] as usize;
+                    let el = &pattern.vertices[pattern.ring_elem[r] as usize];
+                    let loc = pattern.ring[r].loc;
+                    if gn {
+                        let w = &mut jac[3 * el.stencil.start..3 * el.stencil.end];
+                        for cc in 0..3 {
+                            for q in 0..3 {
+                                w[3 * loc[cc] as usize + q] += out.gsum[c][3 * cc + q];
                             }
                         }
-                    }
-                } else if let Some(phi) = face_phi::<9, 9>(p) {
-                    let mut psi = [0.0; 45];
-                    for c in (0..3).filter(|&c| active[c]) {
-                        let r = cr[c] as usize;
-                        let ei = pattern.ring_elem[r] as usize;
-                        let el = &pattern.vertices[ei];
+                    } else {
                         let k = 3 * el.stencil.len();
-                        let loc = pattern.ring[r].loc;
                         let jr = &mut jac[21 * el.stencil.start..21 * el.stencil.end];
                         for pi in 0..7 {
-                            let jet = phi.get(c, pi);
                             for cc in 0..3 {
                                 let col = pi * k + 3 * loc[cc] as usize;
                                 for q in 0..3 {
-                                    jr[col + q] += jet.g[3 * cc + q];
+                                    jr[col + q] += out.jg[c][9 * pi + 3 * cc + q];
                                 }
                             }
                         }
-                        let local: &mut [f64] =
-                            if mode == HessianMode::Projected { &mut locals[45 * r..45 * r + 45] } else { &mut psi };
-                        for (pi, &ep) in coef[ei].g.iter().enumerate() {
-                            let jet = phi.get(c, pi);
-                            for rr in 0..9 {
-                                let row = &jet.h[rr][..=rr];
-                                let dst = &mut local[tri(rr, 0)..tri(rr, 0) + rr + 1];
-                                for (d, h) in dst.iter_mut().zip(row) {
-                                    *d += ep * h;
-                                }
-                            }
+                        if mode == HessianMode::Projected {
+                            locals[45 * r..45 * r + 45].copy_from_slice(&out.local[c]);
                         }
-                    }
-                    if mode == HessianMode::Exact {
-                        for rr in 0..9 {
-                            for cc in 0..rr {
-                                block[rr * 9 + cc] += psi[tri(rr, cc)];
-                                block[cc * 9 + rr] += psi[tri(rr, cc)];
-                            }
-                            block[rr * 10] += psi[tri(rr, rr)];
-                        }
-                        any = true;
                     }
                 }
             }
-        }
-        if any {
-            sink(Element::Face(fi), 9, &block);
+            clamped += out.clamped;
+            if out.any {
+                sink(Element::Face(fi), 9, &out.block);
+            }
         }
     }
-    // Vertex pass: the bending element blocks.
+    // Vertex pass: the bending element blocks, computed in batches of `VERTEX_BATCH` elements (in parallel when
+    // `par`), then handed to `sink` in element order.
     if bend {
         let kmax = 3 * pattern.max_stencil();
-        let mut tmp = vec![0.0; 7 * kmax];
-        let mut blk = vec![0.0; kmax * kmax];
-        for (i, e) in pattern.vertices.iter().enumerate() {
-            let cf = &coef[i];
-            if !cf.ok {
-                continue;
-            }
-            let k = 3 * e.stencil.len();
-            let block = &mut blk[..k * k];
-            if gn {
-                let w = &jac[3 * e.stencil.start..3 * e.stencil.end];
-                let s = cf.h[0][0];
-                for r in 0..k {
-                    let sw = s * w[r];
-                    for (b, wc) in block[r * k..r * k + k].iter_mut().zip(w) {
-                        *b = sw * wc;
-                    }
-                }
-            } else {
-                let jr = &jac[21 * e.stencil.start..21 * e.stencil.end];
-                let tmp = &mut tmp[..7 * k];
-                for p in 0..7 {
-                    let row = &mut tmp[p * k..p * k + k];
-                    row.fill(0.0);
-                    for q in 0..7 {
-                        let hpq = cf.h[p][q];
-                        for (t, j) in row.iter_mut().zip(&jr[q * k..q * k + k]) {
-                            *t += hpq * j;
-                        }
-                    }
-                }
-                for r in 0..k {
-                    for col in 0..=r {
-                        let mut s = 0.0;
-                        for p in 0..7 {
-                            s += jr[p * k + r] * tmp[p * k + col];
-                        }
-                        block[r * k + col] = s;
-                        block[col * k + r] = s;
-                    }
-                }
-                if mode == HessianMode::Projected {
-                    for ri in e.ring.clone() {
-                        let loc = pattern.ring[ri].loc;
-                        let local = &locals[45 * ri..45 * ri + 45];
-                        for rr in 0..9 {
-                            for cc in 0..=rr {
-                                let v = local[tri(rr, cc)];
-                                let gr = 3 * loc[rr / 3] as usize + rr % 3;
-                                let gc = 3 * loc[cc / 3] as usize + cc % 3;
-                                block[gr * k + gc] += v;
-                                if gr != gc {
-                                    block[gc * k + gr] += v;
-                                }
-                            }
-                        }
-                    }
-                    clamped += project_block(block, k, &mut eig);
+        let ctx = VertexCtx { pattern, mode, coef: &coef, jac: &jac, locals: &locals };
+        let mut outs: Vec<(Vec<f64>, usize, Option<usize>)> =
+            vec![(vec![0.0; kmax * kmax], 0, None); VERTEX_BATCH.min(ne)];
+        for start in (0..ne).step_by(VERTEX_BATCH) {
+            let outs = &mut outs[..VERTEX_BATCH.min(ne - start)];
+            run_batch(
+                par,
+                outs,
+                || (vec![0.0; 7 * kmax], EigenWork::default()),
+                |(tmp, eig), j, (block, cl, k)| {
+                    *k = ctx.block(start + j, block, tmp, eig, cl);
+                },
+            );
+            for (j, (block, cl, k)) in outs.iter().enumerate() {
+                if let Some(k) = *k {
+                    clamped += *cl;
+                    sink(Element::Vertex(start + j), k, &block[..k * k]);
                 }
             }
-            sink(Element::Vertex(i), k, block);
         }
     }
     clamped
+}
+
+/// Faces per batch of the Hessian's face pass (computed together, possibly in parallel, then applied in order).
+const FACE_BATCH: usize = 512;
+/// Bending elements per batch of the Hessian's vertex pass.
+const VERTEX_BATCH: usize = 64;
+
+/// Runs `f(work, i, &mut items[i])` for every item, on rayon's pool when `par` (one `init()` work buffer per
+/// rayon job) or in order otherwise. `f` must depend only on `i` and the item, so both give the same results.
+fn run_batch<T: Send, W>(
+    par: bool,
+    items: &mut [T],
+    init: impl Fn() -> W + Sync + Send,
+    f: impl Fn(&mut W, usize, &mut T) + Sync + Send,
+) {
+    if par {
+        items.par_iter_mut().enumerate().for_each_init(&init, |w, (i, it)| f(w, i, it));
+    } else {
+        let mut w = init();
+        for (i, it) in items.iter_mut().enumerate() {
+            f(&mut w, i, it);
+        }
+    }
+}
+
+/// What one face contributes in the face pass, computed independently of the other faces: its 9×9 block (the
+/// membrane block, plus the bending curvature term ψ_f in exact mode), and per corner with a bending element
+/// the face's part of that element's Jacobian (`jg`, row `p` = `∇φ_{f,c,p}`; `gsum` = `J_uᵀ ∇_u H` in
+/// Gauss–Newton mode) and, projected, its contracted curvature term (`local`, packed lower triangle).
+#[derive(Clone)]
+struct FaceOut {
+    block: [f64; 81],
+    any: bool,
+    clamped: usize,
+    phi: bool,
+    active: [bool; 3],
+    jg: [[f64; 63]; 3],
+    gsum: [[f64; 9]; 3],
+    local: [[f64; 45]; 3],
+}
+
+impl FaceOut {
+    fn zero() -> Self {
+        Self {
+            block: [0.0; 81],
+            any: false,
+            clamped: 0,
+            phi: false,
+            active: [false; 3],
+            jg: [[0.0; 63]; 3],
+            gsum: [[0.0; 9]; 3],
+            local: [[0.0; 45]; 3],
+        }
+    }
+}
+
+/// Read-only inputs of the face pass.
+struct FaceCtx<'a> {
+    model: &'a EnergyModel,
+    pattern: &'a HessianPattern,
+    mode: HessianMode,
+    coef: &'a [VertexCoef],
+    membrane: bool,
+    bend: bool,
+    lambda: f64,
+    mu: f64,
+    rigidity: &'a [f64],
+    xs: &'a [[f64; 3]],
+}
+
+impl FaceCtx<'_> {
+    /// Face `fi`'s [`FaceOut`].
+    fn face(&self, fi: usize, out: &mut FaceOut, eig: &mut EigenWork) {
+        let (model, pattern, mode) = (self.model, self.pattern, self.mode);
+        let f = &model.topology.faces[fi];
+        let p = f.map(|c| self.xs[c as usize]);
+        out.any = false;
+        out.clamped = 0;
+        out.phi = false;
+        out.active = [false; 3];
+        if self.membrane {
+            let w = model.rest_faces[fi].area * EnergyModel::face_weight(model.face_stiffness[fi], self.rigidity, f);
+            out.clamped = membrane_block(&model.rest_faces[fi], w, self.lambda, self.mu, p, mode, &mut out.block, eig);
+            out.any = true;
+        } else {
+            out.block.fill(0.0);
+        }
+        if !self.bend {
+            return;
+        }
+        let cr = pattern.corner_ring[fi];
+        let active = cr.map(|r| r != NO_RING && self.coef[pattern.ring_elem[r as usize] as usize].ok);
+        if !active.iter().any(|&a| a) {
+            return;
+        }
+        out.active = active;
+        if mode == HessianMode::GaussNewton {
+            let Some(phi) = face_phi::<9, 0>(p) else { return };
+            out.phi = true;
+            for c in (0..3).filter(|&c| active[c]) {
+                let cg = &self.coef[pattern.ring_elem[cr[c] as usize] as usize].g;
+                let gsum = &mut out.gsum[c];
+                gsum.fill(0.0);
+                for (pi, &cp) in cg.iter().enumerate() {
+                    let jet = phi.get(c, pi);
+                    for (gs, jg) in gsum.iter_mut().zip(&jet.g) {
+                        *gs += cp * jg;
+                    }
+                }
+            }
+            return;
+        }
+        let Some(phi) = face_phi::<9, 9>(p) else { return };
+        out.phi = true;
+        let mut psi = [0.0; 45];
+        for c in (0..3).filter(|&c| active[c]) {
+            let ei = pattern.ring_elem[cr[c] as usize] as usize;
+            for pi in 0..7 {
+                out.jg[c][9 * pi..9 * pi + 9].copy_from_slice(&phi.get(c, pi).g);
+            }
+            let local: &mut [f64] = if mode == HessianMode::Projected {
+                out.local[c].fill(0.0);
+                &mut out.local[c]
+            } else {
+                &mut psi
+            };
+            for (pi, &ep) in self.coef[ei].g.iter().enumerate() {
+                let jet = phi.get(c, pi);
+                for rr in 0..9 {
+                    let row = &jet.h[rr][..=rr];
+                    let dst = &mut local[tri(rr, 0)..tri(rr, 0) + rr + 1];
+                    for (d, h) in dst.iter_mut().zip(row) {
+                        *d += ep * h;
+                    }
+                }
+            }
+        }
+        if mode == HessianMode::Exact {
+            let block = &mut out.block;
+            for rr in 0..9 {
+                for cc in 0..rr {
+                    block[rr * 9 + cc] += psi[tri(rr, cc)];
+                    block[cc * 9 + rr] += psi[tri(rr, cc)];
+                }
+                block[rr * 10] += psi[tri(rr, rr)];
+            }
+            out.any = true;
+        }
+    }
+}
+
+/// Read-only inputs of the vertex pass.
+struct VertexCtx<'a> {
+    pattern: &'a HessianPattern,
+    mode: HessianMode,
+    coef: &'a [VertexCoef],
+    jac: &'a [f64],
+    locals: &'a [f64],
+}
+
+impl VertexCtx<'_> {
+    /// Bending element `i`'s block into `blk` (row-major `k × k`), returning `k`, or `None` when the element does
+    /// not contribute; `clamped` receives the number of eigenvalues clamped.
+    fn block(
+        &self,
+        i: usize,
+        blk: &mut [f64],
+        tmp: &mut [f64],
+        eig: &mut EigenWork,
+        clamped: &mut usize,
+    ) -> Option<usize> {
+        let (pattern, mode) = (self.pattern, self.mode);
+        let e = &pattern.vertices[i];
+        let cf = &self.coef[i];
+        *clamped = 0;
+        if !cf.ok {
+            return None;
+        }
+        let k = 3 * e.stencil.len();
+        let block = &mut blk[..k * k];
+        if mode == HessianMode::GaussNewton {
+            let w = &self.jac[3 * e.stencil.start..3 * e.stencil.end];
+            let s = cf.h[0][0];
+            for r in 0..k {
+                let sw = s * w[r];
+                for (b, wc) in block[r * k..r * k + k].iter_mut().zip(w) {
+                    *b = sw * wc;
+                }
+            }
+            return Some(k);
+        }
+        let jr = &self.jac[21 * e.stencil.start..21 * e.stencil.end];
+        let tmp = &mut tmp[..7 * k];
+        for p in 0..7 {
+            let row = &mut tmp[p * k..p * k + k];
+            row.fill(0.0);
+            for q in 0..7 {
+                let hpq = cf.h[p][q];
+                for (t, j) in row.iter_mut().zip(&jr[q * k..q * k + k]) {
+                    *t += hpq * j;
+                }
+            }
+        }
+        for r in 0..k {
+            for col in 0..=r {
+                let mut s = 0.0;
+                for p in 0..7 {
+                    s += jr[p * k + r] * tmp[p * k + col];
+                }
+                block[r * k + col] = s;
+                block[col * k + r] = s;
+            }
+        }
+        if mode == HessianMode::Projected {
+            for ri in e.ring.clone() {
+                let loc = pattern.ring[ri].loc;
+                let local = &self.locals[45 * ri..45 * ri + 45];
+                for rr in 0..9 {
+                    for cc in 0..=rr {
+                        let v = local[tri(rr, cc)];
+                        let gr = 3 * loc[rr / 3] as usize + rr % 3;
+                        let gc = 3 * loc[cc / 3] as usize + cc % 3;
+                        block[gr * k + gc] += v;
+                        if gr != gc {
+                            block[gc * k + gr] += v;
+                        }
+                    }
+                }
+            }
+            *clamped = project_block(block, k, eig);
+        }
+        Some(k)
+    }
 }
 
 // ---------------------------------------------------------------------------------------------------------------

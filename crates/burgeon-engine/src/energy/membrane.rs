@@ -113,7 +113,7 @@ pub(crate) fn face_energy_grad(
 /// `E_membrane` at pose `x`; adds `∂E/∂x` into `grad` when given.
 pub fn energy(model: &EnergyModel, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
     match grad {
-        Some(g) => model.backward::<true, false>(x, &[], g),
-        None => model.forward::<true, false>(x, &mut []),
+        Some(g) => model.backward::<true, false>(x, &[], g, None),
+        None => model.forward::<true, false>(x, &mut [], None),
     }
 }

@@ -13,6 +13,8 @@ pub mod hessian;
 pub mod membrane;
 pub mod pressure;
 
+use rayon::prelude::*;
+
 use crate::material::Stiffness;
 
 /// Connectivity of a compact triangle mesh, as the energies need it.
@@ -32,6 +34,10 @@ pub struct Topology {
     pub edges: Vec<[u32; 2]>,
     /// Whether each vertex lies on a boundary loop.
     pub boundary: Vec<bool>,
+    /// The chunked scatter layout of the face passes, derived from `faces` by
+    /// [`rebuild_incidence`](Self::rebuild_incidence) (the constructors call it); while it is not built the passes
+    /// scatter serially.
+    pub chunks: FaceChunks,
 }
 
 impl Topology {
@@ -64,7 +70,30 @@ impl Topology {
                 boundary[e[1] as usize] = true;
             }
         }
-        Self { vertex_count, edge_count: edges.len(), faces: faces.to_vec(), face_edges, edges, boundary }
+        let mut t = Self {
+            vertex_count,
+            edge_count: edges.len(),
+            faces: faces.to_vec(),
+            face_edges,
+            edges,
+            boundary,
+            ..Self::default()
+        };
+        t.rebuild_incidence();
+        t
+    }
+
+    /// Recomputes [`chunks`](Self::chunks) from `faces` (`O(V + F)`); call it after changing `faces` by hand.
+    ///
+    /// # Panics
+    /// If a face names a vertex `≥ vertex_count`, or there are `2³²` corners or more.
+    pub fn rebuild_incidence(&mut self) {
+        self.chunks = FaceChunks::new(self.vertex_count, &self.faces);
+    }
+
+    /// Whether [`chunks`](Self::chunks) matches the current face and vertex counts.
+    pub fn incidence_is_built(&self) -> bool {
+        self.chunks.vertex_ptr.len() == self.vertex_count + 1 && self.chunks.corner_slot.len() == 3 * self.faces.len()
     }
 
     /// Current length of every edge at pose `x`.
@@ -76,6 +105,89 @@ impl Topology {
                 dot(d, d).sqrt()
             })
             .collect()
+    }
+}
+
+/// The chunked scatter layout of the face passes (§3.3's energy and gradient on several threads, the same bits on
+/// any number): faces are cut into chunks of [`FACE_CHUNK`] consecutive faces; each chunk adds its faces'
+/// contributions, in face order, into its own *slots*, one per distinct vertex it touches; then every vertex sums
+/// its slots in chunk order. The grouping depends on the mesh only, so the sums do too, whether the chunks run
+/// in order or concurrently.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct FaceChunks {
+    /// Chunk `c`'s slots are `slot_ptr[c]..slot_ptr[c + 1]`.
+    slot_ptr: Vec<u32>,
+    /// The slot of each face corner (`3 f + c`).
+    corner_slot: Vec<u32>,
+    /// Vertex `v`'s slots, in chunk order, are `vertex_slots[vertex_ptr[v]..vertex_ptr[v + 1]]`.
+    vertex_ptr: Vec<u32>,
+    vertex_slots: Vec<u32>,
+}
+
+impl FaceChunks {
+    /// The layout of `faces` over `vertex_count` vertices.
+    ///
+    /// # Panics
+    /// If a face names a vertex `≥ vertex_count`, or there are `2³²` corners or more.
+    pub fn new(vertex_count: usize, faces: &[[u32; 3]]) -> Self {
+        assert!(3 * faces.len() < u32::MAX as usize, "FaceChunks: too many faces for u32 slots");
+        let mut last_chunk = vec![u32::MAX; vertex_count];
+        let mut slot_of = vec![0u32; vertex_count];
+        let mut slot_vertex: Vec<u32> = Vec::new();
+        let mut slot_ptr = vec![0u32];
+        let mut corner_slot = Vec::with_capacity(3 * faces.len());
+        for (c, fs) in faces.chunks(FACE_CHUNK).enumerate() {
+            for f in fs {
+                for &v in f {
+                    let vi = v as usize;
+                    assert!(vi < vertex_count, "FaceChunks: a face names vertex {v} of {vertex_count}");
+                    if last_chunk[vi] != c as u32 {
+                        last_chunk[vi] = c as u32;
+                        slot_of[vi] = slot_vertex.len() as u32;
+                        slot_vertex.push(v);
+                    }
+                    corner_slot.push(slot_of[vi]);
+                }
+            }
+            slot_ptr.push(slot_vertex.len() as u32);
+        }
+        let mut vertex_ptr = vec![0u32; vertex_count + 1];
+        for &v in &slot_vertex {
+            vertex_ptr[v as usize + 1] += 1;
+        }
+        for v in 0..vertex_count {
+            vertex_ptr[v + 1] += vertex_ptr[v];
+        }
+        let mut next = vertex_ptr.clone();
+        let mut vertex_slots = vec![0u32; slot_vertex.len()];
+        for (slot, &v) in slot_vertex.iter().enumerate() {
+            let n = &mut next[v as usize];
+            vertex_slots[*n as usize] = slot as u32;
+            *n += 1;
+        }
+        Self { slot_ptr, corner_slot, vertex_ptr, vertex_slots }
+    }
+
+    /// Number of slots.
+    fn slot_count(&self) -> usize {
+        self.slot_ptr.last().map_or(0, |&s| s as usize)
+    }
+
+    /// Splits a slot buffer into the chunks' parts.
+    fn split<'a, T>(&self, mut slots: &'a mut [T]) -> Vec<&'a mut [T]> {
+        let mut out = Vec::with_capacity(self.slot_ptr.len().saturating_sub(1));
+        for w in self.slot_ptr.windows(2) {
+            let (a, b) = slots.split_at_mut((w[1] - w[0]) as usize);
+            out.push(a);
+            slots = b;
+        }
+        out
+    }
+
+    /// Vertex `v`'s slots, in chunk order.
+    #[inline(always)]
+    pub(crate) fn slots_of(&self, v: usize) -> &[u32] {
+        &self.vertex_slots[self.vertex_ptr[v] as usize..self.vertex_ptr[v + 1] as usize]
     }
 }
 
@@ -177,6 +289,7 @@ impl EnergyParts {
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {
     pub(crate) bending: bending::Accumulators,
+    pub(crate) faces: FaceBuffers,
 }
 
 /// Everything the energy needs apart from the pose: connectivity, rest triangles, rest vertex areas and rest
@@ -249,22 +362,28 @@ impl EnergyModel {
     pub fn evaluate(&self, x: &[f64], mut grad: Option<&mut [f64]>, scratch: &mut Scratch) -> EnergyParts {
         let bend = self.stiffness.k_bend != 0.0;
         let acc = &mut scratch.bending;
+        let fb = &mut scratch.faces;
+        let n = self.topology.vertex_count;
+        // With the chunk layout built, the forward pass leaves the bending sums in the chunk slots and the vertex
+        // pass gathers them (so `acc` needs no zeroing); otherwise they are scattered into a zeroed `acc`.
+        let chunked = self.topology.incidence_is_built();
         let (membrane, bending) = match grad.as_deref_mut() {
             None if bend => {
-                acc.reset(self.topology.vertex_count);
-                let m = self.forward::<true, true>(x, acc.vertices_mut());
-                (m, bending::vertex_pass::<false>(self, acc.vertices_mut()))
+                acc.prepare(n, !chunked);
+                let m = self.forward::<true, true>(x, acc.vertices_mut(), Some(&mut *fb));
+                let slots = chunked.then_some(&*fb);
+                (m, bending::vertex_pass::<false>(self, acc.vertices_mut(), slots))
             }
-            None => (self.forward::<true, false>(x, &mut []), 0.0),
+            None => (self.forward::<true, false>(x, &mut [], Some(fb)), 0.0),
             Some(g) => {
                 g.fill(0.0);
                 if bend {
-                    acc.reset(self.topology.vertex_count);
-                    self.forward::<false, true>(x, acc.vertices_mut());
-                    let b = bending::vertex_pass::<true>(self, acc.vertices_mut());
-                    (self.backward::<true, true>(x, acc.vertices(), g), b)
+                    acc.prepare(n, !chunked);
+                    self.forward::<false, true>(x, acc.vertices_mut(), Some(&mut *fb));
+                    let b = bending::vertex_pass::<true>(self, acc.vertices_mut(), chunked.then_some(&*fb));
+                    (self.backward::<true, true>(x, acc.vertices(), g, Some(fb)), b)
                 } else {
-                    (self.backward::<true, false>(x, &[], g), 0.0)
+                    (self.backward::<true, false>(x, &[], g, Some(fb)), 0.0)
                 }
             }
         };
@@ -317,68 +436,242 @@ impl EnergyModel {
         }
     }
 
+    /// Whether the passes run their chunks on rayon's pool: the mesh has at least [`PARALLEL_MIN_FACES`] faces
+    /// (a size, independent of the thread count). Either way the chunks compute the same numbers and are
+    /// combined in the same fixed order, so this choice never changes a bit.
+    #[inline(always)]
+    pub(crate) fn parallel(&self) -> bool {
+        self.topology.faces.len() >= PARALLEL_MIN_FACES
+    }
+
+    /// Forward kernel of face `i` (corners `f`): its membrane energy when `MEM`, and its contributions to the
+    /// bending sums of its corners when `BEND` (`None` for a degenerate face).
+    #[inline(always)]
+    fn face_forward<const MEM: bool, const BEND: bool>(
+        &self,
+        xs: &[[f64; 3]],
+        rest: &[RestTriangle],
+        stiff: &[f64],
+        rig: &[f64],
+        i: usize,
+        f: &[u32; 3],
+    ) -> (f64, Option<[VertexData; 3]>) {
+        let fe = face_edges(xs, f);
+        let mut e = 0.0;
+        if MEM {
+            let k = Self::face_weight(stiff[i], rig, f);
+            e = membrane::face_energy(&rest[i], k, self.stiffness.lambda, self.stiffness.mu, fe.metric());
+        }
+        let sums = if BEND { bending::face_bend(&fe).map(|fb| bending::face_sums(&fe, &fb)) } else { None };
+        (e, sums)
+    }
+
+    /// Backward kernel of face `i` (corners `f`): its membrane energy, and the gradient of its membrane energy
+    /// (when `MEM`) plus the back-propagated bending adjoints (when `BEND`) with respect to its three corners.
+    #[inline(always)]
+    fn face_backward<const MEM: bool, const BEND: bool>(
+        &self,
+        xs: &[[f64; 3]],
+        adj: &[VertexData],
+        rest: &[RestTriangle],
+        stiff: &[f64],
+        rig: &[f64],
+        i: usize,
+        f: &[u32; 3],
+    ) -> (f64, [[f64; 3]; 3]) {
+        let fe = face_edges(xs, f);
+        let mut eg = EdgeGrad::default();
+        let mut e = 0.0;
+        if MEM {
+            let k = Self::face_weight(stiff[i], rig, f);
+            e = membrane::face_energy_grad(&rest[i], k, self.stiffness.lambda, self.stiffness.mu, fe.metric(), &mut eg);
+        }
+        if BEND && let Some(fb) = bending::face_bend(&fe) {
+            let a = [&adj[f[0] as usize], &adj[f[1] as usize], &adj[f[2] as usize]];
+            bending::face_backprop(&fe, &fb, a, &mut eg);
+        }
+        (e, eg.corner_grads(&fe))
+    }
+
     /// Forward face pass: the membrane energy (returned) when `MEM`, and the bending sums added into `acc`
     /// (zeroed by the caller, one entry per vertex) when `BEND`.
+    ///
+    /// The energy is summed per chunk of [`FACE_CHUNK`] faces, then over the chunks in order. With `par` (and the
+    /// topology's [`FaceChunks`] built) the sums go through the chunk slots of [`FaceChunks`], the chunks running
+    /// on rayon's pool when [`parallel`](Self::parallel): the same bits whatever the thread count; the bending
+    /// sums are then left in the slots (`acc` untouched) for [`bending::vertex_pass`] to gather. Without `par` (the
+    /// single-term reference functions) the faces scatter straight into `acc`.
     #[inline(always)]
-    pub(crate) fn forward<const MEM: bool, const BEND: bool>(&self, x: &[f64], acc: &mut [VertexData]) -> f64 {
+    pub(crate) fn forward<const MEM: bool, const BEND: bool>(
+        &self,
+        x: &[f64],
+        acc: &mut [VertexData],
+        par: Option<&mut FaceBuffers>,
+    ) -> f64 {
         let (xs, _) = x.as_chunks::<3>();
         let (rest, stiff) = self.membrane_data::<MEM>();
         let rig = if MEM { self.check_rigidity() } else { &[] };
-        let (lambda, mu) = (self.stiffness.lambda, self.stiffness.mu);
+        let faces = &self.topology.faces;
+        if let Some(buf) = par
+            && self.topology.incidence_is_built()
+        {
+            let ch = &self.topology.chunks;
+            let slots = &mut buf.sums;
+            // Every slot is overwritten below; resizing only allocates when the mesh grew.
+            slots.resize(if BEND { ch.slot_count() } else { 0 }, VertexData::default());
+            let parts = if BEND { ch.split(slots) } else { Vec::new() };
+            let chunk = |ci: usize, fs: &[[u32; 3]], local: &mut [VertexData]| -> f64 {
+                let base = if BEND { ch.slot_ptr[ci] as usize } else { 0 };
+                local.fill(VertexData::default());
+                let mut part = 0.0;
+                for (j, f) in fs.iter().enumerate() {
+                    let i = ci * FACE_CHUNK + j;
+                    let (e, sums) = self.face_forward::<MEM, BEND>(xs, rest, stiff, rig, i, f);
+                    part += e;
+                    if let Some(c) = sums {
+                        for k in 0..3 {
+                            local[ch.corner_slot[3 * i + k] as usize - base].add(&c[k]);
+                        }
+                    }
+                }
+                part
+            };
+            let parts: Vec<f64> = if !BEND {
+                let empty = || -> &mut [VertexData] { &mut [] };
+                if self.parallel() {
+                    faces.par_chunks(FACE_CHUNK).enumerate().map(|(ci, fs)| chunk(ci, fs, empty())).collect()
+                } else {
+                    faces.chunks(FACE_CHUNK).enumerate().map(|(ci, fs)| chunk(ci, fs, empty())).collect()
+                }
+            } else if self.parallel() {
+                faces.par_chunks(FACE_CHUNK).zip(parts).enumerate().map(|(ci, (fs, l))| chunk(ci, fs, l)).collect()
+            } else {
+                faces.chunks(FACE_CHUNK).zip(parts).enumerate().map(|(ci, (fs, l))| chunk(ci, fs, l)).collect()
+            };
+            // The vertex sums are left in the slots, for `bending::vertex_pass` to gather (`acc` is untouched).
+            let _ = acc;
+            return parts.iter().fold(0.0, |t, p| t + p);
+        }
         let mut total = 0.0;
-        for (i, f) in self.topology.faces.iter().enumerate() {
-            let fe = face_edges(xs, f);
-            if MEM {
-                let k = Self::face_weight(stiff[i], rig, f);
-                total += membrane::face_energy(&rest[i], k, lambda, mu, fe.metric());
-            }
-            if BEND && let Some(fb) = bending::face_bend(&fe) {
-                let c = bending::face_sums(&fe, &fb);
-                for k in 0..3 {
-                    acc[f[k] as usize].add(&c[k]);
+        for (ci, fs) in faces.chunks(FACE_CHUNK).enumerate() {
+            let mut part = 0.0;
+            for (j, f) in fs.iter().enumerate() {
+                let (e, sums) = self.face_forward::<MEM, BEND>(xs, rest, stiff, rig, ci * FACE_CHUNK + j, f);
+                part += e;
+                if let Some(c) = sums {
+                    for k in 0..3 {
+                        acc[f[k] as usize].add(&c[k]);
+                    }
                 }
             }
+            total += part;
         }
         total
     }
 
     /// Backward face pass: the membrane energy (returned) and gradient when `MEM`, and the back-propagation of
     /// the bending adjoints `adj` (from [`bending::vertex_pass`]) when `BEND`; each face's gradient is added
-    /// into `grad` once.
+    /// into `grad` once (with `par`, as in [`forward`](Self::forward), through the chunk slots).
     #[inline(always)]
     pub(crate) fn backward<const MEM: bool, const BEND: bool>(
         &self,
         x: &[f64],
         adj: &[VertexData],
         grad: &mut [f64],
+        par: Option<&mut FaceBuffers>,
     ) -> f64 {
         let (xs, _) = x.as_chunks::<3>();
-        let (gs, _) = grad.as_chunks_mut::<3>();
         let (rest, stiff) = self.membrane_data::<MEM>();
         let rig = if MEM { self.check_rigidity() } else { &[] };
-        let (lambda, mu) = (self.stiffness.lambda, self.stiffness.mu);
+        let faces = &self.topology.faces;
+        if let Some(buf) = par
+            && self.topology.incidence_is_built()
+        {
+            let ch = &self.topology.chunks;
+            let slots = &mut buf.grads;
+            slots.resize(ch.slot_count(), [0.0; 3]);
+            let parts = ch.split(slots);
+            let chunk = |ci: usize, fs: &[[u32; 3]], local: &mut [[f64; 3]]| -> f64 {
+                let base = ch.slot_ptr[ci] as usize;
+                local.fill([0.0; 3]);
+                let mut part = 0.0;
+                for (j, f) in fs.iter().enumerate() {
+                    let i = ci * FACE_CHUNK + j;
+                    let (e, gp) = self.face_backward::<MEM, BEND>(xs, adj, rest, stiff, rig, i, f);
+                    part += e;
+                    for k in 0..3 {
+                        let g = &mut local[ch.corner_slot[3 * i + k] as usize - base];
+                        g[0] += gp[k][0];
+                        g[1] += gp[k][1];
+                        g[2] += gp[k][2];
+                    }
+                }
+                part
+            };
+            let parts: Vec<f64> = if self.parallel() {
+                faces.par_chunks(FACE_CHUNK).zip(parts).enumerate().map(|(ci, (fs, l))| chunk(ci, fs, l)).collect()
+            } else {
+                faces.chunks(FACE_CHUNK).zip(parts).enumerate().map(|(ci, (fs, l))| chunk(ci, fs, l)).collect()
+            };
+            let slots = &buf.grads;
+            let (gs, _) = grad.as_chunks_mut::<3>();
+            let merge = |ci: usize, vs: &mut [[f64; 3]]| {
+                for (j, g) in vs.iter_mut().enumerate() {
+                    for &sl in ch.slots_of(ci * VERTEX_CHUNK + j) {
+                        let r = &slots[sl as usize];
+                        g[0] += r[0];
+                        g[1] += r[1];
+                        g[2] += r[2];
+                    }
+                }
+            };
+            if self.parallel() {
+                gs.par_chunks_mut(VERTEX_CHUNK).enumerate().for_each(|(ci, vs)| merge(ci, vs));
+            } else {
+                gs.chunks_mut(VERTEX_CHUNK).enumerate().for_each(|(ci, vs)| merge(ci, vs));
+            }
+            return parts.iter().fold(0.0, |t, p| t + p);
+        }
+        let (gs, _) = grad.as_chunks_mut::<3>();
         let mut total = 0.0;
-        for (i, f) in self.topology.faces.iter().enumerate() {
-            let fe = face_edges(xs, f);
-            let mut eg = EdgeGrad::default();
-            if MEM {
-                let k = Self::face_weight(stiff[i], rig, f);
-                total += membrane::face_energy_grad(&rest[i], k, lambda, mu, fe.metric(), &mut eg);
+        for (ci, fs) in faces.chunks(FACE_CHUNK).enumerate() {
+            let mut part = 0.0;
+            for (j, f) in fs.iter().enumerate() {
+                let (e, gp) = self.face_backward::<MEM, BEND>(xs, adj, rest, stiff, rig, ci * FACE_CHUNK + j, f);
+                part += e;
+                for k in 0..3 {
+                    let g = &mut gs[f[k] as usize];
+                    g[0] += gp[k][0];
+                    g[1] += gp[k][1];
+                    g[2] += gp[k][2];
+                }
             }
-            if BEND && let Some(fb) = bending::face_bend(&fe) {
-                let a = [&adj[f[0] as usize], &adj[f[1] as usize], &adj[f[2] as usize]];
-                bending::face_backprop(&fe, &fb, a, &mut eg);
-            }
-            let gp = eg.corner_grads(&fe);
-            for k in 0..3 {
-                let g = &mut gs[f[k] as usize];
-                g[0] += gp[k][0];
-                g[1] += gp[k][1];
-                g[2] += gp[k][2];
-            }
+            total += part;
         }
         total
     }
+}
+
+/// Faces per chunk of the face passes: the energy is summed per chunk, then over the chunks in order, on the
+/// serial and the parallel path alike. Fixed, so the summation order never depends on the thread count.
+pub const FACE_CHUNK: usize = 1024;
+
+/// Vertices per chunk of the vertex passes (bending energy partial sums and the parallel gathers); fixed, as
+/// [`FACE_CHUNK`].
+pub const VERTEX_CHUNK: usize = 2048;
+
+/// Meshes with at least this many faces run the chunks of [`EnergyModel::evaluate`] and of the Hessian
+/// assembly on rayon's pool; smaller ones run them in order, where spawning costs more than it saves. A size,
+/// independent of the thread count; both give the same bits.
+pub const PARALLEL_MIN_FACES: usize = 4096;
+
+/// The slot buffers of the chunked face passes ([`FaceChunks`]), kept in [`Scratch`] between evaluations.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct FaceBuffers {
+    /// Forward: each slot's share of its vertex's bending sums.
+    pub(crate) sums: Vec<VertexData>,
+    /// Backward: each slot's share of its vertex's gradient.
+    grads: Vec<[f64; 3]>,
 }
 
 /// Per-vertex bending record, one cache line: the forward pass accumulates the cotangent vector `S_v`, the
