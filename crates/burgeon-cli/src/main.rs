@@ -59,6 +59,8 @@ enum SolverArg {
     Lbfgs,
     /// Projected Newton with a sparse Cholesky factorization.
     Newton,
+    /// L-BFGS preconditioned by a sparse Cholesky factorization kept across sub-steps.
+    Plbfgs,
 }
 
 /// Exit code for invalid input (bad scene, bad mesh, bad flags are clap's 2 as well).
@@ -101,6 +103,7 @@ fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
             SolverArg::Ncg => SolverName::Ncg,
             SolverArg::Lbfgs => SolverName::Lbfgs,
             SolverArg::Newton => SolverName::Newton,
+            SolverArg::Plbfgs => SolverName::Plbfgs,
         };
     }
     Ok(scene)

@@ -1,14 +1,18 @@
 //! Engine benchmarks: energy+gradient per vertex, one converged growth step, one remesh pass.
 //!
 //! Run with `cargo bench -p burgeon-engine --bench engine`. Figures are reported per vertex where that is the
-//! natural unit (criterion's throughput in elements = vertices).
+//! natural unit (criterion's throughput in elements = vertices). `converged_growth_step` skips its configurations
+//! estimated at more than about five minutes (NCG, L-BFGS and Newton at 160k vertices) unless
+//! `BURGEON_BENCH_FULL=1` is set.
 
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
 use burgeon_engine::energy::{EnergyModel, RestState, Scratch, Topology};
 use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
 use burgeon_engine::material::Material;
 use burgeon_engine::remesh::RemeshOptions;
+use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::{SimConfig, Simulation};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
@@ -44,6 +48,10 @@ fn energy_gradient(c: &mut Criterion) {
 }
 
 fn hot_region_sim(subdivisions: u32) -> Simulation {
+    hot_region_sim_with(subdivisions, SolverName::Lbfgs)
+}
+
+fn hot_region_sim_with(subdivisions: u32, method: SolverName) -> Simulation {
     let mesh = burgeon_mesh::shapes::icosphere(1.0, subdivisions).expect("icosphere");
     let config = SimConfig {
         sources: vec![GrowthSource {
@@ -52,33 +60,78 @@ fn hot_region_sim(subdivisions: u32) -> Simulation {
             activation: Activation::default(),
         }],
         material: Material { thickness: 0.02, ..Material::default() },
+        solver: SolverSpec { method, ..SolverSpec::default() },
         ..SimConfig::default()
     };
     Simulation::new(mesh, Vec::new(), config).expect("simulation")
 }
 
+/// Whether a configuration of [`growth_step`] runs: the ones estimated at more than about five minutes on two
+/// cores (NCG, L-BFGS and Newton at 160k vertices) only with `BURGEON_BENCH_FULL=1`.
+fn growth_step_enabled(method: SolverName, subdivisions: u32) -> bool {
+    let slow = subdivisions >= 7 && matches!(method, SolverName::Ncg | SolverName::Lbfgs | SolverName::Newton);
+    !slow || std::env::var("BURGEON_BENCH_FULL").is_ok_and(|v| v == "1")
+}
+
+/// One converged growth step of the hot-region scene (2 % length growth per step in a ball around the north pole,
+/// no remeshing) on icospheres of 2.5k, 10k, 40k and 160k vertices, for each solver: a simulation is warmed up by
+/// one step from rest (the first factorization of the second-order methods, untimed), then the next ten steps of
+/// that growing surface are timed one by one before a fresh one is started. Prints the iterations per step to stderr. `SKIP` lines name the
+/// configurations left out without `BURGEON_BENCH_FULL=1` (see [`growth_step_enabled`]).
 fn growth_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("converged_growth_step");
     g.sample_size(10);
-    for s in [4u32, 5] {
-        let base = hot_region_sim(s);
-        let n = base.mesh().vertex_count();
-        // Report the iteration count once.
-        {
-            let mut sim = hot_region_sim(s);
-            sim.step_to(1.0).expect("step");
-            eprintln!("converged step at {n} vertices: {} iterations", sim.stats().iterations_total);
+    g.sampling_mode(criterion::SamplingMode::Flat);
+    g.warm_up_time(Duration::from_millis(500));
+    g.measurement_time(Duration::from_secs(5));
+    for s in [4u32, 5, 6, 7] {
+        for method in [SolverName::Plbfgs, SolverName::Lbfgs, SolverName::Newton, SolverName::Ncg] {
+            let n = burgeon_mesh::shapes::icosphere(1.0, s).expect("icosphere").vertex_count();
+            let id = BenchmarkId::new(method.as_str(), n);
+            if !growth_step_enabled(method, s) {
+                eprintln!("SKIP converged_growth_step/{}/{n} (set BURGEON_BENCH_FULL=1)", method.as_str());
+                continue;
+            }
+            let fresh = || {
+                let mut sim = hot_region_sim_with(s, method);
+                sim.step_to(1.0).expect("warm-up step");
+                sim
+            };
+            let mut sim: Option<Simulation> = None;
+            let mut steps = 0usize;
+            let mut iterations = 0usize;
+            let mut time = 0.0;
+            g.bench_function(id, |b| {
+                b.iter_custom(|iters| {
+                    let mut total = Duration::ZERO;
+                    for _ in 0..iters {
+                        // At most 10 timed steps per surface (≤ 22 % growth), then a fresh one (untimed).
+                        if sim.as_ref().is_none_or(|sim| sim.time() >= 11.0) {
+                            sim = Some(fresh());
+                        }
+                        let Some(sim) = sim.as_mut() else { unreachable!("just set") };
+                        let before = sim.stats().iterations_total;
+                        let t = sim.time() + 1.0;
+                        let started = Instant::now();
+                        sim.step_to(t).expect("step");
+                        let dt = started.elapsed();
+                        total += dt;
+                        steps += 1;
+                        iterations += sim.stats().iterations_total - before;
+                        time += dt.as_secs_f64();
+                    }
+                    black_box(total)
+                })
+            });
+            if steps > 0 {
+                eprintln!(
+                    "converged_growth_step/{}/{n}: {:.1} iterations and {:.1} ms per step (mean of {steps} steps)",
+                    method.as_str(),
+                    iterations as f64 / steps as f64,
+                    1e3 * time / steps as f64
+                );
+            }
         }
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
-            b.iter_batched(
-                || hot_region_sim(s),
-                |mut sim| {
-                    sim.step_to(1.0).expect("step");
-                    black_box(sim.stats().iterations_total)
-                },
-                criterion::BatchSize::LargeInput,
-            )
-        });
     }
     g.finish();
 }

@@ -264,6 +264,11 @@ pub enum SolverName {
     Lbfgs,
     /// Projected Newton: per-element Hessians clamped to positive semi-definite, sparse Cholesky (faer).
     Newton,
+    /// L-BFGS whose initial inverse Hessian is a sparse Cholesky factorization of the PSD Hessian
+    /// (`newton_hessian`), kept across sub-steps while the topology is unchanged and refreshed only when it has
+    /// served many iterations or a step along it fails; each sub-step starts from the previous equilibrium moved
+    /// by the previous sub-step's displacement.
+    Plbfgs,
 }
 
 impl SolverName {
@@ -273,6 +278,7 @@ impl SolverName {
             SolverName::Ncg => "ncg",
             SolverName::Lbfgs => "lbfgs",
             SolverName::Newton => "newton",
+            SolverName::Plbfgs => "plbfgs",
         }
     }
 }
@@ -295,7 +301,7 @@ pub struct SolverSpec {
     pub newton_hessian: NewtonHessian,
 }
 
-/// The PSD Hessian used by [`SolverName::Newton`].
+/// The PSD Hessian used by [`SolverName::Newton`] and [`SolverName::Plbfgs`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum NewtonHessian {

@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use burgeon_mesh::{DVec3, EdgeAttr, EdgeTransfer, Mesh, VertexAttr, VertexTransfer};
 use burgeon_solver::{
-    Method, NewtonOptions, NewtonWorkspace, Options, Report, SecondOrderObjective, StopReason, Workspace, minimize,
-    minimize_newton,
+    Method, NewtonOptions, NewtonWorkspace, Options, PreconditionedLbfgsOptions, Report, SecondOrderObjective,
+    StopReason, Workspace, minimize, minimize_lbfgs_preconditioned, minimize_newton,
 };
 
 use crate::energy::hessian::{self, HessianPattern};
@@ -134,11 +134,23 @@ pub struct Simulation {
     /// Hessian pattern of the current topology and the solver's copy of it (built on first Newton solve).
     newton_pattern: Option<HessianPattern>,
     newton_workspace: NewtonWorkspace,
+    /// The displacement of the last `plbfgs` solve (end pose − start pose), the next one's extrapolated start;
+    /// dropped when the topology changes.
+    last_displacement: Option<Vec<f64>>,
     stats: Stats,
     last_report: Option<Report>,
     /// Mean edge length of the start, the force scale's length.
     length_scale: f64,
 }
+
+/// Iterations a `plbfgs` factorization serves (over all the sub-steps that reuse it) before it is refreshed at
+/// the current pose.
+/// (Measured on `examples/bench/hotspot-10k.toml`: 40 beat 80 and 200, where the stale factor made the line
+/// searches backtrack.)
+pub const PLBFGS_REFRESH_EVERY: usize = 40;
+
+/// L-BFGS correction pairs of `plbfgs` (16 measured a little faster than 4, 8 and 30 on the benchmark scene).
+pub const PLBFGS_MEMORY: usize = 16;
 
 /// Name of the rest-length edge column (`l̄_e`).
 pub const REST_LEN: &str = "rest_len";
@@ -203,6 +215,7 @@ impl Simulation {
             workspace: Workspace::new(),
             newton_pattern: None,
             newton_workspace: NewtonWorkspace::new(),
+            last_displacement: None,
             stats: Stats::default(),
             last_report: None,
             length_scale,
@@ -303,6 +316,7 @@ impl Simulation {
             self.model.topology = Topology::from_mesh(&self.mesh);
             self.topology_dirty = false;
             self.newton_pattern = None;
+            self.last_displacement = None;
         }
         let rest = self.rest_state();
         self.model.stiffness = self.config.material.stiffness();
@@ -428,7 +442,7 @@ impl Simulation {
         let area: f64 = self.model.rest_faces.iter().map(|r| r.area).sum();
         let method = match spec.method {
             SolverName::Ncg => Method::Ncg,
-            SolverName::Lbfgs | SolverName::Newton => Method::Lbfgs,
+            SolverName::Lbfgs | SolverName::Newton | SolverName::Plbfgs => Method::Lbfgs,
         };
         let mut o = Options::with_method(method);
         o.line_search = burgeon_solver::LineSearchOptions::for_method(method);
@@ -449,7 +463,7 @@ impl Simulation {
         self.model.pressure = (self.config.pressure.strength > 0.0)
             .then(|| PressureLoad::compute(&self.model, &x, self.config.pressure.strength, self.config.pressure.side));
         let options = self.solver_options();
-        let report = if self.config.solver.method == SolverName::Newton {
+        let report = if matches!(self.config.solver.method, SolverName::Newton | SolverName::Plbfgs) {
             self.solve_newton(&mut x, &options)?
         } else {
             let model = &self.model;
@@ -479,19 +493,56 @@ impl Simulation {
         Ok(report)
     }
 
-    /// Projected Newton (per-element PSD-clamped Hessians, sparse Cholesky with the symbolic factorization reused
-    /// while the topology is unchanged), with the same stopping rules as the first-order methods.
+    /// The second-order solves on the sparse PSD Hessian (`newton_hessian` mode; pattern built once per topology,
+    /// symbolic factorization reused while it is unchanged), with the same stopping rules as the first-order
+    /// methods:
+    ///
+    /// * `newton`: projected Newton, a factorization per iteration;
+    /// * `plbfgs`: L-BFGS with the factorization as initial inverse Hessian, kept across sub-steps (refreshed after
+    ///   [`PLBFGS_REFRESH_EVERY`] iterations or when a step along it fails), started from the previous
+    ///   equilibrium extrapolated by the previous sub-step's displacement when that lowers the energy.
     fn solve_newton(&mut self, x: &mut [f64], options: &Options) -> Result<Report, EngineError> {
         let time = self.time;
         let err = |source| EngineError::Solver { time, source };
-        let hp = self.newton_pattern.get_or_insert_with(|| HessianPattern::new(&self.model.topology));
+        let plbfgs = self.config.solver.method == SolverName::Plbfgs;
+        // The preconditioner needs no exact Hessian: the one-ring pattern (lumped two-ring couplings) factors with
+        // far less fill.
+        let topology = &self.model.topology;
+        let hp = self.newton_pattern.get_or_insert_with(|| {
+            if plbfgs { HessianPattern::one_ring(topology) } else { HessianPattern::new(topology) }
+        });
         let newton = NewtonOptions { stop: options.stop.clone(), ..NewtonOptions::default() };
         let mode = match self.config.solver.newton_hessian {
             NewtonHessian::GaussNewton => hessian::HessianMode::GaussNewton,
             NewtonHessian::Projected => hessian::HessianMode::Projected,
         };
+        let start = plbfgs.then(|| x.to_vec());
+        if let Some(d) = self.last_displacement.as_ref().filter(|d| plbfgs && d.len() == x.len()) {
+            // Growth goes on at a similar rate, so the equilibrium moves on by about the same displacement; keep
+            // the guess only if it is lower in energy (one evaluation).
+            let mut g = vec![0.0; x.len()];
+            let guess: Vec<f64> = x.iter().zip(d).map(|(a, b)| a + b).collect();
+            let e0 = self.model.evaluate(x, Some(&mut g), &mut self.scratch).total();
+            let e1 = self.model.evaluate(&guess, Some(&mut g), &mut self.scratch).total();
+            if e1.is_finite() && e1 < e0 {
+                x.copy_from_slice(&guess);
+            }
+        }
         let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp, mode };
-        let r = minimize_newton(x, &mut objective, hp.sparse(), &newton, &mut self.newton_workspace).map_err(err)?;
+        let r = if plbfgs {
+            let o = PreconditionedLbfgsOptions {
+                newton: NewtonOptions { reuse_factorization_every: PLBFGS_REFRESH_EVERY, ..newton },
+                lbfgs_memory: PLBFGS_MEMORY,
+                keep_factor: true,
+            };
+            minimize_lbfgs_preconditioned(x, &mut objective, hp.sparse(), &o, &mut self.newton_workspace)
+        } else {
+            minimize_newton(x, &mut objective, hp.sparse(), &newton, &mut self.newton_workspace)
+        }
+        .map_err(err)?;
+        if let Some(start) = start {
+            self.last_displacement = Some(x.iter().zip(&start).map(|(a, b)| a - b).collect());
+        }
         // `Report::method` names first-order methods only; the summary takes the solver's name from the scene.
         Ok(Report {
             method: Method::Lbfgs,

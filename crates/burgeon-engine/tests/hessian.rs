@@ -468,3 +468,33 @@ fn projected_membrane_block_is_the_exact_projection() {
         assert!(err < 1e-10, "{scales:?}: projected vs reference projection {err:e}");
     }
 }
+
+#[test]
+fn one_ring_pattern_adds_a_psd_lumping_and_stays_psd() {
+    for (name, topo, x) in small_suite() {
+        let full = HessianPattern::new(&topo);
+        let ring = HessianPattern::one_ring(&topo);
+        assert!(ring.nnz() < full.nnz(), "{name}: the one-ring pattern must be smaller");
+        for mode in [HessianMode::Projected, HessianMode::GaussNewton] {
+            let m = with_rigidity(stressed(&topo, &x, stiffness(), 58), 15);
+            let n = x.len();
+            let mut v = vec![f64::NAN; full.nnz()];
+            hessian::assemble_mode(&m, &x, mode, &full, &mut v);
+            let exact = expand(&full, &v);
+            let mut w = vec![f64::NAN; ring.nnz()];
+            hessian::assemble_mode(&m, &x, mode, &ring, &mut w);
+            let lumped = expand(&ring, &w);
+            // Only edge-sharing vertex pairs are stored.
+            for (r, c) in ring.entries() {
+                let (i, j) = ((r / 3) as u32, (c / 3) as u32);
+                assert!(i == j || topo.edges.iter().any(|e| *e == [i.min(j), i.max(j)]), "{name}: ({i}, {j})");
+            }
+            let (lo, scale) = min_eig_ratio(&lumped, n);
+            assert!(lo >= -1e-10 * scale, "{name} {mode:?}: one-ring matrix min eigenvalue {lo:e}");
+            let diff: Vec<f64> = lumped.iter().zip(&exact).map(|(a, b)| a - b).collect();
+            let (lo, _) = min_eig_ratio(&diff, n);
+            assert!(lo >= -1e-10 * scale, "{name} {mode:?}: lumped − exact min eigenvalue {lo:e}");
+            assert!(rel_err(&lumped, &exact) > 1e-6, "{name} {mode:?}: nothing was lumped");
+        }
+    }
+}

@@ -264,6 +264,8 @@ fn every_solver_reaches_the_same_equilibrium() {
         (SolverName::Lbfgs, NewtonHessian::GaussNewton),
         (SolverName::Newton, NewtonHessian::Projected),
         (SolverName::Newton, NewtonHessian::GaussNewton),
+        (SolverName::Plbfgs, NewtonHessian::GaussNewton),
+        (SolverName::Plbfgs, NewtonHessian::Projected),
     ];
     for (method, newton_hessian) in solvers {
         let mut energies = Vec::new();

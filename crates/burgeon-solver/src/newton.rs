@@ -197,7 +197,7 @@ pub struct NewtonReport {
 /// The numeric side of the workspace: symbolic + numeric factor, scratch.
 pub(crate) struct Factor {
     /// The pattern `symbolic` was computed for.
-    pattern: SparsePattern,
+    pub(crate) pattern: SparsePattern,
     symbolic: SymbolicCholesky<usize>,
     /// Numeric `L` values, `symbolic.len_val()` entries.
     l_values: Vec<f64>,
@@ -235,6 +235,9 @@ pub struct NewtonWorkspace {
     pub(crate) y: Vec<f64>,
     pub(crate) rho: Vec<f64>,
     pub(crate) coef: Vec<f64>,
+    /// Iterations since the factor was computed, across solves (for
+    /// [`PreconditionedLbfgsOptions::keep_factor`](crate::PreconditionedLbfgsOptions::keep_factor)).
+    pub(crate) factor_age: usize,
     symbolic_factorizations: usize,
 }
 

@@ -25,11 +25,21 @@ pub struct PreconditionedLbfgsOptions {
     pub newton: NewtonOptions,
     /// Number of `(s, y)` correction pairs, `≥ 1`. Default `8`.
     pub lbfgs_memory: usize,
+    /// Start from the factorization the previous solve left in the workspace, when it was computed for an equal
+    /// pattern, instead of refactoring at the first iteration. For a sequence of nearby problems (the growth
+    /// sub-steps of a simulation, whose Hessian changes slowly): the factor's age then counts the iterations of
+    /// every solve since it was computed, and it is refreshed when that age reaches `reuse_factorization_every`
+    /// or when a step along its direction finds no decrease. Default `false`.
+    pub keep_factor: bool,
 }
 
 impl Default for PreconditionedLbfgsOptions {
     fn default() -> Self {
-        Self { newton: NewtonOptions { reuse_factorization_every: 10, ..NewtonOptions::default() }, lbfgs_memory: 8 }
+        Self {
+            newton: NewtonOptions { reuse_factorization_every: 10, ..NewtonOptions::default() },
+            lbfgs_memory: 8,
+            keep_factor: false,
+        }
     }
 }
 
@@ -58,10 +68,13 @@ impl PreconditionedLbfgsOptions {
 /// costs one pair of triangular solves plus `O(m n)` vector work. Between
 /// refreshes, and when no factorization succeeds (then `H0 = γ I` with
 /// `γ = s·y / y·y` of the newest pair, plain L-BFGS), the history is kept.
-/// A direction with `g·d ≥ 0`, or whose line search finds no decrease, is
-/// replaced by `−g` (history reset); a steepest-descent step that finds no
+/// A direction with `g·d ≥ 0` is replaced by `−g` (history reset); one whose
+/// line search finds no decrease is retried after refreshing a stale factor
+/// (history reset), then along `−g`; a steepest-descent step that finds no
 /// decrease ends with [`StopReason::LineSearchFailed`]. The trial step is
-/// `α = 1`, capped by `line_search.max_step`.
+/// `α = 1`, capped by `line_search.max_step`. With
+/// [`keep_factor`](PreconditionedLbfgsOptions::keep_factor) the first
+/// iterations reuse the previous solve's factor.
 ///
 /// # Errors
 /// As [`minimize_newton`](crate::minimize_newton), plus
@@ -80,7 +93,11 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
     // Sequential factorization: a parallel supernodal Cholesky may sum in a thread-dependent order, and Burgeon
     // promises the same bits whatever the thread count.
     let par = faer::Par::Seq;
+    let kept = options.keep_factor && workspace.factor.as_ref().is_some_and(|f| f.valid && f.pattern == *pattern);
     workspace.prepare(pattern, par)?;
+    if kept && let Some(f) = workspace.factor.as_mut() {
+        f.valid = true;
+    }
     let pairs = n.saturating_mul(memory);
     workspace.s.resize(pairs, 0.0);
     workspace.y.resize(pairs, 0.0);
@@ -101,6 +118,7 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
         y,
         rho,
         coef,
+        factor_age: kept_age,
         ..
     } = workspace;
     let (Some(factor), Some((buffer, _))) = (factor.as_mut(), stack.as_mut()) else {
@@ -122,11 +140,12 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
             break 'solve reason;
         }
         let mut history = History::new();
-        let mut factor_age = usize::MAX;
+        let mut factor_age = if kept { *kept_age } else { usize::MAX };
         let mut force_steepest = false;
         loop {
             if !force_steepest && factor_age >= newton.reuse_factorization_every {
                 factor_age = 0;
+                *kept_age = 0;
                 refresh_factor(objective, x, hessian, shifted, factor, stack, par, newton, &mut counts)?;
             }
             let mut steepest = force_steepest;
@@ -154,7 +173,13 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
                 if steepest {
                     break 'solve StopReason::LineSearchFailed;
                 }
-                force_steepest = true;
+                if factor_age > 0 && factor_age != usize::MAX {
+                    // A stale factor: refresh it (and drop the history) before giving up on the preconditioner.
+                    factor_age = usize::MAX;
+                    history.len = 0;
+                } else {
+                    force_steepest = true;
+                }
                 continue;
             };
             if steepest {
@@ -162,6 +187,7 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
             }
             force_steepest = false;
             factor_age = factor_age.saturating_add(1);
+            *kept_age = factor_age;
             let (new_x, new_g): (&[f64], &[f64]) = if from_best { (best_x, best_g) } else { (trial_x, trial_g) };
             history.push(memory, s, y, rho, x, new_x, g, new_g);
             x.copy_from_slice(new_x);

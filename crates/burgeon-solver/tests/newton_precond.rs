@@ -123,3 +123,44 @@ fn preconditioned_lbfgs_rejects_misuse() {
     );
     assert_eq!(r, Err(SolverError::NonFinite { evaluation: 1, what: "energy" }));
 }
+
+#[test]
+fn keep_factor_reuses_the_previous_solves_factorization() {
+    // A sequence of nearby problems (the load b drifts a little), as the growth sub-steps of a simulation.
+    let n = 300;
+    let mut chain = StiffChain::new(n);
+    let mut options = PreconditionedLbfgsOptions::default();
+    options.newton.stop.gradient_norm = 1e-6;
+    options.newton.stop.rel_energy_change = 0.0;
+    options.newton.reuse_factorization_every = 1000;
+    let solve_all = |keep: bool, chain: &mut StiffChain| {
+        let opts = PreconditionedLbfgsOptions { keep_factor: keep, ..options.clone() };
+        let mut ws = NewtonWorkspace::new();
+        let mut x = vec![0.0; n];
+        let mut reports = Vec::new();
+        let b0 = chain.b.clone();
+        for step in 0..4 {
+            for (b, b0) in chain.b.iter_mut().zip(&b0) {
+                *b = b0 * (1.0 + 0.01 * step as f64);
+            }
+            let r =
+                minimize_lbfgs_preconditioned(&mut x, chain, &chain.pattern.clone(), &opts, &mut ws).expect("solve");
+            assert_eq!(r.reason, StopReason::GradientNorm, "keep {keep}, step {step}: {r:?}");
+            reports.push((r, x.clone()));
+        }
+        chain.b = b0;
+        reports
+    };
+    let fresh = solve_all(false, &mut chain);
+    let kept = solve_all(true, &mut chain);
+    // Without keep_factor every solve factorizes; with it only the first does, and the later ones still converge
+    // to the same points.
+    assert!(fresh.iter().all(|(r, _)| r.factorizations >= 1));
+    assert!(kept[0].0.factorizations >= 1);
+    for (step, ((rf, xf), (rk, xk))) in fresh.iter().zip(&kept).enumerate().skip(1) {
+        assert_eq!(rk.factorizations, 0, "step {step}: the kept factor was not reused ({rk:?})");
+        assert!(rf.factorizations >= 1);
+        let d = xf.iter().zip(xk).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(d < 1e-5, "step {step}: kept and fresh solves differ by {d:e}");
+    }
+}

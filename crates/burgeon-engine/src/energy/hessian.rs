@@ -116,6 +116,20 @@ pub struct HessianPattern {
     corner_ring: Vec<[u32; 3]>,
     /// Per `ring` entry: the index of its bending element in `vertices`.
     ring_elem: Vec<u32>,
+    /// One-ring pattern only: the lumped pairs of bending element `i` are
+    /// `lumped[vertex_lumped[i]..vertex_lumped[i + 1]]` (empty in the full pattern).
+    lumped: Vec<Lumped>,
+    vertex_lumped: Vec<usize>,
+}
+
+/// A pair `(li, lj)` of a bending stencil outside the one-ring pattern: its 3×3 block's Frobenius norm is added
+/// to the diagonal entries of both vertices, at `di[a]` (entry `(3v_li + a, 3v_li + a)`) and `dj[a]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Lumped {
+    li: u32,
+    lj: u32,
+    di: [usize; 3],
+    dj: [usize; 3],
 }
 
 /// Marks a face corner without a bending element in [`HessianPattern::corner_ring`].
@@ -125,6 +139,22 @@ impl HessianPattern {
     /// Builds the pattern of `topology`: the union of the membrane face stencils and of the bending vertex
     /// stencils (every non-boundary vertex with at least one face), whatever the stiffnesses.
     pub fn new(topology: &Topology) -> Self {
+        Self::build(topology, false)
+    }
+
+    /// The *one-ring* pattern of `topology`, for preconditioning: the membrane face stencils only (vertex pairs
+    /// that share an edge), so the sparse Cholesky factor has far less fill than that of [`new`](Self::new)'s
+    /// two-ring pattern. The bending blocks' couplings between two vertices of a stencil that share no edge are
+    /// *lumped* by [`assemble_mode`]: the 3×3 block `B_ij` is dropped and a PSD complement added to the diagonal
+    /// blocks of `i` and `j` — `(B Bᵀ)^½` and `(Bᵀ B)^½` (closed form for the rank-one Gauss–Newton blocks), or
+    /// `‖B‖_F I` to both in the other modes — so that what is added, `[[P, −B], [−Bᵀ, Q]]`, is PSD
+    /// (`[[(BBᵀ)^½, −B], [−Bᵀ, (BᵀB)^½]] = [U; −V] Σ [U; −V]ᵀ` with `B = U Σ Vᵀ`; `‖B‖₂ ≤ ‖B‖_F`): the assembled
+    /// matrix is the element-wise one plus a PSD matrix, PSD in the PSD modes and bounding them from above.
+    pub fn one_ring(topology: &Topology) -> Self {
+        Self::build(topology, true)
+    }
+
+    fn build(topology: &Topology, one_ring: bool) -> Self {
         let n = topology.vertex_count;
         let faces = &topology.faces;
         let mut vertex_faces: Vec<Vec<u32>> = vec![Vec::new(); n];
@@ -182,8 +212,10 @@ impl HessianPattern {
         for f in faces {
             add_stencil(f);
         }
-        for e in &vertices {
-            add_stencil(&stencil[e.stencil.clone()]);
+        if !one_ring {
+            for e in &vertices {
+                add_stencil(&stencil[e.stencil.clone()]);
+            }
         }
         for c in &mut cols {
             c.sort_unstable();
@@ -204,7 +236,8 @@ impl HessianPattern {
                 col_ptr.push(row_idx.len());
             }
         }
-        let slots_of = |st: &[u32]| -> Vec<Slot> {
+        let mut lumped = Vec::new();
+        let slots_of = |st: &[u32], lumped: &mut Vec<Lumped>| -> Vec<Slot> {
             let mut out = Vec::new();
             for (li, &vi) in st.iter().enumerate() {
                 for (lj, &vj) in st.iter().enumerate() {
@@ -212,7 +245,12 @@ impl HessianPattern {
                         continue;
                     }
                     let (i, j) = (vi as usize, vj as usize);
-                    let t = cols[j].binary_search(&vi).map_or(0, |t| t);
+                    let Ok(t) = cols[j].binary_search(&vi) else {
+                        // Only in the one-ring pattern: a pair outside it, lumped onto the diagonals.
+                        let diag = |v: usize| [0, 1, 2].map(|a| col_ptr[3 * v + a]);
+                        lumped.push(Lumped { li: li as u32, lj: lj as u32, di: diag(i), dj: diag(j) });
+                        continue;
+                    };
                     let pos = [0, 1, 2].map(|b| {
                         let c = col_ptr[3 * j + b];
                         if i == j { c } else { c + (3 - b) + 3 * (t - 1) }
@@ -225,15 +263,17 @@ impl HessianPattern {
         let mut face_slot_ptr = vec![0];
         let mut face_slots = Vec::new();
         for f in faces {
-            face_slots.extend(slots_of(f));
+            face_slots.extend(slots_of(f, &mut lumped));
             face_slot_ptr.push(face_slots.len());
         }
         let mut vertex_slots = Vec::new();
+        let mut vertex_lumped = vec![0];
         for e in &mut vertices {
-            let s = slots_of(&stencil[e.stencil.clone()]);
+            let s = slots_of(&stencil[e.stencil.clone()], &mut lumped);
             let start = vertex_slots.len();
             vertex_slots.extend(s);
             e.slots = start..vertex_slots.len();
+            vertex_lumped.push(lumped.len());
         }
         let Ok(sparse) = SparsePattern::from_csc(dim, col_ptr, row_idx) else {
             unreachable!("the scalar CSC layout is built sorted, lower-triangular and diagonal-first");
@@ -249,6 +289,8 @@ impl HessianPattern {
             vertex_slots,
             corner_ring,
             ring_elem,
+            lumped,
+            vertex_lumped,
         }
     }
 
@@ -346,7 +388,7 @@ pub fn assemble_mode(
 ) -> usize {
     assert_eq!(values.len(), pattern.nnz(), "hessian::assemble: values length differs from the pattern's nnz");
     values.fill(0.0);
-    for_each_block(model, x, mode, pattern, |slots, k, block| {
+    for_each_block(model, x, mode, pattern, |slots, lumped, k, block| {
         for s in slots {
             let (li, lj) = (3 * s.li as usize, 3 * s.lj as usize);
             if s.li == s.lj {
@@ -361,6 +403,37 @@ pub fn assemble_mode(
                         values[s.pos[b] + a] += block[(li + a) * k + lj + b];
                     }
                 }
+            }
+        }
+        for l in lumped {
+            let (li, lj) = (3 * l.li as usize, 3 * l.lj as usize);
+            if mode == HessianMode::GaussNewton {
+                // Rank-one element block s w wᵀ: B = s w_i w_jᵀ, and with D_ii = s w_i w_iᵀ the complement is
+                // (B Bᵀ)^½ = (|w_j|/|w_i|) D_ii, (Bᵀ B)^½ = (|w_i|/|w_j|) D_jj, |w_j|/|w_i| = √(tr D_jj / tr D_ii).
+                let tr = |o: usize| (0..3).map(|a| block[(o + a) * k + o + a]).sum::<f64>();
+                let (ti, tj) = (tr(li), tr(lj));
+                if ti > 0.0 && tj > 0.0 {
+                    let ci = (tj / ti).sqrt();
+                    for b in 0..3 {
+                        for a in b..3 {
+                            values[l.di[b] + a - b] += ci * block[(li + a) * k + li + b];
+                            values[l.dj[b] + a - b] += block[(lj + a) * k + lj + b] / ci;
+                        }
+                    }
+                }
+                continue;
+            }
+            let mut f2 = 0.0;
+            for a in 0..3 {
+                for b in 0..3 {
+                    let v = block[(li + a) * k + lj + b];
+                    f2 += v * v;
+                }
+            }
+            let f = f2.sqrt();
+            for a in 0..3 {
+                values[l.di[a]] += f;
+                values[l.dj[a]] += f;
             }
         }
     })
@@ -414,11 +487,18 @@ fn for_each_block(
     x: &[f64],
     mode: HessianMode,
     pattern: &HessianPattern,
-    mut sink: impl FnMut(&[Slot], usize, &[f64]),
+    mut sink: impl FnMut(&[Slot], &[Lumped], usize, &[f64]),
 ) -> usize {
     for_each_element(model, x, mode, pattern, |e, k, block| match e {
-        Element::Face(f) => sink(&pattern.face_slots[pattern.face_slot_ptr[f]..pattern.face_slot_ptr[f + 1]], k, block),
-        Element::Vertex(i) => sink(&pattern.vertex_slots[pattern.vertices[i].slots.clone()], k, block),
+        Element::Face(f) => {
+            sink(&pattern.face_slots[pattern.face_slot_ptr[f]..pattern.face_slot_ptr[f + 1]], &[], k, block)
+        }
+        Element::Vertex(i) => sink(
+            &pattern.vertex_slots[pattern.vertices[i].slots.clone()],
+            &pattern.lumped[pattern.vertex_lumped[i]..pattern.vertex_lumped[i + 1]],
+            k,
+            block,
+        ),
     })
 }
 
