@@ -8,7 +8,8 @@
 //!
 //! Modules:
 //! * [`material`]: physical constants `E, ν, h` and the stiffnesses they give;
-//! * [`energy`]: the three energy terms (small per-element kernels) and their assembler;
+//! * [`energy`]: the three energy terms (small per-element kernels), attachments, and their assembler;
+//! * [`attachments`]: held vertices (point, line, plane; hard or soft; moving targets) as scenes give them;
 //! * [`growth`]: expansion tensors, activation `I(t)`, edge growth, rest curvature, plasticity;
 //! * [`kernel`]: influence kernels `w(x)` of the growing tools;
 //! * [`paint`]: hot surfaces (§4.3): the per-vertex painted layer and brush strokes (with eraser, orientation);
@@ -19,6 +20,7 @@
 //! * [`sim`]: the clock and the growth → plasticity → remesh → solve loop;
 //! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
 
+pub mod attachments;
 pub mod energy;
 pub mod growth;
 pub mod interpolate;

@@ -120,6 +120,7 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
         sources: scene.sources(),
         spots: scene.spot.clone(),
         curves: scene.curve.clone(),
+        attachments: scene.attach.clone(),
         pressure: scene.pressure.clone(),
         plasticity: scene.plasticity.clone(),
         solver: scene.solver.clone(),

@@ -36,6 +36,12 @@
 //! d_n = 1.3                    # across the curve
 //! normalize = 1.0              # §4.2's D_T = 1 + λ (D_N − 1) r_e γ (absent: off)
 //!
+//! [[attach]]                   # attachments (§2): hold vertices to a point, line or plane
+//! select = { kind = "boundary" }   # or { kind = "region", region = {...} } | { kind = "vertices", indices = [...] }
+//! hold = { kind = "plane", normal = [0.0, 1.0, 0.0] }   # or "point" (default) | { kind = "line", direction }
+//! stiffness = 100.0            # absent: hard (exact)
+//! motion = [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.2, 0.0]]   # [t, dx, dy, dz] keyframes of the targets
+//!
 //! [[paint]]                    # brush strokes (§4.3): samples on the start shape, radius, values
 //! samples = [[-0.5, 1.0, 0.0], [0.5, 1.0, 0.0]]
 //! radius = 0.2
@@ -88,6 +94,9 @@ pub struct Scene {
     /// Hot curves (§4.2), `[[curve]]` tables.
     #[serde(default)]
     pub curve: Vec<CurveSpec>,
+    /// Attachments (§2), `[[attach]]` tables: held vertices.
+    #[serde(default)]
+    pub attach: Vec<crate::attachments::AttachmentSpec>,
     /// Expansion textures projected onto the start shape (§4.3), `[[texture]]` tables; applied first.
     #[serde(default)]
     pub texture: Vec<TextureSpec>,
@@ -627,6 +636,9 @@ impl Scene {
         }
         for (i, c) in self.curve.iter().enumerate() {
             c.check().map_err(|(k, m)| fail(&format!("curve[{i}].{k}"), m))?;
+        }
+        for (i, a) in self.attach.iter().enumerate() {
+            a.check(None).map_err(|(k, m)| fail(&format!("attach[{i}].{k}"), m))?;
         }
         for (i, t) in self.texture.iter().enumerate() {
             let key = |k: &str| format!("texture[{i}].{k}");

@@ -19,6 +19,8 @@ use burgeon_solver::{
 
 use crate::energy::hessian::{self, HessianPattern};
 
+use crate::attachments::{AttachmentSpec, Selection};
+use crate::energy::attach::Held;
 use crate::energy::pressure::PressureLoad;
 use crate::energy::{EnergyModel, EnergyParts, RestState, Scratch, Topology, bending, membrane};
 use crate::growth::{self, GrowthGeometry, GrowthSource, LogGrowth};
@@ -77,6 +79,8 @@ pub struct SimConfig {
     pub spots: Vec<SpotSpec>,
     /// Hot curves placed at the start (§4.2).
     pub curves: Vec<CurveSpec>,
+    /// Attachments (§2): held vertices.
+    pub attachments: Vec<AttachmentSpec>,
     /// Pressure term.
     pub pressure: PressureSpec,
     /// Plasticity.
@@ -98,6 +102,7 @@ impl Default for SimConfig {
             sources: Vec::new(),
             spots: Vec::new(),
             curves: Vec::new(),
+            attachments: Vec::new(),
             pressure: PressureSpec::default(),
             plasticity: PlasticitySpec::default(),
             solver: SolverSpec::default(),
@@ -149,6 +154,8 @@ struct Columns {
     frame: VertexAttr,
     props: Vec<(String, VertexAttr)>,
     paint: PaintColumns,
+    /// Per attachment: the selection (1 held, interpolated through remeshing) and the target (3).
+    attach: Vec<(VertexAttr, VertexAttr)>,
 }
 
 /// The hot-surface layer (§4.3) as vertex columns: values interpolate through remeshing, the direction as a unit
@@ -257,7 +264,7 @@ impl Simulation {
         let length_scale = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
         mesh.edge_attr_mut(rest_len)[..lengths.len()].copy_from_slice(&lengths);
         let mut sim = Self {
-            cols: Columns { rest_len, rest_curv, material, frame, props, paint },
+            cols: Columns { rest_len, rest_curv, material, frame, props, paint, attach: Vec::new() },
             model: EnergyModel::new(
                 topology,
                 &RestState { rest_len: lengths, rest_curv: vec![0.0; n] },
@@ -291,6 +298,38 @@ impl Simulation {
             sim.mesh.vertex_attr_mut(paint.dir)[3 * v..3 * v + 3].copy_from_slice(&t);
         }
         sim.sync_model();
+        for (i, spec) in sim.config.attachments.clone().iter().enumerate() {
+            spec.check(Some(n))
+                .map_err(|(k, m)| EngineError::Tool { what: format!("attachment {i}: {k}"), message: m })?;
+            let sel = sim.mesh.add_vertex_attr(&format!("attach:{i}"), 1, VertexTransfer::Interpolate, &[0.0]);
+            let tgt =
+                sim.mesh.add_vertex_attr(&format!("attach:{i}:target"), 3, VertexTransfer::Interpolate, &[0.0; 3]);
+            let chosen: Vec<bool> = match &spec.select {
+                Selection::Boundary => sim.model.topology.boundary.clone(),
+                Selection::Region { region } => sim.region_mask(Some(region)),
+                Selection::Vertices { indices } => {
+                    let mut c = vec![false; n];
+                    for &v in indices {
+                        c[v as usize] = true;
+                    }
+                    c
+                }
+            };
+            if !chosen.iter().any(|&c| c) {
+                return Err(EngineError::Tool {
+                    what: format!("attachment {i}: select"),
+                    message: "selects no vertex".into(),
+                });
+            }
+            for v in 0..n {
+                if chosen[v] {
+                    sim.mesh.vertex_attr_mut(sel)[v] = 1.0;
+                    let p = sim.mesh.positions()[v];
+                    sim.mesh.vertex_attr_mut(tgt)[3 * v..3 * v + 3].copy_from_slice(&[p.x, p.y, p.z]);
+                }
+            }
+            sim.cols.attach.push((sel, tgt));
+        }
         for (i, spec) in sim.config.spots.clone().iter().enumerate() {
             sim.add_spot(spec).map_err(|e| name_tool(e, &format!("spot {i}")))?;
         }
@@ -765,9 +804,9 @@ impl Simulation {
             self.record_remesh(r);
             self.stats.remesh_s += started.elapsed().as_secs_f64();
         }
+        self.time = b;
         self.solve()?;
         self.transport_frames();
-        self.time = b;
         self.stats.substeps += 1;
         Ok(())
     }
@@ -809,11 +848,43 @@ impl Simulation {
         o
     }
 
+    /// The held vertices at time `t`: every vertex whose selection value is ≥ 0.999 (an input vertex, or one
+    /// created between two held ones), with its target moved by the attachment's keyframes.
+    pub fn held(&self, t: f64) -> Vec<Held> {
+        let n = self.mesh.vertex_count();
+        let mut out = Vec::new();
+        for (spec, (sel, tgt)) in self.config.attachments.iter().zip(&self.cols.attach) {
+            let (s, tg) = (self.mesh.vertex_attr(*sel), self.mesh.vertex_attr(*tgt));
+            let off = spec.offset(t);
+            let c = spec.hold.projector();
+            for v in 0..n {
+                if s[v] >= 0.999 {
+                    let target = [tg[3 * v] + off[0], tg[3 * v + 1] + off[1], tg[3 * v + 2] + off[2]];
+                    out.push(Held { vertex: v as u32, c, target, stiffness: spec.stiffness });
+                }
+            }
+        }
+        out
+    }
+
     /// Minimises the energy from the current pose (warm start) and stores the result.
     pub fn solve(&mut self) -> Result<Report, EngineError> {
         let started = Instant::now();
         self.sync_model();
         let mut x = self.pose();
+        // Attachments at the time being solved for; hard holds start on their constraint and never leave it.
+        self.model.held = self.held(self.time);
+        for h in self.model.held.iter().filter(|h| h.stiffness.is_none()) {
+            let i = 3 * h.vertex as usize;
+            let p = h.project([x[i], x[i + 1], x[i + 2]]);
+            x[i..i + 3].copy_from_slice(&p);
+            if let Some(d) = self.last_displacement.as_mut().filter(|d| d.len() == x.len()) {
+                let cd = crate::energy::attach::apply_c(&h.c, [d[i], d[i + 1], d[i + 2]]);
+                for a in 0..3 {
+                    d[i + a] -= cd[a];
+                }
+            }
+        }
         self.model.pressure = (self.config.pressure.strength > 0.0)
             .then(|| PressureLoad::compute(&self.model, &x, self.config.pressure.strength, self.config.pressure.side));
         let options = self.solver_options();

@@ -15,7 +15,9 @@ fn readme_scene() -> String {
 #[test]
 fn the_readme_reference_scene_is_valid() {
     let text = readme_scene();
-    let path = Path::new("README.md");
+    // The real README path, so the files it names (the texture) resolve as they would for a scene file there.
+    let readme = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md");
+    let path = readme.as_path();
     let scene = Scene::parse(&text, path).expect("parses");
     scene.check(&text, path).expect("is valid");
     assert_eq!(scene.growth.len(), 1);

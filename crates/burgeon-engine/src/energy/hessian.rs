@@ -388,6 +388,118 @@ pub fn assemble_mode(
 ) -> usize {
     assert_eq!(values.len(), pattern.nnz(), "hessian::assemble: values length differs from the pattern's nnz");
     values.fill(0.0);
+    let clamped = assemble_elements(model, x, mode, pattern, values);
+    if !model.held.is_empty() {
+        apply_held(&model.held, pattern, values);
+    }
+    clamped
+}
+
+/// Attachments in the Hessian ([`super::attach`]): soft springs add `k C` to their vertex's diagonal block; hard
+/// holds replace every block `B_uv` touching a held vertex by `P_u B_uv P_v` (`P = I − C`, `I` for a free
+/// vertex) and add `s C` to the held vertex's diagonal block, `s` its mean diagonal, so the matrix stays PSD and
+/// well scaled and Newton steps have no held components. A vertex's first hard hold is the one used.
+fn apply_held(held: &[super::attach::Held], pattern: &HessianPattern, values: &mut [f64]) {
+    use super::attach::c_entry;
+    let (col_ptr, row_idx) = (pattern.col_ptr(), pattern.row_idx());
+    let find = |r: usize, c: usize| -> Option<usize> {
+        let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
+        rows.binary_search(&r).ok().map(|i| col_ptr[c] + i)
+    };
+    for h in held {
+        let Some(k) = h.stiffness else { continue };
+        let v = 3 * h.vertex as usize;
+        for b in 0..3 {
+            for a in b..3 {
+                if let Some(i) = find(v + a, v + b) {
+                    values[i] += k * c_entry(&h.c, a, b);
+                }
+            }
+        }
+    }
+    let n = pattern.dim() / 3;
+    let mut hard: Vec<Option<[f64; 6]>> = vec![None; n];
+    for h in held.iter().filter(|h| h.stiffness.is_none()) {
+        let slot = &mut hard[h.vertex as usize];
+        if slot.is_none() {
+            *slot = Some(h.c);
+        }
+    }
+    if hard.iter().all(Option::is_none) {
+        return;
+    }
+    let p_of = |v: usize| -> [[f64; 3]; 3] {
+        let mut p = [[0.0; 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                let c = hard[v].map_or(0.0, |c| c_entry(&c, a, b));
+                p[a][b] = if a == b { 1.0 } else { 0.0 } - c;
+            }
+        }
+        p
+    };
+    // Blocks (u, v), u ≥ v, that touch a held vertex: gather the stored entries, transform, scatter back.
+    let mut blocks: std::collections::BTreeMap<(usize, usize), [[Option<usize>; 3]; 3]> = Default::default();
+    for c in 0..pattern.dim() {
+        let cv = c / 3;
+        for (off, &r) in row_idx[col_ptr[c]..col_ptr[c + 1]].iter().enumerate() {
+            let ru = r / 3;
+            if hard[ru].is_some() || hard[cv].is_some() {
+                blocks.entry((ru, cv)).or_insert([[None; 3]; 3])[r % 3][c % 3] = Some(col_ptr[c] + off);
+            }
+        }
+    }
+    for ((u, v), pos) in blocks {
+        let mut b = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                b[i][j] = match (pos[i][j], pos[j][i]) {
+                    (Some(p), _) => values[p],
+                    (None, Some(p)) if u == v => values[p],
+                    _ => 0.0,
+                };
+            }
+        }
+        let (pu, pv) = (p_of(u), p_of(v));
+        let mut out = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                let mut sum = 0.0;
+                for a in 0..3 {
+                    for c in 0..3 {
+                        sum += pu[i][a] * b[a][c] * pv[c][j];
+                    }
+                }
+                out[i][j] = sum;
+            }
+        }
+        if u == v
+            && let Some(c) = hard[u]
+        {
+            let s = ((b[0][0] + b[1][1] + b[2][2]) / 3.0).max(f64::MIN_POSITIVE);
+            for i in 0..3 {
+                for j in 0..3 {
+                    out[i][j] += s * c_entry(&c, i, j);
+                }
+            }
+        }
+        for i in 0..3 {
+            for j in 0..3 {
+                if let Some(p) = pos[i][j] {
+                    values[p] = out[i][j];
+                }
+            }
+        }
+    }
+}
+
+fn assemble_elements(
+    model: &EnergyModel,
+    x: &[f64],
+    mode: HessianMode,
+    pattern: &HessianPattern,
+    values: &mut [f64],
+) -> usize {
     for_each_block(model, x, mode, pattern, |slots, lumped, k, block| {
         for s in slots {
             let (li, lj) = (3 * s.li as usize, 3 * s.lj as usize);

@@ -8,6 +8,7 @@
 //! * [`bending`]: `k_b Σ_v Ā_v (κ_v − κ̄_v)²` with the signed discrete mean curvature and mixed Voronoi area.
 //! * [`pressure`]: the paper's normal-stress term, linear within a solver sub-step.
 
+pub mod attach;
 pub mod bending;
 pub mod hessian;
 pub mod membrane;
@@ -276,12 +277,14 @@ pub struct EnergyParts {
     pub bending: f64,
     /// `E_pressure` (negative when the normal forces do work).
     pub pressure: f64,
+    /// Energy of the soft attachments' springs.
+    pub attachment: f64,
 }
 
 impl EnergyParts {
     /// `E_membrane + E_bending + E_pressure`.
     pub fn total(&self) -> f64 {
-        self.membrane + self.bending + self.pressure
+        self.membrane + self.bending + self.pressure + self.attachment
     }
 }
 
@@ -319,6 +322,9 @@ pub struct EnergyModel {
     pub stiffness: Stiffness,
     /// Pressure load frozen for the current sub-step, if the term is on.
     pub pressure: Option<pressure::PressureLoad>,
+    /// Held vertices (attachments, [`attach`]): soft springs add energy, hard holds project the gradient and
+    /// the Hessian. Empty by default.
+    pub held: Vec<attach::Held>,
 }
 
 impl EnergyModel {
@@ -388,10 +394,11 @@ impl EnergyModel {
             }
         };
         let pressure = match &self.pressure {
-            Some(p) => p.energy(x, grad),
+            Some(p) => p.energy(x, grad.as_deref_mut()),
             None => 0.0,
         };
-        EnergyParts { membrane, bending, pressure }
+        let attachment = if self.held.is_empty() { 0.0 } else { attach::energy(&self.held, x, grad) };
+        EnergyParts { membrane, bending, pressure, attachment }
     }
 
     /// The per-face membrane data, checked against the face count once so the face loops index it freely.
