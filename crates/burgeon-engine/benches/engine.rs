@@ -67,7 +67,8 @@ fn hot_region_sim_with(subdivisions: u32, method: SolverName) -> Simulation {
 }
 
 /// Whether a configuration of [`growth_step`] runs: the ones estimated at more than about five minutes on two
-/// cores (NCG, L-BFGS and Newton at 160k vertices) only with `BURGEON_BENCH_FULL=1`.
+/// cores (NCG, L-BFGS and Newton at 160k vertices: thousands of iterations of ~25 ms per step, or two-ring
+/// factorizations of 490k unknowns) only with `BURGEON_BENCH_FULL=1`.
 fn growth_step_enabled(method: SolverName, subdivisions: u32) -> bool {
     let slow = subdivisions >= 7 && matches!(method, SolverName::Ncg | SolverName::Lbfgs | SolverName::Newton);
     !slow || std::env::var("BURGEON_BENCH_FULL").is_ok_and(|v| v == "1")

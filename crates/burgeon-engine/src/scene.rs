@@ -287,7 +287,7 @@ impl SolverName {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSpec {
-    /// Minimiser (default `lbfgs`).
+    /// Minimiser (default `plbfgs`, which measured fastest at equal final energy on the benchmark scene).
     pub method: SolverName,
     /// Iteration cap per sub-step (default 5000).
     pub max_iterations: usize,
@@ -315,7 +315,7 @@ pub enum NewtonHessian {
 impl Default for SolverSpec {
     fn default() -> Self {
         Self {
-            method: SolverName::Lbfgs,
+            method: SolverName::Plbfgs,
             max_iterations: 5000,
             rel_energy_change: 1e-10,
             max_stress: 1e-6,

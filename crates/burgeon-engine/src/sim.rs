@@ -134,8 +134,8 @@ pub struct Simulation {
     /// Hessian pattern of the current topology and the solver's copy of it (built on first Newton solve).
     newton_pattern: Option<HessianPattern>,
     newton_workspace: NewtonWorkspace,
-    /// The displacement of the last `plbfgs` solve (end pose − start pose), the next one's extrapolated start;
-    /// dropped when the topology changes.
+    /// The displacement of the last `plbfgs` solve (end pose − start pose, less its rigid-motion part), the next
+    /// one's extrapolated start; dropped when the topology changes.
     last_displacement: Option<Vec<f64>>,
     stats: Stats,
     last_report: Option<Report>,
@@ -541,7 +541,9 @@ impl Simulation {
         }
         .map_err(err)?;
         if let Some(start) = start {
-            self.last_displacement = Some(x.iter().zip(&start).map(|(a, b)| a - b).collect());
+            let mut d: Vec<f64> = x.iter().zip(&start).map(|(a, b)| a - b).collect();
+            remove_rigid_motion(x, &mut d);
+            self.last_displacement = Some(d);
         }
         // `Report::method` names first-order methods only; the summary takes the solver's name from the scene.
         Ok(Report {
@@ -605,6 +607,67 @@ impl Simulation {
     }
 }
 
+/// Removes from the displacement field `d` (3N) its least-squares rigid part `t + ω × (x_v − c)` about the
+/// centroid `c` of the pose `x`: `t` = mean of `d`, `ω` solving `Σ (|r|² I − r rᵀ) ω = Σ r × d` with `r = x_v − c`.
+/// A free surface's energy does not see rigid motions, so a solver may leave a tiny one in its step (rounding
+/// amplified by the near-null modes of a preconditioner); extrapolated from sub-step to sub-step it would turn the
+/// whole surface a little more each time.
+fn remove_rigid_motion(x: &[f64], d: &mut [f64]) {
+    let n = x.len() / 3;
+    if n == 0 {
+        return;
+    }
+    let mut c = [0.0; 3];
+    let mut t = [0.0; 3];
+    for (p, q) in x.chunks(3).zip(d.chunks(3)) {
+        for k in 0..3 {
+            c[k] += p[k] / n as f64;
+            t[k] += q[k] / n as f64;
+        }
+    }
+    let mut a = [[0.0; 3]; 3];
+    let mut b = [0.0; 3];
+    for (p, q) in x.chunks(3).zip(d.chunks(3)) {
+        let r = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+        let rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i][j] += if i == j { rr } else { 0.0 } - r[i] * r[j];
+            }
+        }
+        let cr = [r[1] * q[2] - r[2] * q[1], r[2] * q[0] - r[0] * q[2], r[0] * q[1] - r[1] * q[0]];
+        for k in 0..3 {
+            b[k] += cr[k];
+        }
+    }
+    // ω = A⁻¹ b by Cramer's rule; a degenerate A (all vertices on a line) leaves the rotation in.
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let da = det(&a);
+    let scale = a[0][0] + a[1][1] + a[2][2];
+    let omega = if da.abs() > 1e-12 * scale * scale * scale {
+        std::array::from_fn(|k| {
+            let mut m = a;
+            for i in 0..3 {
+                m[i][k] = b[i];
+            }
+            det(&m) / da
+        })
+    } else {
+        [0.0; 3]
+    };
+    for (p, q) in x.chunks(3).zip(d.chunks_mut(3)) {
+        let r = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+        let w =
+            [omega[1] * r[2] - omega[2] * r[1], omega[2] * r[0] - omega[0] * r[2], omega[0] * r[1] - omega[1] * r[0]];
+        for k in 0..3 {
+            q[k] -= t[k] + w[k];
+        }
+    }
+}
+
 impl Topology {
     /// Reads the connectivity of `mesh`, which must be compact (dense ids, as after `Mesh::compact`).
     pub fn from_mesh(mesh: &Mesh) -> Self {
@@ -649,5 +712,38 @@ impl SecondOrderObjective for NewtonObjective<'_> {
 
     fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
         hessian::assemble_mode(self.model, x, self.mode, self.pattern, values);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::remove_rigid_motion;
+
+    #[test]
+    fn rigid_part_of_a_displacement_is_removed() {
+        let x: Vec<f64> = (0..30).map(|i| ((i * 37 % 11) as f64 * 0.3).sin() + (i / 3) as f64 * 0.1).collect();
+        // A rigid motion (translation + infinitesimal rotation about an arbitrary point) plus a deformation.
+        let (t, w, c) = ([0.3, -0.2, 0.5], [0.02, -0.05, 0.07], [0.4, 0.1, -0.3]);
+        let deform: Vec<f64> = x.iter().enumerate().map(|(i, v)| 0.01 * v * v * (1.0 + (i % 3) as f64)).collect();
+        let mut rigid_only = Vec::new();
+        for p in x.chunks(3) {
+            let r = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+            rigid_only.extend([
+                t[0] + w[1] * r[2] - w[2] * r[1],
+                t[1] + w[2] * r[0] - w[0] * r[2],
+                t[2] + w[0] * r[1] - w[1] * r[0],
+            ]);
+        }
+        let mut d = rigid_only.clone();
+        remove_rigid_motion(&x, &mut d);
+        assert!(d.iter().all(|v| v.abs() < 1e-14), "a rigid motion must vanish: {d:?}");
+        let mut d: Vec<f64> = rigid_only.iter().zip(&deform).map(|(a, b)| a + b).collect();
+        let mut d0 = deform.clone();
+        remove_rigid_motion(&x, &mut d);
+        remove_rigid_motion(&x, &mut d0);
+        for (a, b) in d.iter().zip(&d0) {
+            assert!((a - b).abs() < 1e-14, "the deformation must be kept: {a} vs {b}");
+        }
+        assert!(d0.iter().any(|v| v.abs() > 1e-4), "the deformation is not rigid");
     }
 }
