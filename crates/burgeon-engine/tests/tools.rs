@@ -4,12 +4,20 @@ use burgeon_engine::growth::Activation;
 use burgeon_engine::kernel::Kernel;
 use burgeon_engine::material::Material;
 use burgeon_engine::remesh::RemeshOptions;
+use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::tools::{CurveSpec, PointValues, SplitRule, SpotSpec};
 use burgeon_engine::{SimConfig, Simulation};
 use burgeon_mesh::Mesh;
 
 fn positions(sim: &Simulation) -> Vec<[f64; 3]> {
     sim.mesh().positions()[..sim.mesh().vertex_count()].iter().map(|p| p.to_array()).collect()
+}
+
+/// The tests compare shapes between configurations (with and without a twist, a normalisation, …) in buckling
+/// problems, whose energy landscapes have nearly flat directions; they all use one solver, L-BFGS, so that the
+/// comparison is between the tools and not between solver paths.
+fn solver() -> SolverSpec {
+    SolverSpec { method: SolverName::Lbfgs, ..SolverSpec::default() }
 }
 
 fn material() -> Material {
@@ -24,7 +32,7 @@ fn remesh_for(mesh: &Mesh) -> RemeshOptions {
 fn sphere_sim(subdivisions: u32, spots: Vec<SpotSpec>, remesh: bool) -> Simulation {
     let mesh = burgeon_mesh::shapes::icosphere(1.0, subdivisions).expect("icosphere");
     let remesh = remesh.then(|| remesh_for(&mesh));
-    let config = SimConfig { material: material(), spots, remesh, ..SimConfig::default() };
+    let config = SimConfig { material: material(), spots, remesh, solver: solver(), ..SimConfig::default() };
     Simulation::new(mesh, Vec::new(), config).expect("simulation")
 }
 
@@ -230,6 +238,7 @@ fn anchors_stay_on_their_material_point_through_heavy_remeshing() {
             spots: vec![spot.clone()],
             curves: vec![curve.clone()],
             remesh,
+            solver: solver(),
             ..SimConfig::default()
         };
         Simulation::new(mesh, Vec::new(), config).expect("simulation")
@@ -298,6 +307,7 @@ fn triangle_sim(curves: Vec<CurveSpec>, jitter: f64) -> Simulation {
         material: Material { thickness: 0.01, ..material() },
         curves,
         remesh: Some(remesh_for(&mesh)),
+        solver: solver(),
         ..SimConfig::default()
     };
     Simulation::new(mesh, Vec::new(), config).expect("simulation")
@@ -320,11 +330,17 @@ fn straight_curve(d_t: f64, d_n: f64) -> CurveSpec {
     }
 }
 
-/// Largest |y| over the bounding-box diagonal of the mesh.
+/// Out-of-plane size of the blade, the matter that grew (material points within 1.5 r of the curve, r = 0.25):
+/// its largest |y| over its bounding-box diagonal. The corners of the triangle far from the curve are left out:
+/// in this bending model (no Gaussian-curvature term) a free corner has almost no stiffness against curling, so
+/// its tilt reflects the solver's path, not the tool.
 fn flatness(sim: &Simulation) -> f64 {
     let p = positions(sim);
-    let (ex, ez) = extents(&p);
-    let h = p.iter().map(|q| q[1].abs()).fold(0.0, f64::max);
+    let n = p.len();
+    let mat = sim.mesh().vertex_attr(sim.mesh().vertex_attr_by_name("material").expect("material column"));
+    let blade: Vec<[f64; 3]> = (0..n).filter(|&v| mat[3 * v + 2].abs() < 1.5 * 0.25).map(|v| p[v]).collect();
+    let (ex, ez) = extents(&blade);
+    let h = blade.iter().map(|q| q[1].abs()).fold(0.0, f64::max);
     h / (ex * ex + ez * ez).sqrt()
 }
 
@@ -506,6 +522,7 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
             spots: vec![spot],
             remesh: Some(remesh_for(&mesh)),
             max_growth_per_substep: 0.05,
+            solver: solver(),
             ..SimConfig::default()
         };
         let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
