@@ -32,7 +32,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::energy::{cross, dot, scale, sub};
+use crate::energy::{cross, dot, load, scale, sub};
 use crate::growth::{Activation, GrowthGeometry, LogGrowth, Tensor};
 use crate::kernel::Kernel;
 
@@ -94,11 +94,6 @@ impl Anchor {
             self.point = point;
         }
     }
-}
-
-fn load(x: &[f64], v: u32) -> [f64; 3] {
-    let k = 3 * v as usize;
-    [x[k], x[k + 1], x[k + 2]]
 }
 
 fn norm(a: [f64; 3]) -> f64 {
