@@ -127,6 +127,7 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
         remesh,
         max_growth_per_substep: scene.time.max_growth_per_substep,
         frame_axis: scene.initial.frame_axis,
+        seed: scene.initial.seed,
     };
     let mut sim = Simulation::new(mesh, props, config)?;
     sim.set_time(scene.time.start);

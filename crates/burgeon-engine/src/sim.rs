@@ -93,6 +93,8 @@ pub struct SimConfig {
     pub max_growth_per_substep: f64,
     /// Axis projected to make the initial tangent frames.
     pub frame_axis: [f64; 3],
+    /// Seed of the procedural rules' random draws (random spot splits).
+    pub seed: u64,
 }
 
 impl Default for SimConfig {
@@ -109,6 +111,7 @@ impl Default for SimConfig {
             remesh: None,
             max_growth_per_substep: 0.02,
             frame_axis: [1.0, 0.0, 0.0],
+            seed: 1,
         }
     }
 }
@@ -143,6 +146,8 @@ pub struct Stats {
     pub growth_s: f64,
     /// Hot spots split into children.
     pub spot_splits: usize,
+    /// Hot curves created by leaf rules.
+    pub leaves: usize,
 }
 
 /// Handles of the mesh columns that hold the reference state and growth data.
@@ -195,6 +200,8 @@ pub struct Simulation {
     /// Hot curves by handle.
     curves: BTreeMap<CurveId, HotCurve>,
     next_tool: u32,
+    /// State of the procedural rules' generator (SplitMix64), seeded from [`SimConfig::seed`].
+    rng: u64,
 }
 
 /// Iterations a `plbfgs` factorization serves (over all the sub-steps that reuse it) before it is refreshed at
@@ -224,6 +231,7 @@ impl Simulation {
     /// per-vertex properties (e.g. read from a PLY file). The reference state is initialised from the input so
     /// the start is stress-free: `l̄_e` = current lengths, `κ̄_v` = current mean curvature.
     pub fn new(mut mesh: Mesh, properties: Vec<(String, Vec<f64>)>, config: SimConfig) -> Result<Self, EngineError> {
+        let config_seed = config.seed;
         config.material.check().map_err(EngineError::Config)?;
         mesh.compact();
         let n = mesh.vertex_count();
@@ -285,6 +293,7 @@ impl Simulation {
             spots: BTreeMap::new(),
             curves: BTreeMap::new(),
             next_tool: 0,
+            rng: config_seed,
         };
         let (h, _) = bending::curvature_and_area(&sim.model, &x, &mut sim.scratch.bending);
         sim.mesh.vertex_attr_mut(rest_curv)[..n].copy_from_slice(&h);
@@ -485,7 +494,10 @@ impl Simulation {
             frame,
             twist_rate: spec.twist_deg.to_radians(),
             split: spec.split.clone(),
+            leaf: spec.leaf.clone(),
             generation: 0,
+            born: self.time,
+            leafed: false,
         };
         let id = SpotId(self.new_id());
         self.spots.insert(id, spot);
@@ -742,23 +754,68 @@ impl Simulation {
         change
     }
 
-    /// Splits the hot spots whose split time has come (at time `t`), replacing each by its children.
-    fn split_spots(&mut self, t: f64) {
-        let due: Vec<SpotId> =
-            self.spots.iter().filter(|(_, s)| s.split.as_ref().is_some_and(|r| r.time <= t)).map(|(k, _)| *k).collect();
-        if due.is_empty() {
-            return;
+    /// A uniform draw in `[0, 1)` from the simulation's seeded generator (SplitMix64).
+    fn draw(&mut self) -> f64 {
+        self.rng = self.rng.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.rng;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The procedural rules at the start of sub-step `[a, b]`: spots whose split window is open split (exactly,
+    /// or at random with their rate), each replaced by its children; spots whose leaf rule is due sprout their
+    /// hot curve. Spots are visited in handle order, so the draws and the result depend on the seed only.
+    fn apply_rules(&mut self, a: f64, b: f64) -> Result<(), EngineError> {
+        let ids: Vec<SpotId> = self.spots.keys().copied().collect();
+        let mut due = Vec::new();
+        for id in ids {
+            let (window, rate) = {
+                let s = &self.spots[&id];
+                (s.split_window(), s.split.as_ref().and_then(|r| r.rate))
+            };
+            let Some(w) = window else { continue };
+            if w > a {
+                continue;
+            }
+            let split = match rate {
+                None => true,
+                Some(r) => self.draw() < -(-r * (b - a)).exp_m1(),
+            };
+            if split {
+                due.push(id);
+            }
         }
         let x = self.pose();
         for id in due {
             let Some(parent) = self.spots.remove(&id) else { continue };
-            let children = parent.children(&x, self.material_coords(), &self.model.topology.faces, t);
+            let children = parent.children(&x, self.material_coords(), &self.model.topology.faces, a);
             for c in children {
                 let cid = SpotId(self.new_id());
                 self.spots.insert(cid, c);
             }
             self.stats.spot_splits += 1;
         }
+        let faces = &self.model.topology.faces;
+        let mut leaves = Vec::new();
+        for s in self.spots.values_mut() {
+            if let Some(rule) = &s.leaf
+                && !s.leafed
+                && s.generation >= rule.min_generation
+                && a >= s.born + rule.age
+            {
+                let p = s.anchor.position(&x, faces);
+                let n = s.anchor.normal(&x, faces);
+                leaves.push(rule.curve(p, n, s.frame, a));
+                s.leafed = true;
+            }
+        }
+        for spec in leaves {
+            self.add_curve(&spec)?;
+            self.stats.leaves += 1;
+        }
+        Ok(())
     }
 
     /// Advances the clock by one step to `t2`: sub-steps of growth → plasticity → remesh → solve.
@@ -768,7 +825,6 @@ impl Simulation {
             return Ok(());
         }
         self.sync_model();
-        self.split_spots(t1);
         let x = self.pose();
         let normals = self.flat_normals();
         let field = self.growth_field(t1, t2, &x, &normals);
@@ -788,7 +844,7 @@ impl Simulation {
 
     fn substep(&mut self, a: f64, b: f64) -> Result<(), EngineError> {
         let started = Instant::now();
-        self.split_spots(a);
+        self.apply_rules(a, b)?;
         self.grow_rest_state(a, b);
         if self.config.plasticity.k > 0.0 {
             let x = self.pose();

@@ -186,13 +186,30 @@ pub fn closest_point(coords: &[f64], faces: &[[u32; 3]], p: [f64; 3]) -> Option<
     best
 }
 
-/// A once-only split of a hot spot into `count` children (§4.1 "splitting a spot into several spots within the
-/// radius of influence"), which then grow on their own.
+/// The split of a hot spot into `count` children (§4.1 "splitting a spot into several spots within the radius
+/// of influence"), which then grow on their own; with `rate` and `generations` it is the procedural rule of §4.1
+/// and §5(g) ("apexes split at random"), L-system-like:
+///
+/// * a spot of generation `g < generations` may split once its window opens: at `time` for the spots placed at
+///   the start (generation 0), `interval` after their birth for children;
+/// * without `rate` it splits exactly then (at the first sub-step that starts at or after that time); with
+///   `rate = λ` it splits at random afterwards, with probability `1 − e^{−λ Δt}` per sub-step of length `Δt`,
+///   drawn from the simulation's seeded generator in handle order, so one seed gives one shape;
+/// * children inherit the rule (and the leaf rule) with their generation `g + 1`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SplitRule {
-    /// When the spot splits (at the first sub-step that starts at or after this time).
+    /// When the first split may happen (absolute time).
     pub time: f64,
+    /// Random splitting rate per unit time once the window is open (absent: split exactly at the window).
+    #[serde(default)]
+    pub rate: Option<f64>,
+    /// Number of generations that split (default 1: the spot splits, its children do not).
+    #[serde(default = "one_gen")]
+    pub generations: u32,
+    /// For children: time from birth to their own window (default: `time`).
+    #[serde(default)]
+    pub interval: Option<f64>,
     /// Number of children `k` (≥ 2).
     pub count: u32,
     /// Distance of the children from the parent, as a fraction of its radius (default 0.5).
@@ -205,6 +222,95 @@ pub struct SplitRule {
 
 fn half() -> f64 {
     0.5
+}
+
+fn one_gen() -> u32 {
+    1
+}
+
+/// A hot curve created automatically across a spot's apex (§4.2: "it is easy to create automatically such a small
+/// curve from geometric parameters (e.g., the apex normal, or the vertical), so a procedural tool can generate and
+/// trigger hot curves"): at `age` after the spot's birth, a straight curve of length `size` through the apex,
+/// across the plane of the apex normal `n` and the `vertical` (direction `n × vertical`, or the spot's frame when
+/// they are parallel), activated `delay` later for `duration`, sprouts a leaf.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeafRule {
+    /// Spot age at which the curve is created.
+    pub age: f64,
+    /// Only spots of at least this generation sprout (default 0).
+    #[serde(default)]
+    pub min_generation: u32,
+    /// Curve length.
+    pub size: f64,
+    /// The curve's radius of influence.
+    pub radius: f64,
+    /// `D_N` across the curve.
+    pub d_n: f64,
+    /// `D_T` along it (default 1).
+    #[serde(default = "unit")]
+    pub d_t: f64,
+    /// Time from creation to activation (default 0).
+    #[serde(default)]
+    pub delay: f64,
+    /// Activation duration (absent: no end).
+    #[serde(default)]
+    pub duration: Option<f64>,
+    /// The reference vertical (default `[0, 1, 0]`).
+    #[serde(default = "up")]
+    pub vertical: [f64; 3],
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+fn up() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+impl LeafRule {
+    /// The curve for a spot with apex `p`, normal `n` and frame `f`, created at time `t`.
+    pub fn curve(&self, p: [f64; 3], n: [f64; 3], f: [f64; 3], t: f64) -> CurveSpec {
+        let mut d = cross(n, self.vertical);
+        if norm(d) < 1e-6 * norm(self.vertical).max(1e-300) {
+            d = f;
+        }
+        let d = normalized(d);
+        let h = 0.5 * self.size;
+        CurveSpec {
+            points: vec![add(p, scale(d, -h)), p, add(p, scale(d, h))],
+            closed: false,
+            smooth: true,
+            radius: self.radius,
+            kernel: Kernel::Smoothstep,
+            d_t: PointValues::Uniform(self.d_t),
+            d_n: PointValues::Uniform(self.d_n),
+            intensity_along: None,
+            activation: Activation::Constant { start: t + self.delay, duration: self.duration, intensity: 1.0 },
+            time_offset: PointValues::Uniform(0.0),
+            pace: None,
+            normalize: None,
+        }
+    }
+
+    /// Checks the values (`(key, message)`).
+    pub fn check(&self) -> Result<(), (String, String)> {
+        for (k, v) in
+            [("age", self.age), ("size", self.size), ("radius", self.radius), ("d_n", self.d_n), ("d_t", self.d_t)]
+        {
+            if !(v.is_finite() && (v > 0.0 || (k == "age" && v >= 0.0))) {
+                return Err((k.into(), format!("must be a positive number, got {v}")));
+            }
+        }
+        if !(self.delay.is_finite() && self.delay >= 0.0) {
+            return Err(("delay".into(), "must be ≥ 0".into()));
+        }
+        if self.vertical.iter().any(|v| !v.is_finite()) {
+            return Err(("vertical".into(), "must be finite".into()));
+        }
+        Ok(())
+    }
 }
 
 /// A hot spot (§4.1): growth parameters, radius of influence, kernel and activation, at a surface anchor.
@@ -227,8 +333,14 @@ pub struct HotSpot {
     pub twist_rate: f64,
     /// Optional split into children.
     pub split: Option<SplitRule>,
+    /// Optional leaf rule (an automatic hot curve across the apex).
+    pub leaf: Option<LeafRule>,
     /// 0 for a spot placed by the user, parent's + 1 for a child.
     pub generation: u32,
+    /// Birth time (the start for the spots placed at the start).
+    pub born: f64,
+    /// Whether the leaf rule has fired.
+    pub leafed: bool,
 }
 
 impl HotSpot {
@@ -272,9 +384,18 @@ impl HotSpot {
         self.frame = crate::growth::transport_frame(self.frame, n);
     }
 
+    /// When this spot's split window opens (`None`: it does not split).
+    pub fn split_window(&self) -> Option<f64> {
+        let rule = self.split.as_ref()?;
+        if self.generation >= rule.generations {
+            return None;
+        }
+        Some(if self.generation == 0 { rule.time } else { self.born + rule.interval.unwrap_or(rule.time) })
+    }
+
     /// The `k` children of a split at the current state: the parent's parameters with the radius scaled, placed
     /// at `spread · r` around the parent in its tangent plane (starting along the current direction) and
-    /// projected onto the surface.
+    /// projected onto the surface; they inherit the split and leaf rules one generation on, born at `t`.
     pub fn children(&self, positions: &[f64], material: &[f64], faces: &[[u32; 3]], t: f64) -> Vec<HotSpot> {
         let Some(rule) = &self.split else { return Vec::new() };
         let p = self.anchor.position(positions, faces);
@@ -291,8 +412,9 @@ impl HotSpot {
                 let mut child = HotSpot {
                     anchor,
                     radius: self.radius * rule.child_radius,
-                    split: None,
                     generation: self.generation + 1,
+                    born: t,
+                    leafed: false,
                     ..self.clone()
                 };
                 child.transport(positions, faces);
@@ -666,9 +788,12 @@ pub struct SpotSpec {
     /// `I(t)` (default constant 1).
     #[serde(default)]
     pub activation: Activation,
-    /// Optional split into children.
+    /// Optional split into children (and the procedural splitting rule).
     #[serde(default)]
     pub split: Option<SplitRule>,
+    /// Optional automatic leaf curve.
+    #[serde(default)]
+    pub leaf: Option<LeafRule>,
 }
 
 impl SpotSpec {
@@ -686,6 +811,7 @@ impl SpotSpec {
             twist_deg: 0.0,
             activation: Activation::default(),
             split: None,
+            leaf: None,
         }
     }
 
@@ -723,6 +849,22 @@ impl SpotSpec {
             if !(s.child_radius > 0.0 && s.child_radius <= 1.0) {
                 return e("split.child_radius", format!("must be in (0, 1], got {}", s.child_radius));
             }
+            if let Some(r) = s.rate
+                && !(r.is_finite() && r > 0.0)
+            {
+                return e("split.rate", format!("must be a positive number, got {r}"));
+            }
+            if let Some(i) = s.interval
+                && !(i.is_finite() && i >= 0.0)
+            {
+                return e("split.interval", format!("must be ≥ 0, got {i}"));
+            }
+            if s.generations > 12 {
+                return e("split.generations", format!("at most 12 (k^g spots), got {}", s.generations));
+            }
+        }
+        if let Some(l) = &self.leaf {
+            l.check().map_err(|(k, m)| (format!("leaf.{k}"), m))?;
         }
         Ok(())
     }

@@ -189,7 +189,15 @@ fn split_hot_spot_grows_exactly_k_tips() {
     for k in [2u32, 3] {
         let spot = SpotSpec {
             radius: 0.45,
-            split: Some(SplitRule { time: 1.2, count: k, spread: 0.8, child_radius: 0.5 }),
+            split: Some(SplitRule {
+                time: 1.2,
+                rate: None,
+                generations: 1,
+                interval: None,
+                count: k,
+                spread: 0.8,
+                child_radius: 0.5,
+            }),
             ..north_spot(3.0, 3.0)
         };
         let mut sim = sphere_sim(3, vec![spot], true);
