@@ -2,8 +2,7 @@
 //!
 //! Run with `cargo bench -p burgeon-engine --bench engine`. Figures are reported per vertex where that is the
 //! natural unit (criterion's throughput in elements = vertices). `converged_growth_step` skips its configurations
-//! estimated at more than about five minutes (NCG, L-BFGS and Newton at 160k vertices) unless
-//! `BURGEON_BENCH_FULL=1` is set.
+//! estimated at more than about five minutes (every solver at 160k vertices) unless `BURGEON_BENCH_FULL=1` is set.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -67,11 +66,11 @@ fn hot_region_sim_with(subdivisions: u32, method: SolverName) -> Simulation {
 }
 
 /// Whether a configuration of [`growth_step`] runs: the ones estimated at more than about five minutes on two
-/// cores (NCG, L-BFGS and Newton at 160k vertices: thousands of iterations of ~25 ms per step, or two-ring
-/// factorizations of 490k unknowns) only with `BURGEON_BENCH_FULL=1`.
-fn growth_step_enabled(method: SolverName, subdivisions: u32) -> bool {
-    let slow = subdivisions >= 7 && matches!(method, SolverName::Ncg | SolverName::Lbfgs | SolverName::Newton);
-    !slow || std::env::var("BURGEON_BENCH_FULL").is_ok_and(|v| v == "1")
+/// cores — every solver at 160k vertices (NCG and L-BFGS: thousands of iterations of ~25 ms per step; Newton:
+/// two-ring factorizations of 490k unknowns; `plbfgs`: about 90 s per step, criterion's estimate 15 min) — only
+/// with `BURGEON_BENCH_FULL=1`.
+fn growth_step_enabled(_method: SolverName, subdivisions: u32) -> bool {
+    subdivisions < 7 || std::env::var("BURGEON_BENCH_FULL").is_ok_and(|v| v == "1")
 }
 
 /// One converged growth step of the hot-region scene (2 % length growth per step in a ball around the north pole,
