@@ -118,6 +118,7 @@ struct Columns {
     rest_curv: VertexAttr,
     material: VertexAttr,
     frame: VertexAttr,
+    displacement: VertexAttr,
     props: Vec<(String, VertexAttr)>,
 }
 
@@ -134,9 +135,8 @@ pub struct Simulation {
     /// Hessian pattern of the current topology and the solver's copy of it (built on first Newton solve).
     newton_pattern: Option<HessianPattern>,
     newton_workspace: NewtonWorkspace,
-    /// The displacement of the last `plbfgs` solve (end pose − start pose, less its rigid-motion part), the next
-    /// one's extrapolated start; dropped when the topology changes.
-    last_displacement: Option<Vec<f64>>,
+    /// Whether [`DISPLACEMENT`] holds the displacement of a `plbfgs` solve.
+    has_displacement: bool,
     stats: Stats,
     last_report: Option<Report>,
     /// Mean edge length of the start, the force scale's length.
@@ -160,6 +160,9 @@ pub const REST_CURV: &str = "rest_curv";
 pub const MATERIAL: &str = "material";
 /// Name of the tangent-frame vertex column (`t1`).
 pub const FRAME: &str = "frame";
+/// Name of the vertex column holding the last `plbfgs` solve's displacement (interpolated through remeshing), the
+/// next solve's extrapolation.
+pub const DISPLACEMENT: &str = "displacement";
 
 fn flat(p: &[DVec3]) -> Vec<f64> {
     p.iter().flat_map(|v| [v.x, v.y, v.z]).collect()
@@ -184,6 +187,7 @@ impl Simulation {
         let rest_curv = mesh.add_vertex_attr(REST_CURV, 1, VertexTransfer::Interpolate, &[0.0]);
         let material = mesh.add_vertex_attr(MATERIAL, 3, VertexTransfer::Interpolate, &[0.0; 3]);
         let frame = mesh.add_vertex_attr(FRAME, 3, VertexTransfer::UnitVector, &[1.0, 0.0, 0.0]);
+        let displacement = mesh.add_vertex_attr(DISPLACEMENT, 3, VertexTransfer::Interpolate, &[0.0; 3]);
         let mut props = Vec::new();
         for (name, values) in properties {
             if values.len() != n {
@@ -202,7 +206,7 @@ impl Simulation {
         let length_scale = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
         mesh.edge_attr_mut(rest_len)[..lengths.len()].copy_from_slice(&lengths);
         let mut sim = Self {
-            cols: Columns { rest_len, rest_curv, material, frame, props },
+            cols: Columns { rest_len, rest_curv, material, frame, displacement, props },
             model: EnergyModel::new(
                 topology,
                 &RestState { rest_len: lengths, rest_curv: vec![0.0; n] },
@@ -215,7 +219,7 @@ impl Simulation {
             workspace: Workspace::new(),
             newton_pattern: None,
             newton_workspace: NewtonWorkspace::new(),
-            last_displacement: None,
+            has_displacement: false,
             stats: Stats::default(),
             last_report: None,
             length_scale,
@@ -316,7 +320,6 @@ impl Simulation {
             self.model.topology = Topology::from_mesh(&self.mesh);
             self.topology_dirty = false;
             self.newton_pattern = None;
-            self.last_displacement = None;
         }
         let rest = self.rest_state();
         self.model.stiffness = self.config.material.stiffness();
@@ -517,11 +520,13 @@ impl Simulation {
             NewtonHessian::Projected => hessian::HessianMode::Projected,
         };
         let start = plbfgs.then(|| x.to_vec());
-        if let Some(d) = self.last_displacement.as_ref().filter(|d| plbfgs && d.len() == x.len()) {
+        let dcol = self.cols.displacement;
+        let d_prev = (plbfgs && self.has_displacement).then(|| self.mesh.vertex_attr(dcol)[..x.len()].to_vec());
+        if let Some(d) = d_prev {
             // Growth goes on at a similar rate, so the equilibrium moves on by about the same displacement; keep
             // the guess only if it is lower in energy (one evaluation).
             let mut g = vec![0.0; x.len()];
-            let guess: Vec<f64> = x.iter().zip(d).map(|(a, b)| a + b).collect();
+            let guess: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + b).collect();
             let e0 = self.model.evaluate(x, Some(&mut g), &mut self.scratch).total();
             let e1 = self.model.evaluate(&guess, Some(&mut g), &mut self.scratch).total();
             if e1.is_finite() && e1 < e0 {
@@ -543,7 +548,8 @@ impl Simulation {
         if let Some(start) = start {
             let mut d: Vec<f64> = x.iter().zip(&start).map(|(a, b)| a - b).collect();
             remove_rigid_motion(x, &mut d);
-            self.last_displacement = Some(d);
+            self.mesh.vertex_attr_mut(dcol)[..d.len()].copy_from_slice(&d);
+            self.has_displacement = true;
         }
         // `Report::method` names first-order methods only; the summary takes the solver's name from the scene.
         Ok(Report {
