@@ -13,9 +13,12 @@ fn positions(sim: &Simulation) -> Vec<[f64; 3]> {
     sim.mesh().positions()[..sim.mesh().vertex_count()].iter().map(|p| p.to_array()).collect()
 }
 
-/// The tests compare shapes between configurations (with and without a twist, a normalisation, …) in buckling
-/// problems, whose energy landscapes have nearly flat directions; they all use one solver, L-BFGS, so that the
-/// comparison is between the tools and not between solver paths.
+/// The solver of these shape tests: L-BFGS. They compare shapes (with and without a twist, a normalisation, …)
+/// in buckling problems, and this bending model has no Gaussian-curvature term, so the saddle (anticlastic)
+/// modes of a free sheet cost almost nothing: how far a minimiser descends along them depends on the method.
+/// L-BFGS stops at the force tolerance near the unbuckled branch; `plbfgs` (the default) follows those modes much
+/// further and curls a free blade (band height/size 0.88 against 0.016, at an energy 0.4 % lower), which also
+/// blurs the cap and twist comparisons. Until the bending energy stiffens those modes, these tests pin L-BFGS.
 fn solver() -> SolverSpec {
     SolverSpec { method: SolverName::Lbfgs, ..SolverSpec::default() }
 }
