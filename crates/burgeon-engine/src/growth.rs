@@ -62,6 +62,43 @@ impl Tensor {
     }
 }
 
+impl Tensor {
+    /// The tensor a scene table gives: `rate` (isotropic, `d1 = d2 = rate`) or `d1` with `d2` (default `d1`), and
+    /// `θ` in degrees. Check the keys first with [`Tensor::check_keys`].
+    pub fn from_keys(rate: Option<f64>, d1: Option<f64>, d2: Option<f64>, angle_deg: f64) -> Self {
+        let d1 = rate.or(d1).unwrap_or(1.0);
+        let d2 = rate.or(d2).unwrap_or(d1);
+        Tensor { d1, d2, theta: angle_deg.to_radians() }
+    }
+
+    /// Checks a scene table's tensor keys: `rate` or `d1`/`d2`, not both; at least one; all positive and finite.
+    /// Errors are `(key, message)`.
+    pub fn check_keys(
+        rate: Option<f64>,
+        d1: Option<f64>,
+        d2: Option<f64>,
+        angle_deg: f64,
+    ) -> Result<(), (String, String)> {
+        if rate.is_some() && (d1.is_some() || d2.is_some()) {
+            return Err(("rate".into(), "give either `rate` or `d1`/`d2`, not both".into()));
+        }
+        if rate.is_none() && d1.is_none() {
+            return Err(("d1".into(), "needs `rate` or `d1`".into()));
+        }
+        for (k, v) in [("rate", rate), ("d1", d1), ("d2", d2)] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err((k.into(), format!("must be a positive number, got {v}")));
+            }
+        }
+        if !angle_deg.is_finite() {
+            return Err(("angle_deg".into(), "must be finite".into()));
+        }
+        Ok(())
+    }
+}
+
 /// Growth intensity over time, `I(t)` (§3, §4.1: "a constant and a duration", delayed start, keyframes).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]

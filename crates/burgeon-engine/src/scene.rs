@@ -590,20 +590,7 @@ impl Scene {
         })?;
         for (i, g) in self.growth.iter().enumerate() {
             let key = |k: &str| format!("growth[{i}].{k}");
-            if g.rate.is_some() && (g.d1.is_some() || g.d2.is_some()) {
-                return Err(fail(&key("rate"), "give either `rate` or `d1`/`d2`, not both".into()));
-            }
-            if g.rate.is_none() && g.d1.is_none() {
-                return Err(fail(&key("d1"), "a growth source needs `rate` or `d1`".into()));
-            }
-            for (k, v) in [("rate", g.rate), ("d1", g.d1), ("d2", g.d2)] {
-                if let Some(v) = v {
-                    pos(&key(k), v)?;
-                }
-            }
-            if !g.angle_deg.is_finite() {
-                return Err(fail(&key("angle_deg"), "must be finite".into()));
-            }
+            Tensor::check_keys(g.rate, g.d1, g.d2, g.angle_deg).map_err(|(k, m)| fail(&key(&k), m))?;
             g.activation.check().map_err(|m| fail(&key("activation"), m))?;
             match &g.region {
                 Region::Sphere { radius, falloff, .. } => {
@@ -706,14 +693,10 @@ impl Scene {
     pub fn sources(&self) -> Vec<GrowthSource> {
         self.growth
             .iter()
-            .map(|g| {
-                let d1 = g.rate.or(g.d1).unwrap_or(1.0);
-                let d2 = g.rate.or(g.d2).unwrap_or(d1);
-                GrowthSource {
-                    region: g.region.clone(),
-                    tensor: Tensor { d1, d2, theta: g.angle_deg.to_radians() },
-                    activation: g.activation.clone(),
-                }
+            .map(|g| GrowthSource {
+                region: g.region.clone(),
+                tensor: Tensor::from_keys(g.rate, g.d1, g.d2, g.angle_deg),
+                activation: g.activation.clone(),
             })
             .collect()
     }

@@ -824,7 +824,7 @@ impl SpotSpec {
         if !(self.radius.is_finite() && self.radius > 0.0) {
             return e("radius", format!("must be a positive number, got {}", self.radius));
         }
-        check_tensor(self.rate, self.d1, self.d2)?;
+        Tensor::check_keys(self.rate, self.d1, self.d2, self.angle_deg)?;
         for (k, v) in [("angle_deg", self.angle_deg), ("twist_deg", self.twist_deg)] {
             if !v.is_finite() {
                 return e(k, "must be finite".into());
@@ -871,27 +871,8 @@ impl SpotSpec {
 
     /// The tensor `(D1, D2, θ)`.
     pub fn tensor(&self) -> Tensor {
-        let d1 = self.rate.or(self.d1).unwrap_or(1.0);
-        let d2 = self.rate.or(self.d2).unwrap_or(d1);
-        Tensor { d1, d2, theta: self.angle_deg.to_radians() }
+        Tensor::from_keys(self.rate, self.d1, self.d2, self.angle_deg)
     }
-}
-
-fn check_tensor(rate: Option<f64>, d1: Option<f64>, d2: Option<f64>) -> Result<(), (String, String)> {
-    if rate.is_some() && (d1.is_some() || d2.is_some()) {
-        return Err(("rate".into(), "give either `rate` or `d1`/`d2`, not both".into()));
-    }
-    if rate.is_none() && d1.is_none() {
-        return Err(("d1".into(), "needs `rate` or `d1`".into()));
-    }
-    for (k, v) in [("rate", rate), ("d1", d1), ("d2", d2)] {
-        if let Some(v) = v
-            && !(v.is_finite() && v > 0.0)
-        {
-            return Err((k.into(), format!("must be a positive number, got {v}")));
-        }
-    }
-    Ok(())
 }
 
 /// A hot curve as given by a scene file or the API: world positions of the control points (each projected onto
