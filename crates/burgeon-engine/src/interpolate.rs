@@ -197,6 +197,25 @@ pub fn lumped_mass(positions: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<Vec<f64
     Ok(m)
 }
 
+/// The lower-triangular pattern of the Laplacian restricted to the vertices that `index` numbers (`index[v]` is
+/// the row of vertex `v` in the reduced system of size `size`, `None` when `v` is left out).
+fn restricted_pattern(
+    lap: &Laplacian,
+    index: &[Option<usize>],
+    size: usize,
+) -> Result<SparsePattern, InterpolateError> {
+    let (cp, ri) = (lap.pattern.col_ptr(), lap.pattern.row_idx());
+    let mut entries = Vec::new();
+    for c in 0..index.len() {
+        for k in cp[c]..cp[c + 1] {
+            if let (Some(a), Some(b)) = (index[ri[k]], index[c]) {
+                entries.push((a, b));
+            }
+        }
+    }
+    SparsePattern::from_entries(size, entries).map_err(|e| InterpolateError::Input(e.to_string()))
+}
+
 fn check_values(n: usize, values: &[f64], dim: usize) -> Result<(), InterpolateError> {
     if dim == 0 {
         return Err(InterpolateError::Input("dim must be at least 1".into()));
@@ -353,15 +372,7 @@ pub fn laplace_interpolate(
     check_anchored(n, faces, free)?;
     let lap = cotan_laplacian(positions, faces)?;
     let (cp, ri) = (lap.pattern.col_ptr(), lap.pattern.row_idx());
-    let mut entries = Vec::new();
-    for c in 0..n {
-        for k in cp[c]..cp[c + 1] {
-            if let (Some(a), Some(b)) = (index[ri[k]], index[c]) {
-                entries.push((a, b));
-            }
-        }
-    }
-    let pattern = SparsePattern::from_entries(nf, entries).map_err(|e| InterpolateError::Input(e.to_string()))?;
+    let pattern = restricted_pattern(&lap, &index, nf)?;
     let mut a = vec![0.0; pattern.nnz()];
     let mut rhs = vec![0.0; nf * dim];
     for c in 0..n {
@@ -430,16 +441,8 @@ pub fn diffuse(
         }
     }
     let (cp, ri) = (lap.pattern.col_ptr(), lap.pattern.row_idx());
-    let mut entries = Vec::new();
-    for c in 0..n {
-        for k in cp[c]..cp[c + 1] {
-            if let (Some(a), Some(b)) = (index[ri[k]], index[c]) {
-                entries.push((a, b));
-            }
-        }
-    }
     let na = active.len();
-    let pattern = SparsePattern::from_entries(na, entries).map_err(|e| InterpolateError::Input(e.to_string()))?;
+    let pattern = restricted_pattern(&lap, &index, na)?;
     let mut a = vec![0.0; pattern.nnz()];
     for c in 0..n {
         for k in cp[c]..cp[c + 1] {
