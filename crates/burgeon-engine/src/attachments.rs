@@ -22,6 +22,12 @@ pub enum Selection {
         /// The region.
         region: Region,
     },
+    /// The vertices painted by brush strokes (§4.3's brushes used to pick what to hold): a vertex is held where
+    /// some stroke's coverage `strength · falloff(d / radius)` is at least ½. The strokes' `values` are ignored.
+    Painted {
+        /// The strokes, on the start shape.
+        strokes: Vec<crate::paint::Stroke>,
+    },
     /// Input vertex indices.
     Vertices {
         /// Indices into the input mesh's vertices.
@@ -98,6 +104,14 @@ impl AttachmentSpec {
             }
             Hold::Plane { normal } if bad(normal) => return e("hold.normal", "must be a non-zero vector".into()),
             _ => {}
+        }
+        if let Selection::Painted { strokes } = &self.select {
+            if strokes.is_empty() {
+                return e("select.strokes", "list at least one stroke".into());
+            }
+            for (i, st) in strokes.iter().enumerate() {
+                st.check().or_else(|m| e(&format!("select.strokes[{i}]"), m))?;
+            }
         }
         if let Selection::Vertices { indices } = &self.select {
             if indices.is_empty() {

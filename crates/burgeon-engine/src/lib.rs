@@ -21,6 +21,7 @@
 //! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
 
 pub mod attachments;
+pub mod contact;
 pub mod energy;
 pub mod growth;
 pub mod interpolate;

@@ -304,6 +304,25 @@ fn blend(old: f64, target: f64, alpha: f64) -> f64 {
     (1.0 - alpha) * old + alpha * target
 }
 
+/// The coverage `α_v = strength · falloff(d_v / radius)` of `stroke` at each position (`d_v` the distance to the
+/// stroke's polyline): the blend weight [`apply_stroke`] uses, on its own — for selections made by painting
+/// (painted attachments).
+pub fn stroke_coverage(positions: &[[f64; 3]], stroke: &Stroke) -> Vec<f64> {
+    let mut out = vec![0.0; positions.len()];
+    if stroke.samples.is_empty() || !(stroke.radius > 0.0) {
+        return out;
+    }
+    let all = grown_box(&stroke.samples, stroke.radius);
+    let boxes: Vec<[[f64; 3]; 2]> = stroke.samples.windows(2).map(|w| grown_box(w, stroke.radius)).collect();
+    for (o, x) in out.iter_mut().zip(positions) {
+        if in_box(*x, &all) {
+            let (d, _) = polyline_distance(*x, &stroke.samples, &boxes);
+            *o = stroke.strength * stroke.falloff.weight(d / stroke.radius);
+        }
+    }
+    out
+}
+
 /// Applies `stroke` to `layer` (semantics and formulas in the module docs) and returns the indices of the
 /// vertices it changed (those within `radius` of the stroke polyline, where `α > 0`), sorted.
 ///

@@ -128,6 +128,22 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
         max_growth_per_substep: scene.time.max_growth_per_substep,
         frame_axis: scene.initial.frame_axis,
         seed: scene.initial.seed,
+        gravity: scene
+            .gravity
+            .map(|g| crate::energy::Gravity { acceleration: g.acceleration, areal_density: g.areal_density }),
+        obstacles: scene
+            .obstacle
+            .iter()
+            .map(|o| match o {
+                crate::contact::ObstacleShape::Mesh { path, scale, offset } => crate::contact::ObstacleShape::Mesh {
+                    path: crate::scene::resolve(scene_file, path),
+                    scale: *scale,
+                    offset: *offset,
+                },
+                other => other.clone(),
+            })
+            .collect(),
+        contact: scene.contact.clone(),
     };
     let mut sim = Simulation::new(mesh, props, config)?;
     sim.set_time(scene.time.start);

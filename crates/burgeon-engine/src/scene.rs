@@ -56,6 +56,18 @@
 //! [[interpolate]]              # Laplace-interpolate the painted values over a region's unpainted vertices
 //! region = { kind = "sphere", center = [0.0, 0.0, 0.0], radius = 0.8 }
 //!
+//! [gravity]                    # a load ∝ rest area: acceleration (default [0, -9.81, 0]) and areal_density
+//! acceleration = [0.0, -9.81, 0.0]
+//!
+//! [[obstacle]]                 # static solids: plane (point, normal), sphere, box (center, half_extents,
+//! kind = "box"                 # rotation_deg), capsule (a, b, radius), mesh (path, scale, offset)
+//! center = [0.0, -0.5, 0.0]
+//! half_extents = [0.5, 0.5, 0.5]
+//!
+//! [contact]                    # thickness ξ, barrier band ŝ, stiffness multiplier, self-contact on/off
+//! thickness = 0.005
+//! self = true
+//!
 //! [time]
 //! end = 2.0
 //! dt = 0.1
@@ -106,6 +118,15 @@ pub struct Scene {
     /// Laplace interpolations of the painted values (§4.3), `[[interpolate]]` tables; applied last, in order.
     #[serde(default)]
     pub interpolate: Vec<InterpolateSpec>,
+    /// Gravity, `[gravity]`: absent, off.
+    #[serde(default)]
+    pub gravity: Option<GravitySpec>,
+    /// Static obstacles (§2 "static collisions"), `[[obstacle]]` tables.
+    #[serde(default)]
+    pub obstacle: Vec<crate::contact::ObstacleShape>,
+    /// Contact thickness, barrier and self-contact, `[contact]`.
+    #[serde(default)]
+    pub contact: crate::contact::ContactOptions,
     /// The pressure (normal-stress) term.
     #[serde(default)]
     pub pressure: PressureSpec,
@@ -123,6 +144,28 @@ pub struct Scene {
     /// What to write.
     #[serde(default)]
     pub output: OutputSpec,
+}
+
+/// Gravity, `[gravity]` (see [`crate::energy::Gravity`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GravitySpec {
+    /// Acceleration vector. Default `[0, −9.81, 0]`.
+    #[serde(default = "GravitySpec::default_acceleration")]
+    pub acceleration: [f64; 3],
+    /// Mass per unit rest area. Default `1`.
+    #[serde(default = "GravitySpec::default_density")]
+    pub areal_density: f64,
+}
+
+impl GravitySpec {
+    fn default_acceleration() -> [f64; 3] {
+        [0.0, -9.81, 0.0]
+    }
+
+    fn default_density() -> f64 {
+        1.0
+    }
 }
 
 /// Kind of starting surface.
@@ -643,6 +686,31 @@ impl Scene {
         }
         for (i, p) in self.paint.iter().enumerate() {
             p.check().map_err(|m| fail(&format!("paint[{i}].samples"), m))?;
+        }
+        self.contact.check().map_err(|m| fail(&format!("contact.{}", m.split(' ').next().unwrap_or("")), m))?;
+        if let Some(g) = &self.gravity {
+            if g.acceleration.iter().any(|a| !a.is_finite()) {
+                return Err(fail("gravity.acceleration", "must be finite".into()));
+            }
+            if !(g.areal_density.is_finite() && g.areal_density >= 0.0) {
+                return Err(fail("gravity.areal_density", format!("must be ≥ 0, got {}", g.areal_density)));
+            }
+        }
+        for (i, o) in self.obstacle.iter().enumerate() {
+            let o = match o {
+                crate::contact::ObstacleShape::Mesh { path, scale, offset } => {
+                    let full = resolve(file, path);
+                    if !full.is_file() {
+                        return Err(fail(
+                            &format!("obstacle[{i}].path"),
+                            format!("mesh file {} does not exist", full.display()),
+                        ));
+                    }
+                    crate::contact::ObstacleShape::Mesh { path: full, scale: *scale, offset: *offset }
+                }
+                other => other.clone(),
+            };
+            crate::contact::Obstacle::new(&o).map_err(|e| fail(&format!("obstacle[{i}]"), e.to_string()))?;
         }
         if !(self.pressure.strength.is_finite() && self.pressure.strength >= 0.0) {
             return Err(fail("pressure.strength", "must be ≥ 0".into()));

@@ -9,14 +9,16 @@
 //! set fraction between two equilibria; each sub-step is warm-started from the previous equilibrium.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::Instant;
 
 use burgeon_mesh::{DVec3, EdgeAttr, EdgeTransfer, Mesh, VertexAttr, VertexTransfer};
 use burgeon_solver::{
     Method, NewtonOptions, NewtonWorkspace, Options, PreconditionedLbfgsOptions, Report, SecondOrderObjective,
-    StopReason, Workspace, minimize, minimize_lbfgs_preconditioned, minimize_newton,
+    StopReason, Workspace, minimize_bounded, minimize_lbfgs_preconditioned, minimize_newton,
 };
 
+use crate::contact::{ContactModel, ContactOptions, Obstacle, ObstacleShape};
 use crate::energy::hessian::{self, HessianPattern};
 
 use crate::attachments::{AttachmentSpec, Selection};
@@ -95,6 +97,12 @@ pub struct SimConfig {
     pub frame_axis: [f64; 3],
     /// Seed of the procedural rules' random draws (random spot splits).
     pub seed: u64,
+    /// Gravity, or `None`.
+    pub gravity: Option<crate::energy::Gravity>,
+    /// Static obstacles (§2 "static collisions").
+    pub obstacles: Vec<ObstacleShape>,
+    /// Contact thickness, barrier and self-contact settings (used when there are obstacles or self-contact).
+    pub contact: ContactOptions,
 }
 
 impl Default for SimConfig {
@@ -112,6 +120,9 @@ impl Default for SimConfig {
             max_growth_per_substep: 0.02,
             frame_axis: [1.0, 0.0, 0.0],
             seed: 1,
+            gravity: None,
+            obstacles: Vec::new(),
+            contact: ContactOptions::default(),
         }
     }
 }
@@ -138,6 +149,8 @@ pub struct Stats {
     pub collapses: usize,
     /// Flips.
     pub flips: usize,
+    /// Remeshing passes undone because they would have closed a contact gap or made the surface intersect itself.
+    pub remesh_rejected: usize,
     /// Seconds in the solver.
     pub solve_s: f64,
     /// Seconds remeshing.
@@ -202,6 +215,8 @@ pub struct Simulation {
     next_tool: u32,
     /// State of the procedural rules' generator (SplitMix64), seeded from [`SimConfig::seed`].
     rng: u64,
+    /// The static obstacles, built once from [`SimConfig::obstacles`].
+    obstacles: Arc<Vec<Obstacle>>,
 }
 
 /// Iterations a `plbfgs` factorization serves (over all the sub-steps that reuse it) before it is refreshed at
@@ -270,7 +285,34 @@ impl Simulation {
             mesh.vertex_attr_mut(a)[..n].copy_from_slice(&values);
             props.push((name, a));
         }
+        config.contact.check().map_err(|m| EngineError::Config(format!("contact: {m}")))?;
+        let obstacles = config
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| Obstacle::new(o).map_err(|e| EngineError::Config(format!("obstacle {i}: {e}"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        if let Some(g) = &config.gravity
+            && !(g.acceleration.iter().all(|a| a.is_finite()) && g.areal_density.is_finite() && g.areal_density >= 0.0)
+        {
+            return Err(EngineError::Config(format!(
+                "gravity: acceleration must be finite and areal_density ≥ 0, got {:?} and {}",
+                g.acceleration, g.areal_density
+            )));
+        }
         let x = flat(&mesh.positions()[..n]);
+        for (i, o) in obstacles.iter().enumerate() {
+            for (v, p) in x.chunks_exact(3).enumerate() {
+                let (d, _) = o.signed_distance(DVec3::new(p[0], p[1], p[2]));
+                if d <= config.contact.thickness {
+                    return Err(EngineError::Config(format!(
+                        "obstacle {i}: vertex {v} of the start shape is {} of it (distance {d:.6}, contact thickness {})",
+                        if d < 0.0 { "inside" } else { "within the contact thickness" },
+                        config.contact.thickness
+                    )));
+                }
+            }
+        }
         let topology = Topology::from_mesh(&mesh);
         let lengths = topology.edge_lengths(&x);
         let length_scale = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
@@ -298,6 +340,7 @@ impl Simulation {
             curves: BTreeMap::new(),
             next_tool: 0,
             rng: config_seed,
+            obstacles: Arc::new(obstacles),
         };
         let (h, _) = bending::curvature_and_area(&sim.model, &x, &mut sim.scratch.bending);
         sim.mesh.vertex_attr_mut(rest_curv)[..n].copy_from_slice(&h);
@@ -311,6 +354,18 @@ impl Simulation {
             sim.mesh.vertex_attr_mut(paint.dir)[3 * v..3 * v + 3].copy_from_slice(&t);
         }
         sim.sync_model();
+        if sim.config.contact.self_contact {
+            let mut cache = crate::contact::Cache::default();
+            let t = &sim.model.topology;
+            if let Some(c) = &sim.model.contact
+                && !crate::contact::energy(c, &t.faces, &t.edges, &x, None, &mut cache).is_finite()
+            {
+                return Err(EngineError::Config(format!(
+                    "contact: parts of the start shape are closer to each other than the contact thickness {}",
+                    sim.config.contact.thickness
+                )));
+            }
+        }
         for (i, spec) in sim.config.attachments.clone().iter().enumerate() {
             spec.check(Some(n))
                 .map_err(|(k, m)| EngineError::Tool { what: format!("attachment {i}: {k}"), message: m })?;
@@ -320,6 +375,16 @@ impl Simulation {
             let chosen: Vec<bool> = match &spec.select {
                 Selection::Boundary => sim.model.topology.boundary.clone(),
                 Selection::Region { region } => sim.region_mask(Some(region)),
+                Selection::Painted { strokes } => {
+                    let p: Vec<[f64; 3]> = sim.mesh.positions()[..n].iter().map(|q| q.to_array()).collect();
+                    let mut c = vec![false; n];
+                    for st in strokes {
+                        for (ci, a) in c.iter_mut().zip(crate::paint::stroke_coverage(&p, st)) {
+                            *ci |= a >= 0.5;
+                        }
+                    }
+                    c
+                }
                 Selection::Vertices { indices } => {
                     let mut c = vec![false; n];
                     for &v in indices {
@@ -653,6 +718,7 @@ impl Simulation {
         if self.topology_dirty {
             self.mesh.compact();
             self.model.topology = Topology::from_mesh(&self.mesh);
+            self.scratch.contact.clear();
             self.topology_dirty = false;
             self.newton_pattern = None;
             let n = self.mesh.vertex_count();
@@ -670,6 +736,24 @@ impl Simulation {
         let rest = self.rest_state();
         self.model.stiffness = self.config.material.stiffness();
         self.model.update_rest(&rest);
+        self.model.gravity = self.config.gravity;
+        let c = &self.config.contact;
+        self.model.contact = (!self.obstacles.is_empty() || c.self_contact).then(|| {
+            let l = if rest.rest_len.is_empty() {
+                0.0
+            } else {
+                rest.rest_len.iter().sum::<f64>() / rest.rest_len.len() as f64
+            };
+            let st = &self.model.stiffness;
+            ContactModel {
+                obstacles: self.obstacles.clone(),
+                thickness: c.thickness,
+                band: c.band,
+                kappa: ContactModel::kappa_for(c, st.lambda, st.mu, l),
+                self_contact: c.self_contact,
+                max_step_length: c.max_step_edges * l,
+            }
+        });
         // Painted rigidity (§4.3, the pumpkin's rigid lines) multiplies the stiffnesses; empty when all 1.
         let n = self.mesh.vertex_count();
         let r = &self.mesh.vertex_attr(self.cols.paint.rigidity)[..n];
@@ -859,8 +943,20 @@ impl Simulation {
         self.stats.growth_s += started.elapsed().as_secs_f64();
         if let Some(opts) = self.config.remesh {
             let started = Instant::now();
+            let guarded = self.model.contact.as_ref().is_some_and(|c| c.is_active());
+            let before = guarded.then(|| self.mesh.clone());
             let r = remesh(&mut self.mesh, self.cols.rest_len, self.cols.rest_curv, &opts);
             self.record_remesh(r);
+            if let Some(before) = before
+                && r.changed()
+                && !self.contact_intact()
+            {
+                // Splits lift vertices and flips and collapses move the surface: keep the old mesh rather than a
+                // state the solver could not start from (a closed gap) or that passes through itself.
+                self.mesh = before;
+                self.topology_dirty = true;
+                self.stats.remesh_rejected += 1;
+            }
             self.stats.remesh_s += started.elapsed().as_secs_f64();
         }
         self.time = b;
@@ -868,6 +964,20 @@ impl Simulation {
         self.transport_frames();
         self.stats.substeps += 1;
         Ok(())
+    }
+
+    /// Whether the current mesh keeps every contact gap open and (with self-contact) has no intersecting pair of
+    /// triangles sharing no vertex.
+    fn contact_intact(&mut self) -> bool {
+        self.sync_model();
+        let x = self.pose();
+        let Some(c) = &self.model.contact else { return true };
+        let t = &self.model.topology;
+        let mut cache = crate::contact::Cache::default();
+        if !crate::contact::energy(c, &t.faces, &t.edges, &x, None, &mut cache).is_finite() {
+            return false;
+        }
+        !c.self_contact || crate::contact::intersecting_triangle_pairs(&t.faces, &x).is_empty()
     }
 
     fn record_remesh(&mut self, r: RemeshReport) {
@@ -952,8 +1062,15 @@ impl Simulation {
         } else {
             let model = &self.model;
             let scratch = &mut self.scratch;
-            minimize(&mut x, |x, g| model.evaluate(x, Some(g), scratch).total(), &options, &mut self.workspace)
-                .map_err(|source| EngineError::Solver { time: self.time, source })?
+            let bound = |x: &[f64], d: &[f64], alpha_max: f64| model_max_step(model, x, d, alpha_max);
+            minimize_bounded(
+                &mut x,
+                |x, g| model.evaluate(x, Some(g), scratch).total(),
+                bound,
+                &options,
+                &mut self.workspace,
+            )
+            .map_err(|source| EngineError::Solver { time: self.time, source })?
         };
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
             *p = DVec3::new(c[0], c[1], c[2]);
@@ -1211,6 +1328,18 @@ impl SecondOrderObjective for NewtonObjective<'_> {
 
     fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
         hessian::assemble_mode(self.model, x, self.mode, self.pattern, values);
+    }
+
+    fn max_step(&mut self, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
+        model_max_step(self.model, x, d, alpha_max)
+    }
+}
+
+/// The contact's continuous collision check ([`crate::contact::max_step`]), `alpha_max` without contact.
+fn model_max_step(model: &EnergyModel, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
+    match model.contact.as_ref().filter(|c| c.is_active()) {
+        Some(c) => crate::contact::max_step(c, &model.topology.faces, &model.topology.edges, x, d, alpha_max),
+        None => alpha_max,
     }
 }
 

@@ -215,3 +215,26 @@ fn hard_holds_project_the_gradient_and_hessian() {
         }
     }
 }
+
+#[test]
+fn painted_attachment_holds_the_vertices_a_stroke_covers() {
+    use burgeon_engine::paint::Stroke;
+    let stroke: Stroke =
+        toml::from_str("samples = [[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0]]\nradius = 0.2\n").expect("stroke");
+    let sel = Selection::Painted { strokes: vec![stroke] };
+    let mut sim = sheet_sim(vec![spec(sel, Hold::Point, None)], 1.3, SolverName::Lbfgs);
+    let before = pose(&sim);
+    let held: Vec<usize> = sim.held(0.0).iter().map(|h| h.vertex as usize).collect();
+    // The stroke runs along the edge z = −1: exactly the vertices within 0.1 of it (coverage ≥ ½ of a smoothstep
+    // of radius 0.2) are held — the first row of the 12 × 12 grid (spacing 1/6).
+    let expected: Vec<usize> = (0..before.len()).filter(|&v| before[v][2] < -1.0 + 0.1).collect();
+    assert_eq!(held, expected);
+    assert_eq!(held.len(), 13);
+    sim.step_to(0.5).expect("step");
+    let after = pose(&sim);
+    for &v in &held {
+        assert_eq!(after[v], before[v], "held vertex {v} moved");
+    }
+    let moved = |a: &[f64; 3], b: &[f64; 3]| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f64::max);
+    assert!(after.iter().zip(&before).any(|(a, b)| moved(a, b) > 1e-3), "the rest of the sheet grows");
+}

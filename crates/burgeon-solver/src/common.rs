@@ -109,6 +109,12 @@ pub(crate) fn step_bounds(ls: &LineSearchOptions, d: &[f64]) -> (f64, f64) {
     (ls.initial_step / d_inf, ls.max_step / d_inf)
 }
 
+/// The line search's cap: the objective's feasible step when it is a usable
+/// number below `alpha_max`, `0` (no step) when it is not positive or NaN.
+pub(crate) fn feasible_step(bound: f64, alpha_max: f64) -> f64 {
+    if bound.is_nan() || bound <= 0.0 { 0.0 } else { bound.min(alpha_max) }
+}
+
 /// A second-order direction is kept only if it is finite and downhill:
 /// `slope = g·d < 0`, finite, and every entry of `d` finite.
 pub(crate) fn is_descent(slope: f64, d: &[f64]) -> bool {
@@ -133,6 +139,7 @@ pub(crate) fn second_order_search<O: SecondOrderObjective + ?Sized>(
     ls: &LineSearchOptions,
 ) -> (LineSearchResult, Option<bool>) {
     let (first_rule, alpha_max) = step_bounds(ls, d);
+    let alpha_max = feasible_step(objective.max_step(x0, d, alpha_max), alpha_max);
     let alpha0 = if steepest { first_rule } else { 1.0 }.min(alpha_max);
     let ray = Ray {
         f: |x: &[f64], g: &mut [f64]| objective.energy_gradient(x, g),

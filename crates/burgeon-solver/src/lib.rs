@@ -67,7 +67,7 @@ mod vector;
 mod workspace;
 
 pub use line_search::{LineFunction, LineSearchResult, LineSearchStatus, strong_wolfe};
-pub use minimize::minimize;
+pub use minimize::{minimize, minimize_bounded};
 pub use newton::{NewtonOptions, NewtonReport, NewtonWorkspace, SecondOrderObjective, minimize_newton};
 pub use options::{LineSearchOptions, Method, Options, StopCriteria};
 pub use precond::{PreconditionedLbfgsOptions, minimize_lbfgs_preconditioned};

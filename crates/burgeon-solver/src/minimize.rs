@@ -1,7 +1,9 @@
 //! The driver: direction choice (nonlinear CG or L-BFGS), initial step
 //! guess, line search and stopping tests.
 
-use crate::common::{History, Ray, check_start, initial_stop, progress_stop, steepest_descent, step_bounds, two_loop};
+use crate::common::{
+    History, Ray, check_start, feasible_step, initial_stop, progress_stop, steepest_descent, step_bounds, two_loop,
+};
 use crate::line_search::LineSearchStatus;
 use crate::vector::{dot, max_block_norm_unchecked, norm2};
 use crate::{Method, Options, Report, SolverError, StopReason, Workspace};
@@ -38,9 +40,31 @@ use crate::{Method, Options, Report, SolverError, StopReason, Workspace};
 ///   `options` for `x.len()`;
 /// * [`SolverError::NonFinite`] when the energy or gradient at the starting
 ///   point is NaN or infinite.
-pub fn minimize<F>(x: &mut [f64], mut f: F, options: &Options, workspace: &mut Workspace) -> Result<Report, SolverError>
+pub fn minimize<F>(x: &mut [f64], f: F, options: &Options, workspace: &mut Workspace) -> Result<Report, SolverError>
 where
     F: FnMut(&[f64], &mut [f64]) -> f64,
+{
+    minimize_bounded(x, f, |_: &[f64], _: &[f64], alpha_max: f64| alpha_max, options, workspace)
+}
+
+/// [`minimize`] with a feasible-step bound: before each line search along `d`
+/// from `x`, `max_step(x, d, alpha_max)` returns the largest step `α ≤
+/// alpha_max` that keeps `x + α d` feasible, and no trial goes beyond it
+/// (see [`SecondOrderObjective::max_step`](crate::SecondOrderObjective::max_step)).
+/// A bound `≤ 0` or NaN means "no step along `d`".
+///
+/// # Errors
+/// As [`minimize`].
+pub fn minimize_bounded<F, B>(
+    x: &mut [f64],
+    mut f: F,
+    mut max_step: B,
+    options: &Options,
+    workspace: &mut Workspace,
+) -> Result<Report, SolverError>
+where
+    F: FnMut(&[f64], &mut [f64]) -> f64,
+    B: FnMut(&[f64], &[f64], f64) -> f64,
 {
     let n = x.len();
     options.validate(n)?;
@@ -112,6 +136,7 @@ where
             }
 
             let (first_rule, alpha_max) = step_bounds(ls, d);
+            let alpha_max = feasible_step(max_step(x, d, alpha_max), alpha_max);
             let guess =
                 if method == Method::Lbfgs && !steepest { Some(1.0) } else { prev_step.map(|(a, s0)| a * s0 / slope) };
             let alpha0 = guess.filter(|a| a.is_finite() && *a > 0.0).unwrap_or(first_rule).min(alpha_max);

@@ -42,6 +42,17 @@ pub trait SecondOrderObjective {
     /// per-element eigenvalue-clamped ("projected") blocks, which spares the
     /// solver regularisation retries. Called only at accepted iterates.
     fn hessian(&mut self, x: &[f64], values: &mut [f64]);
+
+    /// The largest step `α ≤ alpha_max` along `d` from `x` that keeps the
+    /// point feasible: the line search never evaluates `x + α d` beyond it.
+    /// Contact barriers use it as their continuous collision check, so that
+    /// a step can never jump over a barrier (a surface passing through an
+    /// obstacle or itself between two trial points). The default, `alpha_max`,
+    /// means no constraint; a result `≤ 0` or non-finite means "no step".
+    fn max_step(&mut self, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
+        let _ = (x, d);
+        alpha_max
+    }
 }
 
 impl<F, H> SecondOrderObjective for (F, H)

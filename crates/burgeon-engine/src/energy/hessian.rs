@@ -389,6 +389,25 @@ pub fn assemble_mode(
     assert_eq!(values.len(), pattern.nnz(), "hessian::assemble: values length differs from the pattern's nnz");
     values.fill(0.0);
     let clamped = assemble_elements(model, x, mode, pattern, values);
+    if let Some(c) = model.contact.as_ref().filter(|c| c.is_active()) {
+        let t = &model.topology;
+        let blocks = crate::contact::diagonal_blocks(c, &t.faces, &t.edges, x);
+        let (col_ptr, row_idx) = (pattern.col_ptr(), pattern.row_idx());
+        for (v, b) in blocks.iter().enumerate() {
+            if b.iter().all(|e| *e == 0.0) {
+                continue;
+            }
+            for cb in 0..3 {
+                for ra in cb..3 {
+                    let (r, col) = (3 * v + ra, 3 * v + cb);
+                    let rows = &row_idx[col_ptr[col]..col_ptr[col + 1]];
+                    if let Ok(i) = rows.binary_search(&r) {
+                        values[col_ptr[col] + i] += super::attach::c_entry(b, ra, cb);
+                    }
+                }
+            }
+        }
+    }
     if !model.held.is_empty() {
         apply_held(&model.held, pattern, values);
     }

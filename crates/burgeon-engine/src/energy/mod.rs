@@ -279,12 +279,16 @@ pub struct EnergyParts {
     pub pressure: f64,
     /// Energy of the soft attachments' springs.
     pub attachment: f64,
+    /// Potential energy of gravity, `−Σ_v ρ_A Ā_v g·x_v` (0 without gravity).
+    pub gravity: f64,
+    /// Contact barriers ([`crate::contact`]): obstacles and self-contact; `+∞` when a gap is closed.
+    pub contact: f64,
 }
 
 impl EnergyParts {
     /// `E_membrane + E_bending + E_pressure`.
     pub fn total(&self) -> f64 {
-        self.membrane + self.bending + self.pressure + self.attachment
+        self.membrane + self.bending + self.pressure + self.attachment + self.gravity + self.contact
     }
 }
 
@@ -293,6 +297,18 @@ impl EnergyParts {
 pub struct Scratch {
     pub(crate) bending: bending::Accumulators,
     pub(crate) faces: FaceBuffers,
+    /// The self-contact candidate list kept between evaluations.
+    pub contact: crate::contact::Cache,
+}
+
+/// Gravity, a load on every vertex proportional to its rest area: energy `−Σ_v ρ_A Ā_v g·x_v`, gradient
+/// `−ρ_A Ā_v g` (constant), no Hessian. With it a sheet sags, drapes and rests on obstacles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gravity {
+    /// Acceleration `g` (scene units per time²), e.g. `[0, −9.81, 0]`.
+    pub acceleration: [f64; 3],
+    /// Mass per unit rest area `ρ_A` (`ρ h` of the sheet).
+    pub areal_density: f64,
 }
 
 /// Everything the energy needs apart from the pose: connectivity, rest triangles, rest vertex areas and rest
@@ -325,6 +341,10 @@ pub struct EnergyModel {
     /// Held vertices (attachments, [`attach`]): soft springs add energy, hard holds project the gradient and
     /// the Hessian. Empty by default.
     pub held: Vec<attach::Held>,
+    /// Gravity, if on.
+    pub gravity: Option<Gravity>,
+    /// Obstacles and self-contact, if any ([`crate::contact`]).
+    pub contact: Option<crate::contact::ContactModel>,
 }
 
 impl EnergyModel {
@@ -397,8 +417,33 @@ impl EnergyModel {
             Some(p) => p.energy(x, grad.as_deref_mut()),
             None => 0.0,
         };
+        let gravity = match &self.gravity {
+            Some(gr) => {
+                let mut e = 0.0;
+                for (v, a) in self.rest_vertex_area.iter().enumerate() {
+                    let m = gr.areal_density * a;
+                    for k in 0..3 {
+                        e -= m * gr.acceleration[k] * x[3 * v + k];
+                    }
+                    if let Some(g) = grad.as_deref_mut() {
+                        for k in 0..3 {
+                            g[3 * v + k] -= m * gr.acceleration[k];
+                        }
+                    }
+                }
+                e
+            }
+            None => 0.0,
+        };
+        let contact = match &self.contact {
+            Some(c) if c.is_active() => {
+                let t = &self.topology;
+                crate::contact::energy(c, &t.faces, &t.edges, x, grad.as_deref_mut(), &mut scratch.contact)
+            }
+            _ => 0.0,
+        };
         let attachment = if self.held.is_empty() { 0.0 } else { attach::energy(&self.held, x, grad) };
-        EnergyParts { membrane, bending, pressure, attachment }
+        EnergyParts { membrane, bending, pressure, attachment, gravity, contact }
     }
 
     /// The per-face membrane data, checked against the face count once so the face loops index it freely.

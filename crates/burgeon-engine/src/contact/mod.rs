@@ -1,0 +1,701 @@
+//! Contact (§2 "static collisions", and self-contact, which the paper leaves out): solid obstacles and the
+//! surface against itself, as barrier energies with a continuous collision check on every line-search step.
+//!
+//! # Model
+//! Every contact pair has a distance `d(x)`: a vertex to an obstacle (signed: negative inside), a vertex to a
+//! non-incident triangle, or an edge to a non-adjacent edge (unsigned). With the contact thickness `ξ` and the
+//! band `ŝ`, the gap is `s = d − ξ` and the pair's energy is the barrier of Incremental Potential Contact (Li et
+//! al. 2020)
+//!
+//! ```text
+//! b(s) = −κ (s − ŝ)² ln(s / ŝ)   for 0 < s < ŝ,   0 for s ≥ ŝ,   +∞ for s ≤ 0,
+//! ```
+//!
+//! which is C² at `s = ŝ` and grows without bound as the gap closes. The gradient is `b'(s) ∇d`, where `∇d` is
+//! exact by the envelope theorem (the closest points are stationary): `n` at a point, `−w_i n` at the triangle's
+//! corners (`w` the closest point's barycentric weights), `(1 − s) n, s n, −(1 − t) n, −t n` at the two edges'
+//! ends (`s, t` the closest points' parameters), `n` the unit vector between the closest points. `κ` is derived
+//! from the material so the barrier balances a typical membrane force inside the band (see
+//! [`ContactModel::kappa_for`]).
+//!
+//! # Never through
+//! An infinite energy only stops a line search at trial points that land inside; a long step could jump over a
+//! thin sheet. So every solver asks [`max_step`] before each line search (the solver crate's feasible-step
+//! bound): a swept broad phase over the step and additive continuous collision detection
+//! ([`geometry::accd`]) per candidate pair return a step along which no gap closes, and no trial goes beyond it.
+//! The minimiser therefore never accepts a state in which the surface passed through an obstacle or itself.
+//!
+//! # Cost
+//! Energy evaluations reuse a candidate list (a Verlet list: pairs within `ξ + ŝ + m` of each other at a
+//! reference pose, valid while no vertex has moved more than `m / 2` from it), so most evaluations only run the
+//! narrow phase over a short list. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the
+//! diagonal vertex blocks only (a PSD approximation on the fixed sparsity pattern).
+
+pub mod broad;
+pub mod geometry;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use glam::DVec3;
+use parry3d_f64::math::Pose;
+use parry3d_f64::shape::{Ball, Capsule, Cuboid, HalfSpace, SharedShape, TriMesh, TriMeshFlags};
+use serde::{Deserialize, Serialize};
+
+use broad::{Aabb, overlapping_pairs};
+
+/// The shape of a static obstacle, as written in a scene's `[[obstacle]]` table (`kind = …`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum ObstacleShape {
+    /// The half-space on the side of the plane opposite to `normal` (a floor has `normal = [0, 1, 0]`).
+    Plane {
+        /// A point on the plane.
+        point: [f64; 3],
+        /// The plane's normal, pointing out of the obstacle.
+        normal: [f64; 3],
+    },
+    /// A solid ball.
+    Sphere {
+        /// Centre.
+        center: [f64; 3],
+        /// Radius, `> 0`.
+        radius: f64,
+    },
+    /// A solid box.
+    Box {
+        /// Centre.
+        center: [f64; 3],
+        /// Half the side lengths along the box's axes, each `> 0`.
+        half_extents: [f64; 3],
+        /// Rotation as an axis-angle vector in degrees (its length is the angle); absent: axis-aligned.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rotation_deg: Option<[f64; 3]>,
+    },
+    /// A solid capsule: the points within `radius` of segment `ab`.
+    Capsule {
+        /// First end of the axis.
+        a: [f64; 3],
+        /// Second end of the axis.
+        b: [f64; 3],
+        /// Radius, `> 0`.
+        radius: f64,
+    },
+    /// A closed, consistently oriented triangle mesh read from an OBJ or PLY file (inside decided by its
+    /// pseudo-normals), optionally scaled about the origin and then translated.
+    Mesh {
+        /// File path (relative paths are resolved against the scene file's folder by the scene loader).
+        path: PathBuf,
+        /// Uniform scale, `> 0`; absent: 1.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        scale: Option<f64>,
+        /// Translation applied after scaling; absent: none.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        offset: Option<[f64; 3]>,
+    },
+}
+
+/// Why an obstacle could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ObstacleError {
+    /// A parameter is out of range.
+    #[error("{0}")]
+    Invalid(String),
+    /// The mesh file could not be read.
+    #[error(transparent)]
+    Io(#[from] burgeon_mesh::io::IoError),
+}
+
+/// A static obstacle ready for queries: a parry shape and its pose, and its bounding box (none for a plane).
+#[derive(Clone)]
+pub struct Obstacle {
+    shape: SharedShape,
+    pose: Pose,
+    bounds: Option<Aabb>,
+    spec: ObstacleShape,
+}
+
+impl std::fmt::Debug for Obstacle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Obstacle").field("spec", &self.spec).finish_non_exhaustive()
+    }
+}
+
+fn v3(a: [f64; 3]) -> DVec3 {
+    DVec3::from_array(a)
+}
+
+fn positive(name: &str, v: f64) -> Result<(), ObstacleError> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(ObstacleError::Invalid(format!("{name} must be > 0, got {v}"))) }
+}
+
+fn finite(name: &str, a: &[f64]) -> Result<(), ObstacleError> {
+    if a.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(ObstacleError::Invalid(format!("{name} must be finite, got {a:?}")))
+    }
+}
+
+impl Obstacle {
+    /// Builds the obstacle, checking its parameters (and reading the mesh file for [`ObstacleShape::Mesh`]).
+    ///
+    /// # Errors
+    /// [`ObstacleError::Invalid`] naming the bad parameter; [`ObstacleError::Io`] for an unreadable mesh.
+    pub fn new(spec: &ObstacleShape) -> Result<Self, ObstacleError> {
+        let (shape, pose) = match spec {
+            ObstacleShape::Plane { point, normal } => {
+                finite("point", point)?;
+                finite("normal", normal)?;
+                let n = v3(*normal);
+                if !(n.length() > 0.0) {
+                    return Err(ObstacleError::Invalid("normal must not be zero".into()));
+                }
+                (SharedShape::new(HalfSpace::new(n.normalize())), Pose::from_translation(v3(*point)))
+            }
+            ObstacleShape::Sphere { center, radius } => {
+                finite("center", center)?;
+                positive("radius", *radius)?;
+                (SharedShape::new(Ball::new(*radius)), Pose::from_translation(v3(*center)))
+            }
+            ObstacleShape::Box { center, half_extents, rotation_deg } => {
+                finite("center", center)?;
+                for (i, h) in half_extents.iter().enumerate() {
+                    positive(&format!("half_extents[{i}]"), *h)?;
+                }
+                let r = rotation_deg.unwrap_or([0.0; 3]);
+                finite("rotation_deg", &r)?;
+                (
+                    SharedShape::new(Cuboid::new(v3(*half_extents))),
+                    Pose::new(v3(*center), v3(r) * (std::f64::consts::PI / 180.0)),
+                )
+            }
+            ObstacleShape::Capsule { a, b, radius } => {
+                finite("a", a)?;
+                finite("b", b)?;
+                positive("radius", *radius)?;
+                (SharedShape::new(Capsule::new(v3(*a), v3(*b), *radius)), Pose::IDENTITY)
+            }
+            ObstacleShape::Mesh { path, scale, offset } => {
+                let s = scale.unwrap_or(1.0);
+                positive("scale", s)?;
+                let o = v3(offset.unwrap_or([0.0; 3]));
+                finite("offset", &o.to_array())?;
+                let soup = burgeon_mesh::io::read_mesh_file(path)?;
+                if soup.triangles.is_empty() {
+                    return Err(ObstacleError::Invalid(format!("{}: the mesh has no triangles", path.display())));
+                }
+                let vertices: Vec<DVec3> = soup.positions.iter().map(|p| *p * s + o).collect();
+                let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES;
+                let mesh = TriMesh::with_flags(vertices, soup.triangles.clone(), flags).map_err(|e| {
+                    ObstacleError::Invalid(format!("{}: not a usable closed mesh: {e}", path.display()))
+                })?;
+                (SharedShape::new(mesh), Pose::IDENTITY)
+            }
+        };
+        let bounds = match spec {
+            ObstacleShape::Plane { .. } => None,
+            _ => {
+                let b = shape.compute_aabb(&pose);
+                Some(Aabb { min: b.mins.to_array(), max: b.maxs.to_array() })
+            }
+        };
+        Ok(Self { shape, pose, bounds, spec: spec.clone() })
+    }
+
+    /// What the obstacle was built from.
+    pub fn spec(&self) -> &ObstacleShape {
+        &self.spec
+    }
+
+    /// A lower bound of the distance from `p` to the obstacle (the distance to its bounding box; `−∞` for a
+    /// plane), used to skip far vertices.
+    pub fn distance_lower_bound(&self, p: DVec3) -> f64 {
+        match &self.bounds {
+            None => f64::NEG_INFINITY,
+            Some(b) => {
+                let mut sq = 0.0;
+                for a in 0..3 {
+                    let v = p[a];
+                    let e = if v < b.min[a] {
+                        b.min[a] - v
+                    } else if v > b.max[a] {
+                        v - b.max[a]
+                    } else {
+                        0.0
+                    };
+                    sq += e * e;
+                }
+                sq.sqrt()
+            }
+        }
+    }
+
+    /// Signed distance from `p` to the obstacle's surface (negative inside) and its gradient, the unit vector
+    /// pointing away from the obstacle. A point exactly on the surface has distance 0 (and the outward direction
+    /// of the plane, or any unit vector).
+    pub fn signed_distance(&self, p: DVec3) -> (f64, DVec3) {
+        // Planes, spheres and capsules in closed form (exact, cheaper than the generic query, and defined at a
+        // sphere's centre); boxes and meshes through parry's point projection.
+        let round = |c: DVec3, r: f64| {
+            let delta = p - c;
+            let l = delta.length();
+            let n = if l > 0.0 { delta / l } else { DVec3::Y };
+            (l - r, n)
+        };
+        match &self.spec {
+            ObstacleShape::Plane { .. } => {
+                let n = self.shape.as_halfspace().map(|h| self.pose.rotation * h.normal).unwrap_or(DVec3::Y);
+                return ((p - self.pose.translation).dot(n), n);
+            }
+            ObstacleShape::Sphere { center, radius } => return round(v3(*center), *radius),
+            ObstacleShape::Capsule { a, b, radius } => {
+                let (a, b) = (v3(*a), v3(*b));
+                let ab = b - a;
+                let l2 = ab.length_squared();
+                let t = if l2 > 0.0 { ((p - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+                return round(a + t * ab, *radius);
+            }
+            ObstacleShape::Box { .. } | ObstacleShape::Mesh { .. } => {}
+        }
+        let proj = self.shape.project_point(&self.pose, p, false);
+        let delta = p - proj.point;
+        let d = delta.length();
+        if !(d > 0.0) {
+            // On the surface, or a projection that returned the point itself: inside or touching either way.
+            return (if proj.is_inside { -f64::MIN_POSITIVE } else { 0.0 }, DVec3::Y);
+        }
+        if proj.is_inside { (-d, -delta / d) } else { (d, delta / d) }
+    }
+}
+
+/// Contact settings (scene table `[contact]`). Lengths are absolute, in scene units.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactOptions {
+    /// Contact thickness `ξ`: the surface keeps at least this distance from obstacles and (with
+    /// [`self_contact`](Self::self_contact)) from itself. Default `0.005`.
+    pub thickness: f64,
+    /// Width `ŝ` of the barrier's band beyond the thickness: pairs farther than `ξ + ŝ` feel nothing. Default
+    /// `0.005`. Keep `ξ + ŝ` well below the shortest edge of the mesh, or neighbouring triangles of a flat patch
+    /// start repelling each other.
+    pub band: f64,
+    /// Multiplier of the barrier stiffness `κ` derived from the material (see [`ContactModel::kappa_for`]).
+    /// Default `1`.
+    pub stiffness: f64,
+    /// Keep the surface from passing through itself (vertex–triangle and edge–edge pairs). Default `false`.
+    #[serde(rename = "self")]
+    pub self_contact: bool,
+    /// With self-contact, the largest distance any vertex may move in one line search, as a multiple of the mean
+    /// edge length (it bounds the swept broad phase). Default `2`.
+    pub max_step_edges: f64,
+}
+
+impl Default for ContactOptions {
+    fn default() -> Self {
+        Self { thickness: 0.005, band: 0.005, stiffness: 1.0, self_contact: false, max_step_edges: 2.0 }
+    }
+}
+
+impl ContactOptions {
+    /// Checks the ranges; the message names the field.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("thickness", self.thickness),
+            ("band", self.band),
+            ("stiffness", self.stiffness),
+            ("max_step_edges", self.max_step_edges),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} must be a positive number, got {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The barrier `b(s)` of the module docs with `κ = 1`, and its first two derivatives; `s` the gap, `band` `ŝ`.
+/// `None` for `s ≤ 0` (infinite energy).
+#[inline]
+pub fn barrier(s: f64, band: f64) -> Option<(f64, f64, f64)> {
+    if !(s > 0.0) {
+        return None;
+    }
+    if s >= band {
+        return Some((0.0, 0.0, 0.0));
+    }
+    let l = (s / band).ln();
+    let u = s - band;
+    Some((-u * u * l, -2.0 * u * l - u * u / s, -2.0 * l - 4.0 * u / s + u * u / (s * s)))
+}
+
+/// Everything the contact energy needs apart from the pose (a plain-data part of the energy model).
+#[derive(Clone, Debug, Default)]
+pub struct ContactModel {
+    /// Static obstacles.
+    pub obstacles: Arc<Vec<Obstacle>>,
+    /// Thickness `ξ`.
+    pub thickness: f64,
+    /// Band `ŝ`.
+    pub band: f64,
+    /// Barrier stiffness `κ` (energy per squared length).
+    pub kappa: f64,
+    /// Self-contact on.
+    pub self_contact: bool,
+    /// Largest vertex displacement per line search with self-contact on (absolute length).
+    pub max_step_length: f64,
+}
+
+impl ContactModel {
+    /// `κ = stiffness · 0.05 (λ + 2μ) l̄ / ŝ`: the barrier's force at half the band, `1.19 κ ŝ`, then equals the
+    /// membrane force of a 6 % strain over an edge of mean length `l̄`, so contacts settle inside the band without
+    /// making the problem stiff. `λ, μ` the membrane's Lamé constants (force per length).
+    pub fn kappa_for(options: &ContactOptions, lambda: f64, mu: f64, mean_edge: f64) -> f64 {
+        options.stiffness * 0.05 * (lambda + 2.0 * mu) * mean_edge / options.band
+    }
+
+    /// Whether there is anything to do.
+    pub fn is_active(&self) -> bool {
+        !self.obstacles.is_empty() || self.self_contact
+    }
+}
+
+/// The candidate list of self-contact pairs reused between energy evaluations (see the module docs).
+#[derive(Clone, Debug, Default)]
+pub struct Cache {
+    x_ref: Vec<f64>,
+    margin: f64,
+    faces_len: usize,
+    /// Vertex–triangle candidates `(vertex, face)`.
+    pt: Vec<[u32; 2]>,
+    /// Edge–edge candidates `(edge, edge)` with the first index smaller.
+    ee: Vec<[u32; 2]>,
+    /// How many times the list was rebuilt (for the benchmarks).
+    pub rebuilds: usize,
+}
+
+impl Cache {
+    /// Drops the list (the topology changed).
+    pub fn clear(&mut self) {
+        self.x_ref.clear();
+        self.pt.clear();
+        self.ee.clear();
+    }
+}
+
+fn pos(x: &[f64], v: u32) -> DVec3 {
+    let i = 3 * v as usize;
+    DVec3::new(x[i], x[i + 1], x[i + 2])
+}
+
+fn add(g: &mut [f64], v: u32, s: DVec3) {
+    let i = 3 * v as usize;
+    g[i] += s.x;
+    g[i + 1] += s.y;
+    g[i + 2] += s.z;
+}
+
+/// Mean edge length at `x`.
+pub fn mean_edge_length(edges: &[[u32; 2]], x: &[f64]) -> f64 {
+    if edges.is_empty() {
+        return 0.0;
+    }
+    edges.iter().map(|e| (pos(x, e[0]) - pos(x, e[1])).length()).sum::<f64>() / edges.len() as f64
+}
+
+/// Candidate self-contact pairs whose primitives' boxes, widened by `pad`, overlap at pose `x` (`dx`: also
+/// sweep each box over `x + α dx`, `α ∈ [0, alpha]`).
+fn candidates(
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    sweep: Option<(&[f64], f64)>,
+    pad: f64,
+) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
+    let point = |v: u32| -> [[f64; 3]; 2] {
+        let p = pos(x, v);
+        let q = match sweep {
+            Some((dx, a)) => p + a * pos(dx, v),
+            None => p,
+        };
+        [p.to_array(), q.to_array()]
+    };
+    let boxed = |vs: &[u32]| -> Aabb {
+        let pts: Vec<[f64; 3]> = vs.iter().flat_map(|v| point(*v)).collect();
+        Aabb::around(&pts, pad)
+    };
+    let n = x.len() / 3;
+    let vboxes: Vec<Aabb> = (0..n as u32).map(|v| boxed(&[v])).collect();
+    let fboxes: Vec<Aabb> = faces.iter().map(|f| boxed(f)).collect();
+    let eboxes: Vec<Aabb> = edges.iter().map(|e| boxed(e)).collect();
+    let cell = {
+        let m = mean_edge_length(edges, x);
+        if m > 0.0 { m.max(2.0 * pad) } else { 1.0 }
+    };
+    let mut pt = Vec::new();
+    overlapping_pairs(&fboxes, &vboxes, cell, |f, v| {
+        let face = faces[f];
+        let v = v as u32;
+        if !face.contains(&v) {
+            pt.push([v, f as u32]);
+        }
+    });
+    let mut ee = Vec::new();
+    overlapping_pairs(&eboxes, &eboxes, cell, |a, b| {
+        if a < b {
+            let (ea, eb) = (edges[a], edges[b]);
+            if ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] {
+                ee.push([a as u32, b as u32]);
+            }
+        }
+    });
+    (pt, ee)
+}
+
+/// Adds the contact energy at `x` (returned; `+∞` when a gap is closed) and its gradient. `cache` keeps the
+/// self-contact candidates between calls.
+pub fn energy(
+    model: &ContactModel,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    mut grad: Option<&mut [f64]>,
+    cache: &mut Cache,
+) -> f64 {
+    let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
+    let reach = xi + band;
+    let mut e = 0.0;
+    let n = x.len() / 3;
+    for o in model.obstacles.iter() {
+        for v in 0..n as u32 {
+            let p = pos(x, v);
+            if o.distance_lower_bound(p) >= reach {
+                continue;
+            }
+            let (d, normal) = o.signed_distance(p);
+            let Some((b, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
+            if b != 0.0 || db != 0.0 {
+                e += kappa * b;
+                if let Some(g) = grad.as_deref_mut() {
+                    add(g, v, kappa * db * normal);
+                }
+            }
+        }
+    }
+    if model.self_contact {
+        refresh(cache, faces, edges, x, reach);
+        for &[v, f] in &cache.pt {
+            let face = faces[f as usize];
+            let (p, a, b, c) = (pos(x, v), pos(x, face[0]), pos(x, face[1]), pos(x, face[2]));
+            let w = geometry::point_triangle_weights(p, a, b, c);
+            let delta = p - (w[0] * a + w[1] * b + w[2] * c);
+            let d = delta.length();
+            if d >= reach {
+                continue;
+            }
+            let Some((bv, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
+            e += kappa * bv;
+            if let Some(g) = grad.as_deref_mut() {
+                let f = kappa * db * delta / d;
+                add(g, v, f);
+                for i in 0..3 {
+                    add(g, face[i], -w[i] * f);
+                }
+            }
+        }
+        for &[ea, eb] in &cache.ee {
+            let (a, b) = (edges[ea as usize], edges[eb as usize]);
+            let (p0, p1, q0, q1) = (pos(x, a[0]), pos(x, a[1]), pos(x, b[0]), pos(x, b[1]));
+            let (s, t) = geometry::segment_segment_params(p0, p1, q0, q1);
+            let delta = (p0 + s * (p1 - p0)) - (q0 + t * (q1 - q0));
+            let d = delta.length();
+            if d >= reach {
+                continue;
+            }
+            let Some((bv, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
+            e += kappa * bv;
+            if let Some(g) = grad.as_deref_mut() {
+                let f = kappa * db * delta / d;
+                add(g, a[0], (1.0 - s) * f);
+                add(g, a[1], s * f);
+                add(g, b[0], -(1.0 - t) * f);
+                add(g, b[1], -t * f);
+            }
+        }
+    }
+    e
+}
+
+/// Rebuilds the Verlet list when a vertex moved more than half the margin from the reference pose.
+fn refresh(cache: &mut Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], reach: f64) {
+    let stale = cache.x_ref.len() != x.len() || cache.faces_len != faces.len() || {
+        let lim = 0.25 * cache.margin * cache.margin;
+        x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
+            let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
+        })
+    };
+    if !stale {
+        return;
+    }
+    // The margin trades rebuilds for list length: a quarter of an edge keeps both small.
+    let margin = reach.max(0.25 * mean_edge_length(edges, x));
+    // Boxes widened by half the radius each overlap when their primitives are within `reach + margin`.
+    let (pt, ee) = candidates(faces, edges, x, None, 0.5 * (reach + margin));
+    cache.pt = pt;
+    cache.ee = ee;
+    cache.x_ref.clear();
+    cache.x_ref.extend_from_slice(x);
+    cache.margin = margin;
+    cache.faces_len = faces.len();
+    cache.rebuilds += 1;
+}
+
+/// The Gauss–Newton blocks `κ b''(s) c_i² n nᵀ` of every active pair at `x`, per vertex (`[xx, xy, xz, yy, yz,
+/// zz]`), to add to the Hessian's diagonal blocks.
+pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) -> Vec<[f64; 6]> {
+    let n = x.len() / 3;
+    let mut blocks = vec![[0.0; 6]; n];
+    let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
+    let reach = xi + band;
+    let mut put = |v: u32, c: f64, h: f64, nn: DVec3| {
+        let k = h * c * c;
+        let b = &mut blocks[v as usize];
+        b[0] += k * nn.x * nn.x;
+        b[1] += k * nn.x * nn.y;
+        b[2] += k * nn.x * nn.z;
+        b[3] += k * nn.y * nn.y;
+        b[4] += k * nn.y * nn.z;
+        b[5] += k * nn.z * nn.z;
+    };
+    for o in model.obstacles.iter() {
+        for v in 0..n as u32 {
+            let p = pos(x, v);
+            if o.distance_lower_bound(p) >= reach {
+                continue;
+            }
+            let (d, normal) = o.signed_distance(p);
+            if let Some((_, _, h)) = barrier(d - xi, band) {
+                put(v, 1.0, kappa * h, normal);
+            }
+        }
+    }
+    if model.self_contact {
+        let (pt, ee) = candidates(faces, edges, x, None, 0.5 * reach);
+        for [v, f] in pt {
+            let face = faces[f as usize];
+            let (p, a, b, c) = (pos(x, v), pos(x, face[0]), pos(x, face[1]), pos(x, face[2]));
+            let w = geometry::point_triangle_weights(p, a, b, c);
+            let delta = p - (w[0] * a + w[1] * b + w[2] * c);
+            let d = delta.length();
+            if let Some((_, _, h)) = barrier(d - xi, band).filter(|_| d < reach) {
+                let nn = delta / d;
+                put(v, 1.0, kappa * h, nn);
+                for i in 0..3 {
+                    put(face[i], w[i], kappa * h, nn);
+                }
+            }
+        }
+        for [ea, eb] in ee {
+            let (a, b) = (edges[ea as usize], edges[eb as usize]);
+            let (p0, p1, q0, q1) = (pos(x, a[0]), pos(x, a[1]), pos(x, b[0]), pos(x, b[1]));
+            let (s, t) = geometry::segment_segment_params(p0, p1, q0, q1);
+            let delta = (p0 + s * (p1 - p0)) - (q0 + t * (q1 - q0));
+            let d = delta.length();
+            if let Some((_, _, h)) = barrier(d - xi, band).filter(|_| d < reach) {
+                let nn = delta / d;
+                for (v, c) in [(a[0], 1.0 - s), (a[1], s), (b[0], 1.0 - t), (b[1], t)] {
+                    put(v, c, kappa * h, nn);
+                }
+            }
+        }
+    }
+    blocks
+}
+
+/// The continuous collision check: the largest `α ≤ alpha_max` such that moving along `dx` from `x` by any step
+/// up to `α` closes no gap (each pair keeps at least a tenth of its gap). With self-contact the step is also capped
+/// so no vertex moves more than [`ContactModel::max_step_length`].
+pub fn max_step(
+    model: &ContactModel,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    dx: &[f64],
+    alpha_max: f64,
+) -> f64 {
+    const SCALE: f64 = 0.1;
+    let xi = model.thickness;
+    let n = x.len() / 3;
+    let mut alpha = alpha_max;
+    let longest = (0..n as u32).map(|v| pos(dx, v).length()).fold(0.0, f64::max);
+    if !(longest > 0.0) {
+        return alpha;
+    }
+    if model.self_contact && model.max_step_length > 0.0 {
+        alpha = alpha.min(model.max_step_length / longest);
+    }
+    for o in model.obstacles.iter() {
+        for v in 0..n as u32 {
+            let (p, d) = (pos(x, v), pos(dx, v));
+            let speed = d.length();
+            if speed == 0.0 || o.distance_lower_bound(p) - alpha * speed > xi {
+                continue;
+            }
+            let dist = |q: &[DVec3; 4]| o.signed_distance(q[0]).0;
+            let pts = [p, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
+            let dxs = [d, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
+            alpha = alpha.min(geometry::accd(pts, dxs, 1, xi, SCALE, alpha, dist));
+        }
+    }
+    if model.self_contact {
+        let (pt, ee) = candidates(faces, edges, x, Some((dx, alpha)), 0.5 * xi);
+        let t_max = alpha;
+        let mut t = t_max;
+        for [v, f] in pt {
+            let face = faces[f as usize];
+            let ids = [v, face[0], face[1], face[2]];
+            let pts = ids.map(|i| pos(x, i));
+            let dxs = ids.map(|i| pos(dx, i));
+            let dist = |q: &[DVec3; 4]| geometry::point_triangle_distance(q[0], q[1], q[2], q[3]);
+            t = t.min(geometry::accd(pts, dxs, 1, xi, SCALE, t, dist));
+        }
+        for [ea, eb] in ee {
+            let (a, b) = (edges[ea as usize], edges[eb as usize]);
+            let ids = [a[0], a[1], b[0], b[1]];
+            let pts = ids.map(|i| pos(x, i));
+            let dxs = ids.map(|i| pos(dx, i));
+            let dist = |q: &[DVec3; 4]| geometry::segment_segment_distance(q[0], q[1], q[2], q[3]);
+            t = t.min(geometry::accd(pts, dxs, 2, xi, SCALE, t, dist));
+        }
+        alpha = t;
+    }
+    alpha
+}
+
+/// The pairs of triangles sharing no vertex that intersect at pose `x` (exact triangle–triangle test on the
+/// candidates of a broad phase), each `(f, g)` with `f < g`. The check behind "the surface never passes through
+/// itself".
+pub fn intersecting_triangle_pairs(faces: &[[u32; 3]], x: &[f64]) -> Vec<(usize, usize)> {
+    let tri = |f: &[u32; 3]| f.map(|v| pos(x, v));
+    let boxes: Vec<Aabb> = faces.iter().map(|f| Aabb::around(&tri(f).map(|p| p.to_array()), 0.0)).collect();
+    let mut edge_sum = 0.0;
+    for f in faces {
+        let t = tri(f);
+        edge_sum += (t[0] - t[1]).length() + (t[1] - t[2]).length() + (t[2] - t[0]).length();
+    }
+    let cell = if faces.is_empty() { 1.0 } else { (edge_sum / (3.0 * faces.len() as f64)).max(1e-12) };
+    let mut out = Vec::new();
+    overlapping_pairs(&boxes, &boxes, cell, |i, j| {
+        if i < j {
+            let (a, b) = (faces[i], faces[j]);
+            if a.iter().any(|v| b.contains(v)) {
+                return;
+            }
+            if geometry::triangles_intersect(tri(&a), tri(&b)) {
+                out.push((i, j));
+            }
+        }
+    });
+    out
+}

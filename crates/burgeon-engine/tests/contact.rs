@@ -1,0 +1,280 @@
+//! Contact (obstacles and self-contact): exact barrier gradients, signed distances of every obstacle kind, a
+//! growing sheet dropped onto a box that ends outside it and resting on it, and a crumpling disk that never passes
+//! through itself with self-contact on (and does with it off, so the check can fail).
+
+use std::sync::Arc;
+
+use burgeon_engine::attachments::{AttachmentSpec, Hold, Selection};
+use burgeon_engine::contact::{self, Cache, ContactModel, ContactOptions, Obstacle, ObstacleShape};
+use burgeon_engine::energy::Gravity;
+use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
+use burgeon_engine::material::Material;
+use burgeon_engine::scene::{SolverName, SolverSpec};
+use burgeon_engine::{SimConfig, Simulation};
+use glam::DVec3;
+
+/// A disk whose rim grows much more than its middle (log-rates: `ln 3` everywhere, `−ln 3` inside radius 0.5
+/// fading out to 0.9), so the rim buckles into waves that fold over each other as they grow.
+fn crumpling_disk(rings: u32, self_contact: bool, end: f64) -> Simulation {
+    let mesh = burgeon_mesh::shapes::disk(1.0, rings).expect("disk");
+    let config = SimConfig {
+        material: Material { thickness: 0.01, ..Material::default() },
+        sources: vec![
+            GrowthSource {
+                region: Region::Everywhere,
+                tensor: Tensor::isotropic(3.0),
+                activation: Activation::default(),
+            },
+            GrowthSource {
+                region: Region::Sphere { center: [0.0, 0.0, 0.0], radius: 0.5, falloff: 0.4 },
+                tensor: Tensor::isotropic(1.0 / 3.0),
+                activation: Activation::default(),
+            },
+        ],
+        solver: SolverSpec { method: SolverName::Lbfgs, ..SolverSpec::default() },
+        contact: ContactOptions { self_contact, thickness: 0.004, band: 0.004, ..ContactOptions::default() },
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
+    perturb(&mut sim);
+    let mut t = 0.0;
+    while t < end - 1e-9 {
+        t += 0.1;
+        sim.step_to(t).expect("step");
+    }
+    sim
+}
+
+fn perturb(sim: &mut Simulation) {
+    let _ = sim;
+}
+
+#[test]
+fn crumpling_disk_never_passes_through_itself_with_self_contact() {
+    let started = std::time::Instant::now();
+    let off = crumpling_disk(7, false, 1.2);
+    eprintln!("off: {:.1} s, {} vertices", started.elapsed().as_secs_f64(), off.mesh().vertex_count());
+    let started = std::time::Instant::now();
+    let x = off.pose();
+    let hits_off = contact::intersecting_triangle_pairs(&off.model().topology.faces, &x).len();
+    eprintln!("self-contact off: {hits_off} intersecting pairs");
+    let on = crumpling_disk(7, true, 1.2);
+    eprintln!("on: {:.1} s, stats {:?}", started.elapsed().as_secs_f64(), on.stats());
+    let x = on.pose();
+    let hits_on = contact::intersecting_triangle_pairs(&on.model().topology.faces, &x).len();
+    eprintln!("self-contact on: {hits_on} intersecting pairs");
+    assert!(hits_off > 0, "the test must be able to fail: without self-contact the disk should intersect itself");
+    assert_eq!(hits_on, 0);
+}
+
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+}
+
+/// Central differences of `contact::energy` against its analytic gradient, every coordinate.
+fn check_gradient(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) -> f64 {
+    let mut cache = Cache::default();
+    let mut g = vec![0.0; x.len()];
+    let e0 = contact::energy(model, faces, edges, x, Some(&mut g), &mut cache);
+    assert!(e0.is_finite() && e0 > 0.0, "the configuration must be inside the band (energy {e0})");
+    let h = 1e-7;
+    let mut worst: f64 = 0.0;
+    let scale = g.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    for i in 0..x.len() {
+        let mut xp = x.to_vec();
+        xp[i] += h;
+        let ep = contact::energy(model, faces, edges, &xp, None, &mut Cache::default());
+        xp[i] -= 2.0 * h;
+        let em = contact::energy(model, faces, edges, &xp, None, &mut Cache::default());
+        let fd = (ep - em) / (2.0 * h);
+        worst = worst.max((fd - g[i]).abs() / scale);
+    }
+    worst
+}
+
+fn model(obstacles: Vec<ObstacleShape>, self_contact: bool) -> ContactModel {
+    ContactModel {
+        obstacles: Arc::new(obstacles.iter().map(|o| Obstacle::new(o).expect("obstacle")).collect()),
+        thickness: 0.01,
+        band: 0.05,
+        kappa: 3.0,
+        self_contact,
+        max_step_length: 1.0,
+    }
+}
+
+#[test]
+fn obstacle_barrier_gradient_matches_finite_differences() {
+    let shapes = vec![
+        ObstacleShape::Plane { point: [0.0, -0.03, 0.0], normal: [0.1, 1.0, 0.0] },
+        ObstacleShape::Sphere { center: [0.0, -1.03, 0.0], radius: 1.0 },
+        ObstacleShape::Box {
+            center: [0.0, -0.53, 0.0],
+            half_extents: [2.0, 0.5, 2.0],
+            rotation_deg: Some([0.0, 0.0, 3.0]),
+        },
+        ObstacleShape::Capsule { a: [-1.0, -0.53, 0.0], b: [1.0, -0.53, 0.2], radius: 0.5 },
+    ];
+    for shape in shapes {
+        let m = model(vec![shape.clone()], false);
+        let mut seed = 7;
+        // Points scattered just above y = 0, a few inside each barrier's band.
+        let x: Vec<f64> =
+            (0..12).flat_map(|_| [0.3 * lcg(&mut seed), 0.02 * lcg(&mut seed).abs(), 0.3 * lcg(&mut seed)]).collect();
+        let err = check_gradient(&m, &[], &[], &x);
+        assert!(err < 1e-6, "{shape:?}: relative gradient error {err:e}");
+    }
+}
+
+#[test]
+fn self_contact_gradient_matches_finite_differences() {
+    // Two separate triangles facing each other at a distance inside the band: point–triangle pairs both ways and
+    // crossing edge–edge pairs.
+    let faces = [[0, 1, 2], [3, 4, 5]];
+    let edges = [[0, 1], [1, 2], [2, 0], [3, 4], [4, 5], [5, 3]];
+    let x = vec![
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.05, 0.1, 1.0, -0.02, //
+        0.3, 0.03, -0.5, 0.35, 0.04, 0.8, -0.4, 0.035, 0.3,
+    ];
+    let m = model(Vec::new(), true);
+    let err = check_gradient(&m, &faces, &edges, &x);
+    assert!(err < 1e-6, "relative gradient error {err:e}");
+}
+
+#[test]
+fn barrier_is_zero_beyond_the_band_and_infinite_at_the_thickness() {
+    let b = |s: f64| contact::barrier(s, 0.1);
+    assert_eq!(b(0.1), Some((0.0, 0.0, 0.0)));
+    assert_eq!(b(0.5), Some((0.0, 0.0, 0.0)));
+    assert_eq!(b(0.0), None);
+    assert_eq!(b(-0.01), None);
+    let (e, d, h) = b(0.05).expect("inside the band");
+    assert!(e > 0.0 && d < 0.0 && h > 0.0);
+    // C¹ at the band edge: value and slope go to 0.
+    let (e, d, _) = b(0.1 - 1e-6).expect("inside the band");
+    assert!(e < 1e-11 && d.abs() < 1e-5);
+}
+
+#[test]
+fn obstacle_signed_distances() {
+    let p = DVec3::new(0.3, 0.7, -0.2);
+    let cases: Vec<(ObstacleShape, f64)> = vec![
+        (ObstacleShape::Plane { point: [0.0, 0.5, 0.0], normal: [0.0, 2.0, 0.0] }, 0.2),
+        (ObstacleShape::Sphere { center: [0.0, 0.0, 0.0], radius: 0.5 }, (0.09f64 + 0.49 + 0.04).sqrt() - 0.5),
+        (ObstacleShape::Box { center: [0.0, 0.0, 0.0], half_extents: [1.0, 0.5, 1.0], rotation_deg: None }, 0.2),
+        (ObstacleShape::Box { center: [0.0, 0.0, 0.0], half_extents: [1.0, 1.0, 1.0], rotation_deg: None }, -0.3),
+        (ObstacleShape::Capsule { a: [0.0, 0.0, -0.2], b: [1.0, 0.0, -0.2], radius: 0.25 }, 0.45),
+    ];
+    for (shape, expected) in cases {
+        let o = Obstacle::new(&shape).expect("obstacle");
+        let (d, n) = o.signed_distance(p);
+        assert!((d - expected).abs() < 1e-12, "{shape:?}: {d} vs {expected}");
+        // The gradient: stepping along it changes the distance at unit rate.
+        let (d2, _) = o.signed_distance(p + 1e-6 * n);
+        assert!(((d2 - d) / 1e-6 - 1.0).abs() < 1e-5, "{shape:?}");
+        assert!(o.distance_lower_bound(p) <= d.max(0.0) + 1e-12);
+    }
+}
+
+#[test]
+fn closed_mesh_obstacle_knows_inside_from_outside() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets/cube.obj");
+    let o =
+        Obstacle::new(&ObstacleShape::Mesh { path, scale: Some(2.0), offset: Some([0.0, 1.0, 0.0]) }).expect("cube");
+    // The cube spans [-1, 1] × [0, 2] × [-1, 1].
+    let (d, n) = o.signed_distance(DVec3::new(0.0, 2.5, 0.2));
+    assert!((d - 0.5).abs() < 1e-12 && (n - DVec3::Y).length() < 1e-12, "{d} {n}");
+    let (d, _) = o.signed_distance(DVec3::new(0.2, 1.7, 0.1));
+    assert!((d + 0.3).abs() < 1e-12, "inside: {d}");
+    assert!(Obstacle::new(&ObstacleShape::Mesh { path: "missing.obj".into(), scale: None, offset: None }).is_err());
+}
+
+#[test]
+fn bad_obstacle_parameters_are_refused_by_name() {
+    let e = Obstacle::new(&ObstacleShape::Sphere { center: [0.0; 3], radius: -1.0 }).expect_err("negative radius");
+    assert!(e.to_string().contains("radius"), "{e}");
+    let e = Obstacle::new(&ObstacleShape::Box { center: [0.0; 3], half_extents: [1.0, 0.0, 1.0], rotation_deg: None })
+        .expect_err("flat box");
+    assert!(e.to_string().contains("half_extents[1]"), "{e}");
+    let e = Obstacle::new(&ObstacleShape::Plane { point: [0.0; 3], normal: [0.0; 3] }).expect_err("no normal");
+    assert!(e.to_string().contains("normal"), "{e}");
+}
+
+/// A sheet of side 1.6 at height 0.1 above a box whose top is at y = 0 (side 1), falling under gravity while it
+/// grows by 20 %.
+fn dropped_sheet(method: SolverName) -> Simulation {
+    let mut mesh = burgeon_mesh::shapes::sheet(1.6, 1.6, 16, 16).expect("sheet");
+    for v in mesh.vertices().collect::<Vec<_>>() {
+        let p = mesh.position(v);
+        mesh.set_position(v, p + DVec3::new(0.0, 0.1, 0.0));
+    }
+    let config = SimConfig {
+        material: Material { thickness: 0.01, ..Material::default() },
+        sources: vec![GrowthSource {
+            region: Region::Everywhere,
+            tensor: Tensor::isotropic(1.2),
+            activation: Activation::default(),
+        }],
+        gravity: Some(Gravity { acceleration: [0.0, -9.81, 0.0], areal_density: 0.05 }),
+        obstacles: vec![ObstacleShape::Box {
+            center: [0.0, -0.5, 0.0],
+            half_extents: [0.5, 0.5, 0.5],
+            rotation_deg: None,
+        }],
+        contact: ContactOptions { thickness: 0.005, band: 0.01, ..ContactOptions::default() },
+        // A pin through the middle: nothing else keeps a frictionless sheet from sliding off the box.
+        attachments: vec![AttachmentSpec {
+            select: Selection::Region {
+                region: Region::Sphere { center: [0.0, 0.1, 0.0], radius: 0.01, falloff: 0.0 },
+            },
+            hold: Hold::Line { direction: [0.0, 1.0, 0.0] },
+            stiffness: None,
+            motion: None,
+        }],
+        solver: SolverSpec { method, ..SolverSpec::default() },
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
+    for k in 1..=5 {
+        sim.step_to(0.2 * k as f64).expect("step");
+    }
+    sim
+}
+
+#[test]
+fn growing_sheet_dropped_onto_a_box_rests_on_it_and_never_enters_it() {
+    for method in [SolverName::Plbfgs, SolverName::Newton] {
+        let sim = dropped_sheet(method);
+        let o = Obstacle::new(&ObstacleShape::Box {
+            center: [0.0, -0.5, 0.0],
+            half_extents: [0.5, 0.5, 0.5],
+            rotation_deg: None,
+        })
+        .expect("box");
+        let x = sim.pose();
+        let mut closest = f64::INFINITY;
+        let mut lowest = f64::INFINITY;
+        for p in x.chunks(3) {
+            let (d, _) = o.signed_distance(DVec3::new(p[0], p[1], p[2]));
+            closest = closest.min(d);
+            lowest = lowest.min(p[1]);
+        }
+        eprintln!("{method:?}: closest {closest}, lowest {lowest}");
+        assert!(closest >= 0.005 - 1e-6, "{method:?}: a vertex is {closest} from the box");
+        // Resting: the sheet touches the box (inside the barrier band) and its overhang hangs below the top.
+        assert!(closest < 0.005 + 0.01, "{method:?}: the sheet floats {closest} above the box");
+        assert!(lowest < -0.1, "{method:?}: the overhang does not drape (lowest y {lowest})");
+    }
+}
+
+#[test]
+fn a_start_inside_an_obstacle_is_refused() {
+    let mesh = burgeon_mesh::shapes::sheet(1.0, 1.0, 4, 4).expect("sheet");
+    let config = SimConfig {
+        obstacles: vec![ObstacleShape::Sphere { center: [0.0, 0.0, 0.0], radius: 0.2 }],
+        ..SimConfig::default()
+    };
+    let e = Simulation::new(mesh, Vec::new(), config).err().expect("refused");
+    assert!(e.to_string().contains("obstacle 0") && e.to_string().contains("inside"), "{e}");
+}
