@@ -149,6 +149,9 @@ pub struct Stats {
     pub collapses: usize,
     /// Flips.
     pub flips: usize,
+    /// Seconds of the solves spent in contact (barrier energies and the continuous collision checks), part of
+    /// `solve_s`.
+    pub contact_s: f64,
     /// Remeshing passes undone because they would have closed a contact gap or made the surface intersect itself.
     pub remesh_rejected: usize,
     /// Seconds in the solver.
@@ -966,6 +969,28 @@ impl Simulation {
         Ok(())
     }
 
+    /// Changes the contact settings from now on (e.g. turns self-contact on mid-run, as the studio's toggle
+    /// does).
+    ///
+    /// # Errors
+    /// [`EngineError::Config`] when the options are out of range or the current surface is already closer to an
+    /// obstacle or to itself than the new thickness, or passes through itself; the old settings are kept then.
+    pub fn set_contact(&mut self, options: ContactOptions) -> Result<(), EngineError> {
+        options.check().map_err(|m| EngineError::Config(format!("contact: {m}")))?;
+        let old = std::mem::replace(&mut self.config.contact, options);
+        self.scratch.contact.clear();
+        if !self.contact_intact() {
+            self.config.contact = old;
+            self.sync_model();
+            return Err(EngineError::Config(
+                "contact: the surface is already closer to an obstacle or to itself than the contact thickness, or \
+                 passes through itself"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+
     /// Whether the current mesh keeps every contact gap open and (with self-contact) has no intersecting pair of
     /// triangles sharing no vertex.
     fn contact_intact(&mut self) -> bool {
@@ -1062,16 +1087,20 @@ impl Simulation {
         } else {
             let model = &self.model;
             let scratch = &mut self.scratch;
-            let bound = |x: &[f64], d: &[f64], alpha_max: f64| model_max_step(model, x, d, alpha_max);
-            minimize_bounded(
+            let mut ccd_s = 0.0;
+            let bound = |x: &[f64], d: &[f64], alpha_max: f64| model_max_step(model, x, d, alpha_max, &mut ccd_s);
+            let r = minimize_bounded(
                 &mut x,
                 |x, g| model.evaluate(x, Some(g), scratch).total(),
                 bound,
                 &options,
                 &mut self.workspace,
             )
-            .map_err(|source| EngineError::Solver { time: self.time, source })?
+            .map_err(|source| EngineError::Solver { time: self.time, source });
+            self.scratch.contact.seconds += ccd_s;
+            r?
         };
+        self.stats.contact_s += std::mem::take(&mut self.scratch.contact.seconds);
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
             *p = DVec3::new(c[0], c[1], c[2]);
         }
@@ -1331,14 +1360,20 @@ impl SecondOrderObjective for NewtonObjective<'_> {
     }
 
     fn max_step(&mut self, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
-        model_max_step(self.model, x, d, alpha_max)
+        model_max_step(self.model, x, d, alpha_max, &mut self.scratch.contact.seconds)
     }
 }
 
-/// The contact's continuous collision check ([`crate::contact::max_step`]), `alpha_max` without contact.
-fn model_max_step(model: &EnergyModel, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
+/// The contact's continuous collision check ([`crate::contact::max_step`]), `alpha_max` without contact; adds its
+/// time to `seconds`.
+fn model_max_step(model: &EnergyModel, x: &[f64], d: &[f64], alpha_max: f64, seconds: &mut f64) -> f64 {
     match model.contact.as_ref().filter(|c| c.is_active()) {
-        Some(c) => crate::contact::max_step(c, &model.topology.faces, &model.topology.edges, x, d, alpha_max),
+        Some(c) => {
+            let started = Instant::now();
+            let a = crate::contact::max_step(c, &model.topology.faces, &model.topology.edges, x, d, alpha_max);
+            *seconds += started.elapsed().as_secs_f64();
+            a
+        }
         None => alpha_max,
     }
 }

@@ -278,3 +278,53 @@ fn a_start_inside_an_obstacle_is_refused() {
     let e = Simulation::new(mesh, Vec::new(), config).err().expect("refused");
     assert!(e.to_string().contains("obstacle 0") && e.to_string().contains("inside"), "{e}");
 }
+
+const CONTACT_SCENE: &str = r#"
+[shape]
+kind = "sheet"
+width = 1.0
+depth = 1.0
+nx = 4
+nz = 4
+
+[gravity]
+areal_density = 0.1
+
+[[obstacle]]
+kind = "sphere"
+center = [0.0, -1.0, 0.0]
+radius = 0.5
+
+[contact]
+thickness = 0.01
+self = true
+
+[[attach]]
+select = { kind = "painted", strokes = [{ samples = [[-0.5, 0.0, -0.5], [0.5, 0.0, -0.5]], radius = 0.2 }] }
+
+[time]
+end = 0.1
+"#;
+
+#[test]
+fn scene_tables_for_contact_parse_and_check() {
+    use burgeon_engine::scene::Scene;
+    let file = std::path::Path::new("scene.toml");
+    let scene = Scene::parse(CONTACT_SCENE, file).expect("parses");
+    scene.check(CONTACT_SCENE, file).expect("checks");
+    assert_eq!(scene.obstacle, vec![ObstacleShape::Sphere { center: [0.0, -1.0, 0.0], radius: 0.5 }]);
+    assert!(scene.contact.self_contact && scene.contact.thickness == 0.01);
+    let g = scene.gravity.expect("gravity");
+    assert_eq!((g.acceleration, g.areal_density), ([0.0, -9.81, 0.0], 0.1));
+    // A bad obstacle is refused by key, before anything runs.
+    let bad = CONTACT_SCENE.replace("radius = 0.5", "radius = -0.5");
+    let scene = Scene::parse(&bad, file).expect("parses");
+    let e = scene.check(&bad, file).expect_err("negative radius");
+    assert!(e.to_string().contains("obstacle[0]") && e.to_string().contains("radius"), "{e}");
+    let bad = CONTACT_SCENE.replace("kind = \"sphere\"", "kind = \"cone\"");
+    assert!(Scene::parse(&bad, file).is_err());
+    let bad = CONTACT_SCENE.replace("thickness = 0.01", "thickness = 0.0");
+    let scene = Scene::parse(&bad, file).expect("parses");
+    let e = scene.check(&bad, file).expect_err("zero thickness");
+    assert!(e.to_string().contains("contact.thickness"), "{e}");
+}

@@ -372,6 +372,8 @@ pub struct Cache {
     ee: Vec<[u32; 2]>,
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
+    /// Seconds spent in [`energy`] with this cache (broad and narrow phase), for the step-time share.
+    pub seconds: f64,
 }
 
 impl Cache {
@@ -455,6 +457,20 @@ fn candidates(
 /// Adds the contact energy at `x` (returned; `+∞` when a gap is closed) and its gradient. `cache` keeps the
 /// self-contact candidates between calls.
 pub fn energy(
+    model: &ContactModel,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    mut grad: Option<&mut [f64]>,
+    cache: &mut Cache,
+) -> f64 {
+    let started = std::time::Instant::now();
+    let e = energy_inner(model, faces, edges, x, grad.as_deref_mut(), cache);
+    cache.seconds += started.elapsed().as_secs_f64();
+    e
+}
+
+fn energy_inner(
     model: &ContactModel,
     faces: &[[u32; 3]],
     edges: &[[u32; 2]],
