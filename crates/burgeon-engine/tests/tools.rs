@@ -1,5 +1,7 @@
 //! Growing tools (§4): hot spots and hot curves through the simulation, measured on the output mesh.
 
+mod common;
+
 use burgeon_engine::growth::Activation;
 use burgeon_engine::kernel::Kernel;
 use burgeon_engine::material::Material;
@@ -8,10 +10,7 @@ use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::tools::{CurveSpec, PointValues, SplitRule, SpotSpec};
 use burgeon_engine::{SimConfig, Simulation};
 use burgeon_mesh::Mesh;
-
-fn positions(sim: &Simulation) -> Vec<[f64; 3]> {
-    sim.mesh().positions()[..sim.mesh().vertex_count()].iter().map(|p| p.to_array()).collect()
-}
+use common::measure::{bulge, cross_section_rotation, dist, extents, positions, tips};
 
 /// The solver of these shape tests: L-BFGS. They compare shapes (with and without a twist, a normalisation, …)
 /// in buckling problems, and this bending model has no Gaussian-curvature term, so the saddle (anticlastic)
@@ -54,19 +53,6 @@ fn north_spot(rate: f64, duration: f64) -> SpotSpec {
     }
 }
 
-/// Height of the bulge above the unit sphere and its base radius: the largest arc length from the pole, on the
-/// unit sphere, of the directions of the vertices displaced outward by more than 5 % of the height.
-fn bulge(p: &[[f64; 3]]) -> (f64, f64) {
-    let height = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max) - 1.0;
-    let base = p
-        .iter()
-        .filter(|q| q[1] > 0.0)
-        .filter(|q| (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt() - 1.0 > 0.05 * height)
-        .map(|q| (q[1] / (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt()).clamp(-1.0, 1.0).acos())
-        .fold(0.0, f64::max);
-    (height, base)
-}
-
 #[test]
 fn isotropic_hot_spot_bulge_rises_with_duration_and_keeps_its_base() {
     let mut heights = Vec::new();
@@ -83,35 +69,6 @@ fn isotropic_hot_spot_bulge_rises_with_duration_and_keeps_its_base() {
     }
 }
 
-/// Vertex adjacency of the simulation's current mesh.
-fn neighbours(sim: &Simulation) -> Vec<Vec<usize>> {
-    let mut adj = vec![Vec::new(); sim.mesh().vertex_count()];
-    for &[a, b] in &sim.model().topology.edges {
-        adj[a as usize].push(b as usize);
-        adj[b as usize].push(a as usize);
-    }
-    adj
-}
-
-/// Vertices within `rings` edges of `v`.
-fn ring(adj: &[Vec<usize>], v: usize, rings: usize) -> Vec<usize> {
-    let mut seen = vec![v];
-    let mut front = vec![v];
-    for _ in 0..rings {
-        let mut next = Vec::new();
-        for &u in &front {
-            for &w in &adj[u] {
-                if !seen.contains(&w) {
-                    seen.push(w);
-                    next.push(w);
-                }
-            }
-        }
-        front = next;
-    }
-    seen
-}
-
 /// Deterministic jitter along y of amplitude `a` (breaks the symmetry of a flat start).
 fn jitter_y(mesh: &mut Mesh, a: f64) {
     let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -124,18 +81,6 @@ fn jitter_y(mesh: &mut Mesh, a: f64) {
         p.y += a * r;
         mesh.set_position(v, p);
     }
-}
-
-/// Extent of the points along two horizontal axes.
-fn extents(p: &[[f64; 3]]) -> (f64, f64) {
-    let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for q in p {
-        x0 = x0.min(q[0]);
-        x1 = x1.max(q[0]);
-        z0 = z0.min(q[2]);
-        z1 = z1.max(q[2]);
-    }
-    (x1 - x0, z1 - z0)
 }
 
 #[test]
@@ -175,18 +120,6 @@ fn twisting_spot_frame_turns_at_the_twist_rate() {
     assert!((a0 - 10.0).abs() < 1e-6, "θ(0) = {a0}°");
 }
 
-/// Tips: vertices farther from the sphere's centre than every other vertex of their 2-ring (local maxima of the
-/// height over the sphere), standing at least `min_height` above it.
-fn tips(sim: &Simulation, min_height: f64) -> Vec<[f64; 3]> {
-    let p = positions(sim);
-    let h: Vec<f64> = p.iter().map(|q| (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt() - 1.0).collect();
-    let adj = neighbours(sim);
-    (0..p.len())
-        .filter(|&v| h[v] > min_height && ring(&adj, v, 2).iter().all(|&u| u == v || h[u] < h[v]))
-        .map(|v| p[v])
-        .collect()
-}
-
 #[test]
 fn split_hot_spot_grows_exactly_k_tips() {
     for k in [2u32, 3] {
@@ -217,10 +150,6 @@ fn split_hot_spot_grows_exactly_k_tips() {
             assert!(near, "no tip within the child radius of the spot at {s:?}");
         }
     }
-}
-
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
 }
 
 #[test]
@@ -459,56 +388,6 @@ fn circular_hot_curve_grows_a_cap_flatter_with_the_normalisation() {
     }
     assert!(results[0].1 > 0.1 && results[1].1 > 0.1, "no cap grew out of the ring: {results:?}");
     assert!(results[1].0 < 0.85 * results[0].0, "normalised cap not flatter: {results:?}");
-}
-
-/// Rotation of the long axis of a grown branch's cross-sections from its base to its tip: the branch above the
-/// sphere (`y > 1.1`, the junction excluded) and below the active zone at the tip (`r_zone`) is cut into
-/// `slices` slabs across y; each slab's long axis is the principal axis of its vertices' (x, z) covariance.
-/// Slabs that are nearly round (axis ratio < 1.1, where the axis means nothing) are skipped; the angles are
-/// unwrapped with period π. Returns the largest cumulative rotation in degrees and the number of slabs used.
-fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f64, usize) {
-    let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
-    let (lo, hi) = (1.1, top - r_zone);
-    let half = 0.5 * (hi - lo) / slices as f64;
-    let mut angles = Vec::new();
-    for k in 1..slices {
-        let y = lo + (2 * k + 1) as f64 * half;
-        let s: Vec<[f64; 3]> = p.iter().copied().filter(|q| (q[1] - y).abs() < half).collect();
-        let m = s.len() as f64;
-        let (mx, mz) = (s.iter().map(|q| q[0]).sum::<f64>() / m, s.iter().map(|q| q[2]).sum::<f64>() / m);
-        let (mut cxx, mut cxz, mut czz) = (0.0, 0.0, 0.0);
-        for q in &s {
-            let (dx, dz) = (q[0] - mx, q[2] - mz);
-            cxx += dx * dx;
-            cxz += dx * dz;
-            czz += dz * dz;
-        }
-        let disc = (0.25 * (cxx - czz) * (cxx - czz) + cxz * cxz).sqrt();
-        let ratio = ((0.5 * (cxx + czz) + disc) / (0.5 * (cxx + czz) - disc).max(1e-30)).sqrt();
-        let angle = 0.5 * (2.0 * cxz).atan2(cxx - czz);
-        println!(
-            "  slab y = {y:.2}: {} vertices, long axis {:.0}°, axis ratio {ratio:.2}",
-            s.len(),
-            angle.to_degrees()
-        );
-        if ratio >= 1.1 {
-            angles.push(angle);
-        }
-    }
-    let mut total: f64 = 0.0;
-    let mut max_turn: f64 = 0.0;
-    for w in angles.windows(2) {
-        let mut d = w[1] - w[0];
-        while d > std::f64::consts::FRAC_PI_2 {
-            d -= std::f64::consts::PI;
-        }
-        while d < -std::f64::consts::FRAC_PI_2 {
-            d += std::f64::consts::PI;
-        }
-        total += d;
-        max_turn = max_turn.max(total.abs());
-    }
-    (max_turn.to_degrees(), angles.len())
 }
 
 #[test]

@@ -133,3 +133,5 @@ pub fn with_rigidity(mut m: EnergyModel, seed: u64) -> EnergyModel {
     m.rigidity = (0..m.topology.vertex_count).map(|_| 0.3 + 2.2 * rng.next()).collect();
     m
 }
+
+pub mod measure;

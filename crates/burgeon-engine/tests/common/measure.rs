@@ -1,0 +1,181 @@
+//! Shape measurements on a simulation's current mesh, shared by the tool tests (`tools.rs`) and the gallery of
+//! the paper's Figure 2 (`gallery.rs`).
+
+use burgeon_engine::Simulation;
+
+/// Current vertex positions.
+pub fn positions(sim: &Simulation) -> Vec<[f64; 3]> {
+    sim.mesh().positions()[..sim.mesh().vertex_count()].iter().map(|p| p.to_array()).collect()
+}
+
+/// Material coordinates (where each vertex was on the start shape).
+pub fn material(sim: &Simulation) -> Vec<[f64; 3]> {
+    let n = sim.mesh().vertex_count();
+    let m = sim.mesh().vertex_attr(sim.mesh().vertex_attr_by_name("material").expect("material column"));
+    (0..n).map(|v| [m[3 * v], m[3 * v + 1], m[3 * v + 2]]).collect()
+}
+
+/// Euclidean norm.
+pub fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// Distance between two points.
+pub fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    norm([a[0] - b[0], a[1] - b[1], a[2] - b[2]])
+}
+
+/// Height of the bulge above the unit sphere and its base radius: the largest arc length from the pole, on the
+/// unit sphere, of the directions of the vertices displaced outward by more than 5 % of the height.
+pub fn bulge(p: &[[f64; 3]]) -> (f64, f64) {
+    let height = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max) - 1.0;
+    let base = p
+        .iter()
+        .filter(|q| q[1] > 0.0)
+        .filter(|q| norm(**q) - 1.0 > 0.05 * height)
+        .map(|q| (q[1] / norm(*q)).clamp(-1.0, 1.0).acos())
+        .fold(0.0, f64::max);
+    (height, base)
+}
+
+/// Vertex adjacency of the simulation's current mesh.
+pub fn neighbours(sim: &Simulation) -> Vec<Vec<usize>> {
+    let mut adj = vec![Vec::new(); sim.mesh().vertex_count()];
+    for &[a, b] in &sim.model().topology.edges {
+        adj[a as usize].push(b as usize);
+        adj[b as usize].push(a as usize);
+    }
+    adj
+}
+
+/// Vertices within `rings` edges of `v`.
+pub fn ring(adj: &[Vec<usize>], v: usize, rings: usize) -> Vec<usize> {
+    let mut seen = vec![v];
+    let mut front = vec![v];
+    for _ in 0..rings {
+        let mut next = Vec::new();
+        for &u in &front {
+            for &w in &adj[u] {
+                if !seen.contains(&w) {
+                    seen.push(w);
+                    next.push(w);
+                }
+            }
+        }
+        front = next;
+    }
+    seen
+}
+
+/// Extent of the points along two horizontal axes.
+pub fn extents(p: &[[f64; 3]]) -> (f64, f64) {
+    let (mut x0, mut x1, mut z0, mut z1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for q in p {
+        x0 = x0.min(q[0]);
+        x1 = x1.max(q[0]);
+        z0 = z0.min(q[2]);
+        z1 = z1.max(q[2]);
+    }
+    (x1 - x0, z1 - z0)
+}
+
+/// Tips: vertices farther from the sphere's centre than every other vertex of their 2-ring (local maxima of the
+/// height over the unit sphere), standing at least `min_height` above it.
+pub fn tips(sim: &Simulation, min_height: f64) -> Vec<[f64; 3]> {
+    let p = positions(sim);
+    let h: Vec<f64> = p.iter().map(|q| norm(*q) - 1.0).collect();
+    let adj = neighbours(sim);
+    (0..p.len())
+        .filter(|&v| h[v] > min_height && ring(&adj, v, 2).iter().all(|&u| u == v || h[u] < h[v]))
+        .map(|v| p[v])
+        .collect()
+}
+
+/// Rotation of the long axis of a grown branch's cross-sections from its base to its tip: the branch above the
+/// sphere (`y > 1.1`, the junction excluded) and below the active zone at the tip (`r_zone`) is cut into
+/// `slices` slabs across y; each slab's long axis is the principal axis of its vertices' (x, z) covariance.
+/// Slabs that are nearly round (axis ratio < 1.1, where the axis means nothing) are skipped; the angles are
+/// unwrapped with period π. Returns the largest cumulative rotation in degrees and the number of slabs used.
+pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f64, usize) {
+    let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
+    let (lo, hi) = (1.1, top - r_zone);
+    let half = 0.5 * (hi - lo) / slices as f64;
+    let mut angles = Vec::new();
+    for k in 1..slices {
+        let y = lo + (2 * k + 1) as f64 * half;
+        let s: Vec<[f64; 3]> = p.iter().copied().filter(|q| (q[1] - y).abs() < half).collect();
+        let m = s.len() as f64;
+        let (mx, mz) = (s.iter().map(|q| q[0]).sum::<f64>() / m, s.iter().map(|q| q[2]).sum::<f64>() / m);
+        let (mut cxx, mut cxz, mut czz) = (0.0, 0.0, 0.0);
+        for q in &s {
+            let (dx, dz) = (q[0] - mx, q[2] - mz);
+            cxx += dx * dx;
+            cxz += dx * dz;
+            czz += dz * dz;
+        }
+        let disc = (0.25 * (cxx - czz) * (cxx - czz) + cxz * cxz).sqrt();
+        let ratio = ((0.5 * (cxx + czz) + disc) / (0.5 * (cxx + czz) - disc).max(1e-30)).sqrt();
+        let angle = 0.5 * (2.0 * cxz).atan2(cxx - czz);
+        println!(
+            "  slab y = {y:.2}: {} vertices, long axis {:.0}°, axis ratio {ratio:.2}",
+            s.len(),
+            angle.to_degrees()
+        );
+        if ratio >= 1.1 {
+            angles.push(angle);
+        }
+    }
+    let mut total: f64 = 0.0;
+    let mut max_turn: f64 = 0.0;
+    for w in angles.windows(2) {
+        let mut d = w[1] - w[0];
+        while d > std::f64::consts::FRAC_PI_2 {
+            d -= std::f64::consts::PI;
+        }
+        while d < -std::f64::consts::FRAC_PI_2 {
+            d += std::f64::consts::PI;
+        }
+        total += d;
+        max_turn = max_turn.max(total.abs());
+    }
+    (max_turn.to_degrees(), angles.len())
+}
+
+/// Number of local maxima of a periodic sampled signal `(angle, value)` (sorted by angle inside), after a circular
+/// moving average over `smooth` samples on each side; maxima must rise `prominence` above the lowest value on both
+/// sides before the next higher point (counted with hysteresis: a maximum counts once the signal has fallen by
+/// `prominence` after it).
+pub fn periodic_maxima(mut samples: Vec<(f64, f64)>, smooth: usize, prominence: f64) -> usize {
+    samples.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = samples.len();
+    if n < 3 {
+        return 0;
+    }
+    let s: Vec<f64> = (0..n)
+        .map(|i| {
+            let k = 2 * smooth + 1;
+            (0..k).map(|j| samples[(i + n + j - smooth) % n].1).sum::<f64>() / k as f64
+        })
+        .collect();
+    // Start at the global minimum, walk once around with hysteresis.
+    let start = (0..n).min_by(|&a, &b| s[a].total_cmp(&s[b])).unwrap_or(0);
+    let (mut count, mut rising, mut extreme) = (0, true, s[start]);
+    for k in 1..=n {
+        let v = s[(start + k) % n];
+        if rising {
+            if v > extreme {
+                extreme = v;
+            } else if v < extreme - prominence {
+                count += 1;
+                rising = false;
+                extreme = v;
+            }
+        } else if v < extreme {
+            extreme = v;
+        } else if v > extreme + prominence {
+            rising = true;
+            extreme = v;
+        }
+    }
+    count
+}
