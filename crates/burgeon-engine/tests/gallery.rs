@@ -190,6 +190,174 @@ fn a4_split_spot_grows_three_tips() {
 }
 
 // ---------------------------------------------------------------------------------------------------------------
+// (b) hot curves on a triangle
+
+/// Least-squares fit of `a + b cos φ + c sin φ` to `(φ, value)` pairs: the rms residual (what is not a constant
+/// or a tilt).
+fn rms_beyond_tilt(s: &[(f64, f64)]) -> f64 {
+    // Normal equations of the 3-parameter fit, solved by Cramer's rule.
+    let mut a = [[0.0; 3]; 3];
+    let mut b = [0.0; 3];
+    for &(phi, v) in s {
+        let f = [1.0, phi.cos(), phi.sin()];
+        for i in 0..3 {
+            for j in 0..3 {
+                a[i][j] += f[i] * f[j];
+            }
+            b[i] += f[i] * v;
+        }
+    }
+    let det = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(a);
+    let coef: Vec<f64> = (0..3)
+        .map(|k| {
+            let mut m = a;
+            for i in 0..3 {
+                m[i][k] = b[i];
+            }
+            det(m) / d
+        })
+        .collect();
+    let r2: f64 =
+        s.iter().map(|&(phi, v)| (v - coef[0] - coef[1] * phi.cos() - coef[2] * phi.sin()).powi(2)).sum::<f64>();
+    (r2 / s.len() as f64).sqrt()
+}
+
+/// Waviness of a cap grown around the material point `centre` of a flat start (material radius `lo..hi`): the
+/// ring is cut into `bins` annuli by material radius; in each, the current height `y` and distance `ρ` from the
+/// annulus' own centroid axis are functions of the material angle φ, constant (up to a tilt: the first harmonic)
+/// on an axisymmetric cap; the rms of what is left, averaged over the annuli, over the cap's current size.
+fn cap_waviness(sim: &Simulation, centre: [f64; 3], lo: f64, hi: f64, bins: usize) -> (f64, f64) {
+    let (p, m) = (positions(sim), material(sim));
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); bins];
+    for v in 0..p.len() {
+        let d = dist(m[v], centre);
+        if d >= lo && d < hi {
+            members[(((d - lo) / (hi - lo) * bins as f64) as usize).min(bins - 1)].push(v);
+        }
+    }
+    let all: Vec<[f64; 3]> = members.iter().flatten().map(|&v| p[v]).collect();
+    let (ex, ez) = extents(&all);
+    let size = ex.max(ez);
+    let mut w = 0.0;
+    for vs in &members {
+        let k = vs.len() as f64;
+        let (cx, cz) = (vs.iter().map(|&v| p[v][0]).sum::<f64>() / k, vs.iter().map(|&v| p[v][2]).sum::<f64>() / k);
+        let phi = |v: usize| (m[v][2] - centre[2]).atan2(m[v][0] - centre[0]);
+        let ys: Vec<(f64, f64)> = vs.iter().map(|&v| (phi(v), p[v][1])).collect();
+        let rs: Vec<(f64, f64)> = vs.iter().map(|&v| (phi(v), (p[v][0] - cx).hypot(p[v][2] - cz))).collect();
+        w += (rms_beyond_tilt(&ys).powi(2) + rms_beyond_tilt(&rs).powi(2)).sqrt() / bins as f64;
+    }
+    (w / size, size)
+}
+
+#[test]
+fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
+    // At full resolution: the hot curve's radius of influence (0.08) is under the reduced mesh's edge length (0.1).
+    let mut results = Vec::new();
+    for name in ["b1-mushroom", "b2-mushroom-normalized"] {
+        let (scene, file) = full(name);
+        let sim = grow(&scene, &file);
+        let p = positions(&sim);
+        let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
+        // The cap: the matter within 0.08 (the curve's radius) of the circle of material radius 0.12.
+        let (w, size) = cap_waviness(&sim, [0.0, 0.0, 0.0], 0.04, 0.2, 4);
+        println!("{name}: stem top {top:.3}, cap size {size:.3}, waviness {w:.4}");
+        assert!(top > 0.5, "{name}: no stem grew ({top})");
+        results.push((w, size));
+    }
+    // Measured: waviness 0.066 (cap size 0.76) without, 0.050 (0.90) with the normalisation: the normalised
+    // brim flares out wider and smoother.
+    assert!(results[1].0 < 0.85 * results[0].0, "normalised cap not smoother: {results:?}");
+    assert!(results[1].1 > results[0].1, "normalised cap not wider: {results:?}");
+}
+
+#[test]
+fn b3_leaf_blade_widens_flat_across_the_apex() {
+    // At full resolution, like the mushrooms; the same scene without its hot curve (the bare stem) is the control.
+    let mut shapes = Vec::new();
+    for leaf in [true, false] {
+        let (mut scene, file) = full("b3-leaf");
+        if !leaf {
+            scene.curve.clear();
+        }
+        let sim = grow(&scene, &file);
+        let (p, m) = (positions(&sim), material(&sim));
+        // The tip: the matter that started within 0.15 of the apex (the half-circle and its neighbourhood).
+        let tip: Vec<[f64; 3]> = (0..p.len()).filter(|&v| norm(m[v]) < 0.15).map(|v| p[v]).collect();
+        let k = tip.len() as f64;
+        let c = [0, 1, 2].map(|i| tip.iter().map(|q| q[i]).sum::<f64>() / k);
+        let mut a = [[0.0; 3]; 3];
+        for q in &tip {
+            for i in 0..3 {
+                for j in 0..3 {
+                    a[i][j] += (q[i] - c[i]) * (q[j] - c[j]) / k;
+                }
+            }
+        }
+        // rms extents along the principal axes, thinnest first.
+        let e = jacobi_eigenvalues(a).map(f64::sqrt);
+        let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
+        println!(
+            "b3 (leaf {leaf}): stem top {top:.3}; tip: {} vertices, rms extents {:.4} / {:.4} / {:.4}",
+            tip.len(),
+            e[2],
+            e[1],
+            e[0]
+        );
+        assert!(top > 0.5, "no stem grew ({top})");
+        shapes.push((e[2], e[1] / e[2], e[0] / e[2]));
+    }
+    // The leaf's tip widens along one direction (its two largest extents part: a blade), and is thinner for its
+    // width than the bare tip, which stays round. Measured: extents 0.260 / 0.180 / 0.096 with the leaf curve,
+    // 0.168 / 0.166 / 0.080 without (widest 1.55×; second/widest 0.69 against 0.99; thinnest/widest 0.37
+    // against 0.47).
+    let ((wide, second, thin), (wide0, second0, thin0)) = (shapes[0], shapes[1]);
+    assert!(wide > 1.3 * wide0, "the blade did not widen: rms width {wide} against the bare tip's {wide0}");
+    assert!(second < 0.8 && second0 > 0.9, "no blade across the apex: second/widest {second} (bare tip {second0})");
+    assert!(thin < 0.85 * thin0, "the blade is not flatter than the bare tip: {thin} against {thin0}");
+}
+
+/// Eigenvalues of a symmetric 3×3 matrix, ascending (cyclic Jacobi).
+fn jacobi_eigenvalues(mut a: [[f64; 3]; 3]) -> [f64; 3] {
+    for _ in 0..50 {
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q].abs() < 1e-300 {
+                continue;
+            }
+            let theta = 0.5 * (2.0 * a[p][q]).atan2(a[q][q] - a[p][p]);
+            let (c, s) = (theta.cos(), theta.sin());
+            let mut r = [[0.0; 3]; 3];
+            for i in 0..3 {
+                r[i][i] = 1.0;
+            }
+            r[p][p] = c;
+            r[q][q] = c;
+            r[p][q] = s;
+            r[q][p] = -s;
+            // a ← rᵀ a r
+            let mut t = [[0.0; 3]; 3];
+            for i in 0..3 {
+                for j in 0..3 {
+                    t[i][j] = (0..3).map(|k| a[i][k] * r[k][j]).sum();
+                }
+            }
+            for i in 0..3 {
+                for j in 0..3 {
+                    a[i][j] = (0..3).map(|k| r[k][i] * t[k][j]).sum();
+                }
+            }
+        }
+    }
+    let mut e = [a[0][0], a[1][1], a[2][2]];
+    e.sort_by(f64::total_cmp);
+    e
+}
+
+// ---------------------------------------------------------------------------------------------------------------
 // (c) hot surfaces
 
 #[test]
@@ -231,7 +399,7 @@ fn c2_c3_leaf_rims_wave_and_more_with_the_high_frequency_tuning() {
         assert!(amp > 0.1, "{name}: rim barely leaves the plane ({amp})");
         waves.push(n);
     }
-    // Measured: LLL waves (low), HHH (high).
+    // Measured (15 rings): 3 waves (low; rim height range 0.78 of the radius), 6 (high; 0.61).
     assert!(waves[0] >= 2, "the low tuning's rim does not wave: {}", waves[0]);
     assert!(waves[1] > waves[0], "high-frequency tuning gave {} waves, low {}", waves[1], waves[0]);
 }
@@ -273,7 +441,7 @@ fn e1_tablecloth_hem_falls_into_radial_folds() {
     let top = radius_around(&sim, |m| m[1] > 0.99);
     let top_r = top.iter().map(|r| r.1).sum::<f64>() / top.len() as f64;
     println!("e1: {folds} folds at the hem, hem radius {lo:.3}..{hi:.3}, top circle radius {top_r:.4}");
-    // Measured: FFF folds.
+    // Measured (48 around, 9 rows): 7 folds, hem radius 0.611..1.252, top circle radius 0.9998.
     assert!(folds >= 6, "only {folds} folds at the hem");
     assert!((top_r - 1.0).abs() < 0.02, "the top circle should keep zero expansion: radius {top_r}");
     assert!(hi > 1.2, "the hem did not flare out: largest radius {hi}");
