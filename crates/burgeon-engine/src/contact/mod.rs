@@ -287,13 +287,13 @@ pub struct ContactOptions {
     #[serde(rename = "self")]
     pub self_contact: bool,
     /// With self-contact, the largest distance any vertex may move in one line search, as a multiple of the mean
-    /// edge length (it bounds the swept broad phase). Default `2`.
+    /// edge length (it bounds the swept broad phase, whose candidate count grows with the sweep). Default `0.5`.
     pub max_step_edges: f64,
 }
 
 impl Default for ContactOptions {
     fn default() -> Self {
-        Self { thickness: 0.005, band: 0.005, stiffness: 1.0, self_contact: false, max_step_edges: 2.0 }
+        Self { thickness: 0.005, band: 0.005, stiffness: 1.0, self_contact: false, max_step_edges: 0.5 }
     }
 }
 
@@ -554,8 +554,9 @@ fn refresh(cache: &mut Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64],
     if !stale {
         return;
     }
-    // The margin trades rebuilds for list length: a quarter of an edge keeps both small.
-    let margin = reach.max(0.25 * mean_edge_length(edges, x));
+    // The margin trades rebuilds for list length: half an edge keeps both small (the neighbours of a vertex on a
+    // smooth patch stay outside the list).
+    let margin = reach.max(0.5 * mean_edge_length(edges, x));
     // Boxes widened by half the radius each overlap when their primitives are within `reach + margin`.
     let (pt, ee) = candidates(faces, edges, x, None, 0.5 * (reach + margin));
     cache.pt = pt;
