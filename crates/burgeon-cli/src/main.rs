@@ -14,6 +14,8 @@ use burgeon_engine::run::{self, Progress};
 use burgeon_engine::scene::SolverName;
 use clap::{Parser, Subcommand, ValueEnum};
 
+mod render;
+
 /// Burgeon grows surfaces: hot spots, hot curves and painted growth expand a reference state, and a mechanical
 /// solver makes the surface follow (Combaz & Neyret, Semi-interactive morphogenesis, 2006).
 #[derive(Parser, Debug)]
@@ -41,7 +43,13 @@ enum Command {
         /// Quick look: about half the resolution and the first quarter of the time span.
         #[arg(long)]
         preview: bool,
+        /// Also draw each frame to frame_NNNN.png (one camera for all) and contact_sheet.png, as the scene's
+        /// [render] table says.
+        #[arg(long)]
+        render: bool,
     },
+    /// Render a mesh file (OBJ or PLY) to a PNG image, optionally coloured by a per-vertex property.
+    Render(render::RenderArgs),
     /// Check a scene file (syntax, keys, values, referenced files) without running it.
     Validate {
         /// Scene file (TOML).
@@ -72,7 +80,10 @@ const EXIT_INPUT: u8 = 2;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scene, output, solver, quiet, preview } => cmd_run(&scene, &output, solver, quiet, preview),
+        Command::Run { scene, output, solver, quiet, preview, render } => {
+            cmd_run(&scene, &output, solver, quiet, preview, render)
+        }
+        Command::Render(args) => render::cmd_render(&args),
         Command::Validate { scene } => cmd_validate(&scene),
         Command::Info { mesh } => cmd_info(&mesh),
     };
@@ -148,12 +159,19 @@ fn cmd_info(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, preview: bool) -> Result<()> {
+fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, preview: bool, draw: bool) -> Result<()> {
     let mut scene = load_scene(path, solver)?;
     if preview {
         scene.preview();
     }
     let mut sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
+    let mut renderer = if draw {
+        let props = sim.vertex_properties();
+        let names: Vec<&str> = props.iter().map(|(n, _)| *n).collect();
+        Some(render::RunRender::new(&scene.render, &names, scene.output.frames)?)
+    } else {
+        None
+    };
     if out.exists() && !out.is_dir() {
         bail!(InputError(format!("output path {} exists and is not a folder", out.display())));
     }
@@ -185,6 +203,13 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    if let Some(r) = &mut renderer {
+        let times = frame_times(scene.time.start, scene.time.end, scene.frame_interval(), summary.frames);
+        let written = r.render_frames(out, &times)?;
+        if !quiet {
+            println!("rendered {} image(s) → {}", written.len(), out.display());
+        }
+    }
     if !quiet {
         println!(
             "done: {} steps, {} frames, {} vertices, energy {:.6e}, {:.2}s (solve {:.2}s) → {}",
@@ -198,4 +223,14 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
         );
     }
     Ok(())
+}
+
+/// The times `run::run` writes frames at: the start, every `interval` after it, and the end (a frame time within
+/// `10⁻⁹ · max(span, 1)` of the end is the end); `count` of them.
+fn frame_times(start: f64, end: f64, interval: f64, count: usize) -> Vec<f64> {
+    let eps = 1e-9 * (end - start).abs().max(1.0);
+    (0..count)
+        .map(|i| if i == 0 { start } else { (start + i as f64 * interval).min(end) })
+        .map(|t| if (end - t).abs() < eps { end } else { t })
+        .collect()
 }

@@ -123,6 +123,9 @@ pub struct Scene {
     /// What to write.
     #[serde(default)]
     pub output: OutputSpec,
+    /// Images drawn by `burgeon run --render`, `[render]` (plain data: the engine draws nothing).
+    #[serde(default)]
+    pub render: RenderSpec,
 }
 
 /// Kind of starting surface.
@@ -469,6 +472,143 @@ impl Default for OutputSpec {
     }
 }
 
+/// Images of the frames drawn by `burgeon run --render`: the `[render]` table. Plain data; the command line
+/// draws them with `burgeon-render`. The camera is the same for every frame: `camera` if given, else framed on
+/// the union of all frames' bounds from `view` (default: azimuth 35°, elevation 30°, a three-quarter view from
+/// above).
+///
+/// ```toml
+/// [render]
+/// width = 800
+/// height = 600
+/// property = "growth_rate"     # colour map of a per-vertex property of the frames (absent: plain shading)
+/// range = [0.0, 0.5]           # colour map range (absent: from the data of all frames)
+/// palette = "viridis"          # or "coolwarm" (diverging)
+/// view = [35.0, 30.0]          # azimuth, elevation in degrees (automatic framing)
+/// camera = { eye = [0.0, 1.0, 5.0], target = [0.0, 0.0, 0.0], up = [0.0, 1.0, 0.0], fov_deg = 30.0 }
+/// columns = 4                  # contact sheet columns
+/// ```
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderSpec {
+    /// Image width in pixels (default 800).
+    pub width: u32,
+    /// Image height in pixels (default 600).
+    pub height: u32,
+    /// Per-vertex property to colour by, one of the frame properties (default none: plain shading).
+    pub property: Option<String>,
+    /// Colour-map range `[min, max]` (default: the data's, over all frames).
+    pub range: Option<[f64; 2]>,
+    /// Palette name: `viridis` (default) or `coolwarm`.
+    pub palette: Option<String>,
+    /// Draw the colour-map legend (default true).
+    pub legend: bool,
+    /// Azimuth and elevation in degrees of the automatically framed view (default none: 35°, 30°).
+    pub view: Option<[f64; 2]>,
+    /// An explicit camera (default none: framed automatically); excludes `view`.
+    pub camera: Option<CameraSpec>,
+    /// Columns of `contact_sheet.png` (default none: about the square root of the frame count).
+    pub columns: Option<u32>,
+}
+
+impl Default for RenderSpec {
+    fn default() -> Self {
+        Self {
+            width: 800,
+            height: 600,
+            property: None,
+            range: None,
+            palette: None,
+            legend: true,
+            view: None,
+            camera: None,
+            columns: None,
+        }
+    }
+}
+
+/// An explicit look-at camera of `[render]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    /// Eye position.
+    pub eye: [f64; 3],
+    /// The point looked at (default the origin).
+    #[serde(default)]
+    pub target: [f64; 3],
+    /// Up direction (default +Y).
+    #[serde(default = "default_up")]
+    pub up: [f64; 3],
+    /// Vertical field of view in degrees (default 30).
+    #[serde(default = "default_fov")]
+    pub fov_deg: f64,
+}
+
+fn default_up() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+fn default_fov() -> f64 {
+    30.0
+}
+
+impl RenderSpec {
+    /// Palette names `[render].palette` accepts.
+    pub const PALETTES: [&'static str; 2] = ["viridis", "coolwarm"];
+
+    /// Checks sizes (1..=8192), range (finite, min < max), palette name, view and camera; errors are
+    /// `(key under render, message)`.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let fail = |k: &str, m: String| Err((k.to_string(), m));
+        for (k, v) in [("width", self.width), ("height", self.height)] {
+            if !(1..=8192).contains(&v) {
+                return fail(k, format!("must be in 1..=8192, got {v}"));
+            }
+        }
+        if let Some([lo, hi]) = self.range
+            && !(lo.is_finite() && hi.is_finite() && lo < hi)
+        {
+            return fail("range", format!("must be [min, max] with min < max, got [{lo}, {hi}]"));
+        }
+        if let Some(p) = &self.palette
+            && !Self::PALETTES.contains(&p.as_str())
+        {
+            return fail("palette", format!("unknown palette `{p}`: one of {}", Self::PALETTES.join(", ")));
+        }
+        if self.range.is_some() && self.property.is_none() {
+            return fail("range", "needs a property to colour by".into());
+        }
+        if let Some(v) = self.view {
+            if !v.iter().all(|a| a.is_finite()) {
+                return fail("view", "azimuth and elevation must be finite".into());
+            }
+            if self.camera.is_some() {
+                return fail("view", "give either view or camera, not both".into());
+            }
+        }
+        if let Some(c) = &self.camera {
+            let finite = |v: &[f64; 3]| v.iter().all(|x| x.is_finite());
+            if !(finite(&c.eye) && finite(&c.target) && finite(&c.up)) {
+                return fail("camera", "eye, target and up must be finite".into());
+            }
+            let d = [c.eye[0] - c.target[0], c.eye[1] - c.target[1], c.eye[2] - c.target[2]];
+            if d.iter().all(|x| *x == 0.0) {
+                return fail("camera.eye", "must differ from target".into());
+            }
+            if c.up.iter().all(|x| *x == 0.0) {
+                return fail("camera.up", "must not be zero".into());
+            }
+            if !(c.fov_deg > 0.0 && c.fov_deg < 180.0) {
+                return fail("camera.fov_deg", format!("must be in (0, 180), got {}", c.fov_deg));
+            }
+        }
+        if self.columns == Some(0) {
+            return fail("columns", "must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
 /// A scene error: what is wrong, at which key, on which line.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 #[error("{}{}: {message}", file.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
@@ -686,6 +826,7 @@ impl Scene {
         if !(t.max_growth_per_substep > 0.0 && t.max_growth_per_substep < 1.0) {
             return Err(fail("time.max_growth_per_substep", "must be in (0, 1)".into()));
         }
+        self.render.check().map_err(|(k, m)| fail(&format!("render.{k}"), m))?;
         Ok(())
     }
 

@@ -1,5 +1,5 @@
 //! A tiny built-in 5×7 bitmap font for labels drawn on images: digits, `A`–`Z` (lower-case letters are drawn
-//! as capitals, except `e` for exponents), and `. - + _ : = / ( ) , %` and space. Other characters are drawn
+//! as capitals, except an `e` after a digit or a point, drawn small as an exponent's), and `. - + _ : = / ( ) , %` and space. Other characters are drawn
 //! as `?`.
 
 use image::{Rgba, RgbaImage};
@@ -83,8 +83,15 @@ pub fn text_height(scale: u32) -> u32 {
 /// (alpha-blended over the image). Whatever falls outside the image is clipped.
 pub fn draw_text(image: &mut RgbaImage, x: i64, y: i64, text: &str, scale: u32, color: [u8; 4]) {
     let scale = i64::from(scale.max(1));
+    let mut previous = ' ';
     for (k, c) in text.chars().enumerate() {
         let gx = x + k as i64 * i64::from(ADVANCE) * scale;
+        // A lower-case `e` after a digit or a point is an exponent; elsewhere letters are capitals.
+        let c = match c {
+            'e' if previous.is_ascii_digit() || previous == '.' => 'e',
+            c => c.to_ascii_uppercase(),
+        };
+        previous = c;
         for (row, bits) in glyph(c).iter().enumerate() {
             for col in 0..GLYPH_WIDTH as i64 {
                 if bits & (1 << (GLYPH_WIDTH as i64 - 1 - col)) == 0 {

@@ -1,4 +1,4 @@
-// Burgeon mesh shader: two-sided half-Lambert shading with a key and a fill light fixed to the camera, a
+// Burgeon mesh shader: two-sided soft shading (wrapped-Lambert key, half-Lambert fill, both fixed to the camera), a
 // hemisphere ambient on the world's +Y, and an optional colour map of a per-vertex scalar.
 
 struct Uniforms {
@@ -69,6 +69,11 @@ fn half_lambert(n: vec3<f32>, l: vec3<f32>) -> f32 {
     return h * h;
 }
 
+// max(0, (n.l + w) / (1 + w)) with wrap w = 1/4: the key's terminator falls a little past the silhouette.
+fn wrap_lambert(n: vec3<f32>, l: vec3<f32>) -> f32 {
+    return max((dot(n, l) + 0.25) / 1.25, 0.0);
+}
+
 @fragment
 fn fs_main(v: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     // Derivatives first, in uniform control flow.
@@ -80,12 +85,13 @@ fn fs_main(v: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f3
         n = -n;
     }
     let nv = normalize((u.view * vec4<f32>(n, 0.0)).xyz);
-    let key_dir = normalize(vec3<f32>(-0.35, 0.55, 0.75));
-    let fill_dir = normalize(vec3<f32>(0.6, -0.1, 0.8));
-    let key = half_lambert(nv, key_dir);
+    // Key from the upper left, fill from the lower right, both in camera space.
+    let key_dir = normalize(vec3<f32>(-0.45, 0.75, 0.5));
+    let fill_dir = normalize(vec3<f32>(0.7, -0.2, 0.6));
+    let key = wrap_lambert(nv, key_dir);
     let fill = half_lambert(nv, fill_dir);
-    let sky = mix(0.55, 1.0, n.y * 0.5 + 0.5);
-    let light = 0.7 * key + 0.22 * fill + 0.18 * sky;
+    let sky = mix(0.5, 1.0, n.y * 0.5 + 0.5);
+    let light = 0.85 * key + 0.22 * fill + 0.12 * sky;
 
     var base: vec3<f32>;
     if (u.params.z > 0.5) {
