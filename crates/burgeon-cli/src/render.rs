@@ -256,13 +256,14 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
         .with_context(|| format!("cannot render {}", args.mesh.display()))?;
     write_png(&args.output, &image)?;
     println!(
-        "{} → {} ({}×{}, {} triangles, {})",
+        "{} → {} ({}×{}, {} triangles, {} via {:?})",
         args.mesh.display(),
         args.output.display(),
         image.width(),
         image.height(),
         mesh.triangle_count(),
-        renderer.adapter_info().name
+        renderer.adapter_info().name,
+        renderer.adapter_info().backend
     );
     Ok(())
 }
