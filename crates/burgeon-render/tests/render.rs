@@ -145,12 +145,12 @@ fn single_triangle_seen_from_behind_is_shaded_with_the_back_tint() {
 /// The palette parameter whose colour has the direction of `rgb` (shading scales colours uniformly on a flat
 /// sheet lit by directional lights).
 fn palette_parameter(palette: Palette, rgb: [u8; 3]) -> f64 {
-    let v = rgb.map(|c| burgeon_render::pipeline::srgb_to_linear(c));
+    let v = rgb.map(burgeon_render::pipeline::srgb_to_linear);
     let norm = |a: [f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
     let (mut best, mut best_t) = (f64::MIN, 0.0);
     for k in 0..=2000 {
         let t = f64::from(k) / 2000.0;
-        let c = palette.sample_u8(t).map(|c| burgeon_render::pipeline::srgb_to_linear(c));
+        let c = palette.sample_u8(t).map(burgeon_render::pipeline::srgb_to_linear);
         let cos = (v[0] * c[0] + v[1] * c[1] + v[2] * c[2]) / (norm(v) * norm(c)).max(1e-12);
         if cos > best {
             best = cos;
