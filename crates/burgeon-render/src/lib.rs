@@ -17,8 +17,8 @@
 //!
 //! Shading (linear light, then sRGB): a key light from the upper left with wrapped Lambert
 //! `max(0, (n·l + ¼) / (1 + ¼))`, a fill light from the lower right with half-Lambert `((n·l)/2 + ½)²`, both fixed
-//! to the camera, and a hemisphere ambient `mix(½, 1, (n_y + 1)/2)` on the world's +Y (the engine's vertical):
-//! `L = 0.85 key + 0.22 fill + 0.12 sky`, never black. Faces are two-sided: back faces are shaded with the flipped
+//! to the camera, and a hemisphere ambient `mix(0.6, 1, (n_y + 1)/2)` on the world's +Y (the engine's vertical):
+//! `L = 0.85 key + 0.22 fill + 0.16 sky`, never black. Faces are two-sided: back faces are shaded with the flipped
 //! normal and a different tint (a warmer clay instead of the front's sage; 85 % of the mapped colour under a
 //! colour map). Without a colour map the key adds a faint specular highlight.
 //!

@@ -90,8 +90,8 @@ fn fs_main(v: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f3
     let fill_dir = normalize(vec3<f32>(0.7, -0.2, 0.6));
     let key = wrap_lambert(nv, key_dir);
     let fill = half_lambert(nv, fill_dir);
-    let sky = mix(0.5, 1.0, n.y * 0.5 + 0.5);
-    let light = 0.85 * key + 0.22 * fill + 0.12 * sky;
+    let sky = mix(0.6, 1.0, n.y * 0.5 + 0.5);
+    let light = 0.85 * key + 0.22 * fill + 0.16 * sky;
 
     var base: vec3<f32>;
     if (u.params.z > 0.5) {
