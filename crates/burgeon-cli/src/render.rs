@@ -256,14 +256,15 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
         .with_context(|| format!("cannot render {}", args.mesh.display()))?;
     write_png(&args.output, &image)?;
     println!(
-        "{} → {} ({}×{}, {} triangles, {} via {:?})",
+        "{} → {} ({}×{}, {} triangles, {} via {:?}, {}× MSAA)",
         args.mesh.display(),
         args.output.display(),
         image.width(),
         image.height(),
         mesh.triangle_count(),
         renderer.adapter_info().name,
-        renderer.adapter_info().backend
+        renderer.adapter_info().backend,
+        renderer.sample_count()
     );
     Ok(())
 }
