@@ -429,6 +429,130 @@ fn c4_flower_corners_lift_into_petals() {
 }
 
 // ---------------------------------------------------------------------------------------------------------------
+// (d) the unmade bed
+
+/// Distance from `p` to an axis-aligned box (negative inside).
+fn box_distance(p: [f64; 3], center: [f64; 3], half: [f64; 3]) -> f64 {
+    let q = [0, 1, 2].map(|i| (p[i] - center[i]).abs() - half[i]);
+    let out = norm(q.map(|c| c.max(0.0)));
+    out + q[0].max(q[1]).max(q[2]).min(0.0)
+}
+
+/// Dominant wave direction of the folds among the vertices `keep`: the principal axis of the covariance of the
+/// horizontal components `(n_x, n_z)` of their unit normals (the height field's slopes: they vary most across the
+/// crests, i.e. along the direction of largest curvature). Returns the axis angle in the XZ plane (radians, from
+/// +x toward +z, modulo π), the ratio of the two eigenvalues (1 = no preferred direction) and the rms slope
+/// component along the axis.
+fn wave_direction(sim: &Simulation, keep: &[bool]) -> (f64, f64, f64) {
+    let mesh = sim.mesh();
+    let normals: Vec<[f64; 2]> = mesh
+        .vertices()
+        .filter(|v| keep[v.index()])
+        .map(|v| {
+            let n = burgeon_mesh::geometry::vertex_normal(mesh, v);
+            [n.x, n.z]
+        })
+        .collect();
+    let k = normals.len() as f64;
+    let (mx, mz) = (normals.iter().map(|n| n[0]).sum::<f64>() / k, normals.iter().map(|n| n[1]).sum::<f64>() / k);
+    let (mut cxx, mut cxz, mut czz) = (0.0, 0.0, 0.0);
+    for n in &normals {
+        let (dx, dz) = (n[0] - mx, n[1] - mz);
+        cxx += dx * dx / k;
+        cxz += dx * dz / k;
+        czz += dz * dz / k;
+    }
+    let disc = (0.25 * (cxx - czz) * (cxx - czz) + cxz * cxz).sqrt();
+    let (l1, l2) = (0.5 * (cxx + czz) + disc, 0.5 * (cxx + czz) - disc);
+    (0.5 * (2.0 * cxz).atan2(cxx - czz), l1 / l2.max(1e-30), l1.sqrt())
+}
+
+/// Angle between two axes (directions modulo π), in degrees, in [0, 90].
+fn axis_angle_deg(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::PI);
+    d.min(std::f64::consts::PI - d).to_degrees()
+}
+
+#[test]
+fn d1_unmade_bed_folds_follow_the_strokes() {
+    // The scene at 48 × 36 (a quarter fewer cells each way than the shipped 64 × 48; half resolution would leave
+    // the folds, about 0.15 long, two edges per wave), and as the control the same scene with each stroke turned
+    // 90° about its middle: the folds must turn with it.
+    let mut found = Vec::new();
+    for turn in [false, true] {
+        let (mut scene, file) = full("d1-unmade-bed");
+        scene.shape.nx = Some(48);
+        scene.shape.nz = Some(36);
+        if turn {
+            for s in &mut scene.paint {
+                let c = s.samples[s.samples.len() / 2];
+                for q in &mut s.samples {
+                    let (dx, dz) = (q[0] - c[0], q[2] - c[2]);
+                    *q = [c[0] - dz, q[1], c[2] + dx];
+                }
+            }
+        }
+        // The strokes' direction (all parallel), from their first to last sample.
+        let st = &scene.paint[0].samples;
+        let stroke = (st[st.len() - 1][2] - st[0][2]).atan2(st[st.len() - 1][0] - st[0][0]);
+        let burgeon_engine::contact::ObstacleShape::Box { center, half_extents: half, .. } = scene.obstacle[0].clone()
+        else {
+            panic!("the bed is a box");
+        };
+        let xi = scene.contact.thickness;
+        let top = center[1] + half[1];
+        let strokes = scene.paint.clone();
+        let sim = grow(&scene, &file);
+        let (p, m) = (positions(&sim), material(&sim));
+
+        // Never inside the bed, and resting on it: the matter over the mattress away from the bands lies within
+        // the barrier's band of its top, and the overhang hangs down the sides.
+        let gap = p.iter().map(|&q| box_distance(q, center, half) - xi).fold(f64::MAX, f64::min);
+        let painted = |v: usize, r: f64| {
+            strokes.iter().any(|s| {
+                s.samples.windows(2).any(|w| {
+                    let (a, b) = (w[0], w[1]);
+                    let ab = [b[0] - a[0], b[2] - a[2]];
+                    let t = (((m[v][0] - a[0]) * ab[0] + (m[v][2] - a[2]) * ab[1]) / (ab[0] * ab[0] + ab[1] * ab[1]))
+                        .clamp(0.0, 1.0);
+                    (m[v][0] - a[0] - t * ab[0]).hypot(m[v][2] - a[2] - t * ab[1]) < r
+                })
+            })
+        };
+        let on_top = |q: [f64; 3]| q[0].abs() < half[0] - 0.1 && q[2].abs() < half[2] - 0.1;
+        let flat: Vec<usize> = (0..p.len()).filter(|&v| on_top(p[v]) && !painted(v, 0.3)).collect();
+        let resting = flat.iter().filter(|&&v| p[v][1] - top < xi + scene.contact.band + 0.01).count() as f64
+            / flat.len() as f64;
+        let corners: Vec<f64> =
+            (0..p.len()).filter(|&v| m[v][0].abs() > 1.15 && m[v][2].abs() > 0.85).map(|v| p[v][1]).collect();
+        let corner_y = corners.iter().sum::<f64>() / corners.len() as f64;
+
+        // The folds: the painted matter (within 0.15 of a stroke, the brush's core) now over the mattress.
+        let keep: Vec<bool> = (0..p.len()).map(|v| painted(v, 0.15) && on_top(p[v]) && p[v][1] > top).collect();
+        let (wave, ratio, slope) = wave_direction(&sim, &keep);
+        let height = (0..p.len()).filter(|&v| keep[v]).map(|v| p[v][1] - top).fold(0.0, f64::max);
+        let off = axis_angle_deg(wave, stroke);
+        println!(
+            "d1 (turned {turn}): min gap to the bed {gap:.2e}; {:.0} % of the flat cover within the band of the top; \
+             corners at y = {corner_y:.3} (top {top}); {} painted vertices on top, folds up to {height:.3}; wave \
+             direction {:.1}°, strokes {:.1}°: {off:.1}° apart; eigenvalue ratio {ratio:.2}, rms slope {slope:.3}",
+            100.0 * resting,
+            keep.iter().filter(|&&k| k).count(),
+            wave.to_degrees(),
+            stroke.to_degrees(),
+        );
+        assert!(gap >= -1e-6, "a vertex is within the contact thickness of the bed: gap {gap}");
+        assert!(resting > 0.8, "the cover does not rest on the bed: {:.0} % on its top", 100.0 * resting);
+        assert!(corner_y < top - 0.2, "the cover does not hang over the sides: corners at {corner_y}");
+        assert!(height > 0.03, "no folds in the painted bands (highest {height})");
+        assert!(ratio > 2.0, "the folds have no clear direction: eigenvalue ratio {ratio}");
+        assert!(off < 30.0, "the folds' wave is {off:.1}° from the strokes");
+        found.push(wave);
+    }
+    assert!(axis_angle_deg(found[0], found[1]) > 60.0, "turning the strokes did not turn the folds: {found:?}");
+}
+
+// ---------------------------------------------------------------------------------------------------------------
 // (e) the table cloth, (f) the cabbage leaf, (g) procedural growth
 
 #[test]
