@@ -521,8 +521,8 @@ fn d1_unmade_bed_folds_follow_the_strokes() {
         };
         let on_top = |q: [f64; 3]| q[0].abs() < half[0] - 0.1 && q[2].abs() < half[2] - 0.1;
         let flat: Vec<usize> = (0..p.len()).filter(|&v| on_top(p[v]) && !painted(v, 0.3)).collect();
-        let resting = flat.iter().filter(|&&v| p[v][1] - top < xi + scene.contact.band + 0.01).count() as f64
-            / flat.len() as f64;
+        let resting =
+            flat.iter().filter(|&&v| p[v][1] - top < xi + scene.contact.band + 0.01).count() as f64 / flat.len() as f64;
         let corners: Vec<f64> =
             (0..p.len()).filter(|&v| m[v][0].abs() > 1.15 && m[v][2].abs() > 0.85).map(|v| p[v][1]).collect();
         let corner_y = corners.iter().sum::<f64>() / corners.len() as f64;
@@ -541,6 +541,11 @@ fn d1_unmade_bed_folds_follow_the_strokes() {
             wave.to_degrees(),
             stroke.to_degrees(),
         );
+        // Extra length along the strokes buckles the bands with crests across them: the wave (the direction of
+        // largest curvature) is along the strokes, the crests (least curvature) across. Measured (48 × 36): gap to
+        // the thickness 2.9e-3, 100 % of the flat cover resting, corners at −0.53 (top −0.05), folds up to 0.099;
+        // wave 53.5° against strokes at 60.0° (6.5° apart), eigenvalue ratio 9.5; turned: −25.2° against 150.0°
+        // (4.8° apart), ratio 8.2.
         assert!(gap >= -1e-6, "a vertex is within the contact thickness of the bed: gap {gap}");
         assert!(resting > 0.8, "the cover does not rest on the bed: {:.0} % on its top", 100.0 * resting);
         assert!(corner_y < top - 0.2, "the cover does not hang over the sides: corners at {corner_y}");
