@@ -20,7 +20,11 @@ fn crumpling(rings: u32) -> Simulation {
     let config = SimConfig {
         material: Material { thickness: 0.01, ..Material::default() },
         sources: vec![
-            GrowthSource { region: Region::Everywhere, tensor: Tensor::isotropic(3.0), activation: Activation::default() },
+            GrowthSource {
+                region: Region::Everywhere,
+                tensor: Tensor::isotropic(3.0),
+                activation: Activation::default(),
+            },
             GrowthSource {
                 region: Region::Sphere { center: [0.0, 0.0, 0.0], radius: 0.5, falloff: 0.4 },
                 tensor: Tensor::isotropic(1.0 / 3.0),

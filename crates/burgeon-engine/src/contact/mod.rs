@@ -461,11 +461,11 @@ pub fn energy(
     faces: &[[u32; 3]],
     edges: &[[u32; 2]],
     x: &[f64],
-    mut grad: Option<&mut [f64]>,
+    grad: Option<&mut [f64]>,
     cache: &mut Cache,
 ) -> f64 {
     let started = std::time::Instant::now();
-    let e = energy_inner(model, faces, edges, x, grad.as_deref_mut(), cache);
+    let e = energy_inner(model, faces, edges, x, grad, cache);
     cache.seconds += started.elapsed().as_secs_f64();
     e
 }
