@@ -500,46 +500,56 @@ fn energy_inner(
     }
     if model.self_contact {
         refresh(cache, faces, edges, x, reach);
-        for &[v, f] in &cache.pt {
-            let face = faces[f as usize];
-            let (p, a, b, c) = (pos(x, v), pos(x, face[0]), pos(x, face[1]), pos(x, face[2]));
-            let w = geometry::point_triangle_weights(p, a, b, c);
-            let delta = p - (w[0] * a + w[1] * b + w[2] * c);
-            let d = delta.length();
+        let pairs = cache.pt.iter().map(|&[v, f]| pt_pair(x, faces, v, f));
+        for pair in pairs.chain(cache.ee.iter().map(|&[ea, eb]| ee_pair(x, edges, ea, eb))) {
+            let d = pair.delta.length();
             if d >= reach {
                 continue;
             }
             let Some((bv, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
             e += kappa * bv;
             if let Some(g) = grad.as_deref_mut() {
-                let f = kappa * db * delta / d;
-                add(g, v, f);
-                for i in 0..3 {
-                    add(g, face[i], -w[i] * f);
+                let f = kappa * db * pair.delta / d;
+                for (v, c) in pair.ids.iter().zip(pair.coef) {
+                    add(g, *v, c * f);
                 }
-            }
-        }
-        for &[ea, eb] in &cache.ee {
-            let (a, b) = (edges[ea as usize], edges[eb as usize]);
-            let (p0, p1, q0, q1) = (pos(x, a[0]), pos(x, a[1]), pos(x, b[0]), pos(x, b[1]));
-            let (s, t) = geometry::segment_segment_params(p0, p1, q0, q1);
-            let delta = (p0 + s * (p1 - p0)) - (q0 + t * (q1 - q0));
-            let d = delta.length();
-            if d >= reach {
-                continue;
-            }
-            let Some((bv, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
-            e += kappa * bv;
-            if let Some(g) = grad.as_deref_mut() {
-                let f = kappa * db * delta / d;
-                add(g, a[0], (1.0 - s) * f);
-                add(g, a[1], s * f);
-                add(g, b[0], -(1.0 - t) * f);
-                add(g, b[1], -t * f);
             }
         }
     }
     e
+}
+
+/// A self-contact pair's closest points at a pose: `delta`, the vector from the second primitive's closest point
+/// to the first's, and the coefficients `coef[i]` of the four vertices `ids[i]`, so that `∇d = coef[i] · n` at
+/// vertex `ids[i]` with `n = delta / |delta|` (module docs).
+struct PairGeometry {
+    ids: [u32; 4],
+    coef: [f64; 4],
+    delta: DVec3,
+}
+
+/// Vertex `v` against face `f`: `coef = (1, −w_a, −w_b, −w_c)` with `w` the closest point's barycentric weights.
+fn pt_pair(x: &[f64], faces: &[[u32; 3]], v: u32, f: u32) -> PairGeometry {
+    let face = faces[f as usize];
+    let (p, a, b, c) = (pos(x, v), pos(x, face[0]), pos(x, face[1]), pos(x, face[2]));
+    let w = geometry::point_triangle_weights(p, a, b, c);
+    PairGeometry {
+        ids: [v, face[0], face[1], face[2]],
+        coef: [1.0, -w[0], -w[1], -w[2]],
+        delta: p - (w[0] * a + w[1] * b + w[2] * c),
+    }
+}
+
+/// Edge `ea` against edge `eb`: `coef = (1 − s, s, −(1 − t), −t)` with `s, t` the closest points' parameters.
+fn ee_pair(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32) -> PairGeometry {
+    let (a, b) = (edges[ea as usize], edges[eb as usize]);
+    let (p0, p1, q0, q1) = (pos(x, a[0]), pos(x, a[1]), pos(x, b[0]), pos(x, b[1]));
+    let (s, t) = geometry::segment_segment_params(p0, p1, q0, q1);
+    PairGeometry {
+        ids: [a[0], a[1], b[0], b[1]],
+        coef: [1.0 - s, s, -(1.0 - t), -t],
+        delta: (p0 + s * (p1 - p0)) - (q0 + t * (q1 - q0)),
+    }
 }
 
 /// Rebuilds the Verlet list when a vertex moved more than half the margin from the reference pose.
@@ -599,30 +609,13 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
     }
     if model.self_contact {
         let (pt, ee) = candidates(faces, edges, x, None, 0.5 * reach);
-        for [v, f] in pt {
-            let face = faces[f as usize];
-            let (p, a, b, c) = (pos(x, v), pos(x, face[0]), pos(x, face[1]), pos(x, face[2]));
-            let w = geometry::point_triangle_weights(p, a, b, c);
-            let delta = p - (w[0] * a + w[1] * b + w[2] * c);
-            let d = delta.length();
+        let pairs = pt.iter().map(|&[v, f]| pt_pair(x, faces, v, f));
+        for pair in pairs.chain(ee.iter().map(|&[ea, eb]| ee_pair(x, edges, ea, eb))) {
+            let d = pair.delta.length();
             if let Some((_, _, h)) = barrier(d - xi, band).filter(|_| d < reach) {
-                let nn = delta / d;
-                put(v, 1.0, kappa * h, nn);
-                for i in 0..3 {
-                    put(face[i], w[i], kappa * h, nn);
-                }
-            }
-        }
-        for [ea, eb] in ee {
-            let (a, b) = (edges[ea as usize], edges[eb as usize]);
-            let (p0, p1, q0, q1) = (pos(x, a[0]), pos(x, a[1]), pos(x, b[0]), pos(x, b[1]));
-            let (s, t) = geometry::segment_segment_params(p0, p1, q0, q1);
-            let delta = (p0 + s * (p1 - p0)) - (q0 + t * (q1 - q0));
-            let d = delta.length();
-            if let Some((_, _, h)) = barrier(d - xi, band).filter(|_| d < reach) {
-                let nn = delta / d;
-                for (v, c) in [(a[0], 1.0 - s), (a[1], s), (b[0], 1.0 - t), (b[1], t)] {
-                    put(v, c, kappa * h, nn);
+                let nn = pair.delta / d;
+                for (v, c) in pair.ids.iter().zip(pair.coef) {
+                    put(*v, c, kappa * h, nn);
                 }
             }
         }
