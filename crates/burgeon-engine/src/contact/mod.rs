@@ -481,20 +481,12 @@ fn energy_inner(
     let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
     let reach = xi + band;
     let mut e = 0.0;
-    let n = x.len() / 3;
-    for o in model.obstacles.iter() {
-        for v in 0..n as u32 {
-            let p = pos(x, v);
-            if o.distance_lower_bound(p) >= reach {
-                continue;
-            }
-            let (d, normal) = o.signed_distance(p);
-            let Some((b, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
-            if b != 0.0 || db != 0.0 {
-                e += kappa * b;
-                if let Some(g) = grad.as_deref_mut() {
-                    add(g, v, kappa * db * normal);
-                }
+    for (v, d, normal) in obstacle_pairs(model, x, reach) {
+        let Some((b, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
+        if b != 0.0 || db != 0.0 {
+            e += kappa * b;
+            if let Some(g) = grad.as_deref_mut() {
+                add(g, v, kappa * db * normal);
             }
         }
     }
@@ -517,6 +509,25 @@ fn energy_inner(
         }
     }
     e
+}
+
+/// The vertex–obstacle pairs that may be within `reach` at pose `x` (a bounding-box test skips the far ones), as
+/// `(vertex, signed distance, outward unit gradient)`, obstacle by obstacle, vertices in order.
+fn obstacle_pairs<'a>(
+    model: &'a ContactModel,
+    x: &'a [f64],
+    reach: f64,
+) -> impl Iterator<Item = (u32, f64, DVec3)> + 'a {
+    let n = x.len() / 3;
+    model.obstacles.iter().flat_map(move |o| {
+        (0..n as u32).filter_map(move |v| {
+            let p = pos(x, v);
+            (o.distance_lower_bound(p) < reach).then(|| {
+                let (d, normal) = o.signed_distance(p);
+                (v, d, normal)
+            })
+        })
+    })
 }
 
 /// A self-contact pair's closest points at a pose: `delta`, the vector from the second primitive's closest point
@@ -595,16 +606,9 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
         b[4] += k * nn.y * nn.z;
         b[5] += k * nn.z * nn.z;
     };
-    for o in model.obstacles.iter() {
-        for v in 0..n as u32 {
-            let p = pos(x, v);
-            if o.distance_lower_bound(p) >= reach {
-                continue;
-            }
-            let (d, normal) = o.signed_distance(p);
-            if let Some((_, _, h)) = barrier(d - xi, band) {
-                put(v, 1.0, kappa * h, normal);
-            }
+    for (v, d, normal) in obstacle_pairs(model, x, reach) {
+        if let Some((_, _, h)) = barrier(d - xi, band) {
+            put(v, 1.0, kappa * h, normal);
         }
     }
     if model.self_contact {
