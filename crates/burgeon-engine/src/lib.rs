@@ -18,7 +18,8 @@
 //! * [`remesh`]: split / collapse / flip keeping edges within `[l_min, l_max]`;
 //! * [`tools`]: surface anchors, hot spots (§4.1) and hot curves (§4.2);
 //! * [`sim`]: the clock and the growth → plasticity → remesh → solve loop;
-//! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary.
+//! * [`scene`]: the TOML scene format; [`run`]: batch runs that write frames, final meshes and a summary;
+//! * [`session`]: modelling sessions (the studio's GUI-free command layer): edits, undo/redo, timeline, saving.
 
 pub mod attachments;
 pub mod contact;
@@ -31,6 +32,7 @@ pub mod paint;
 pub mod remesh;
 pub mod run;
 pub mod scene;
+pub mod session;
 pub mod sim;
 pub mod texture;
 pub mod tools;

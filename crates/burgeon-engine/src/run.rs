@@ -12,8 +12,9 @@ use serde::Serialize;
 
 use crate::energy::EnergyParts;
 use crate::remesh::RemeshOptions;
-use crate::scene::{Scene, ShapeKind, resolve};
+use crate::scene::{EventAction, Scene, ShapeKind, resolve};
 use crate::sim::{EngineError, SimConfig, Simulation};
+use crate::tools::{CurveId, SpotId};
 
 /// Errors of a batch run.
 #[derive(Debug, thiserror::Error)]
@@ -159,7 +160,93 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
     for (i, it) in scene.interpolate.iter().enumerate() {
         sim.interpolate_region(it.region.as_ref()).map_err(|e| RunError::Input(format!("interpolate[{i}]: {e}")))?;
     }
+    // Events at the start time itself (a scene written by hand; the studio writes those edits into the lists).
+    let eps = Schedule::new(scene).eps;
+    for (i, ev) in scene.event.iter().enumerate().filter(|(_, e)| e.at <= scene.time.start + eps) {
+        apply_event(&mut sim, &ev.action).map_err(|e| RunError::Input(format!("event[{i}]: {e}")))?;
+    }
     Ok(sim)
+}
+
+/// Applies one edit of a scene's `[[event]]` list to a simulation at its current time; the studio's session and
+/// batch runs both go through here, so an edit gives the same bits in either.
+pub fn apply_event(sim: &mut Simulation, action: &EventAction) -> Result<(), EngineError> {
+    match action {
+        EventAction::AddSpot { spot } => sim.add_spot(spot).map(|_| ()),
+        EventAction::MoveSpot { id, position } => sim.move_spot(SpotId(*id), *position),
+        EventAction::EditSpot { id, spot } => {
+            spot.check().map_err(|(k, m)| EngineError::Tool { what: format!("spot {id}: {k}"), message: m })?;
+            let s = sim.spot_mut(SpotId(*id))?;
+            s.tensor = spot.tensor();
+            s.radius = spot.radius;
+            s.kernel = spot.kernel;
+            s.activation = spot.activation.clone();
+            s.twist_rate = spot.twist_deg.to_radians();
+            s.split = spot.split.clone();
+            s.leaf = spot.leaf.clone();
+            Ok(())
+        }
+        EventAction::RemoveSpot { id } => sim.remove_spot(SpotId(*id)).map(|_| ()),
+        EventAction::AddCurve { curve } => sim.add_curve(curve).map(|_| ()),
+        EventAction::EditCurve { id, curve } => sim.replace_curve(CurveId(*id), curve),
+        EventAction::RemoveCurve { id } => sim.remove_curve(CurveId(*id)).map(|_| ()),
+        EventAction::Paint { stroke } => sim.apply_stroke(stroke).map(|_| ()),
+        EventAction::Interpolate { region } => sim.interpolate_region(region.as_ref()).map(|_| ()),
+    }
+}
+
+/// The step schedule of a batch run: steps of `time.dt` that land exactly on every frame time
+/// (`time.frame_interval`) and on `time.end`. The studio's session steps by the same schedule, so its states are
+/// the states of a batch run at the same times.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Schedule {
+    /// Step `Δt`.
+    pub dt: f64,
+    /// Time between frames.
+    pub interval: f64,
+    /// End time.
+    pub end: f64,
+    /// Tolerance on time comparisons, `1e-9 · max(1, end − start)`.
+    pub eps: f64,
+    /// Time of the next frame.
+    pub next_frame: f64,
+}
+
+impl Schedule {
+    /// The schedule of a scene from its start.
+    pub fn new(scene: &Scene) -> Self {
+        let (t0, end) = (scene.time.start, scene.time.end);
+        let interval = scene.frame_interval();
+        Self { dt: scene.dt(), interval, end, eps: 1e-9 * (end - t0).abs().max(1.0), next_frame: t0 + interval }
+    }
+
+    /// Whether time `t` has reached the end.
+    pub fn finished(&self, t: f64) -> bool {
+        t >= self.end - self.eps
+    }
+
+    /// The next step's target from time `t`: `t + Δt`, cut at the next frame time and at the end (snapped to the
+    /// end when within the tolerance).
+    pub fn target(&self, t: f64) -> f64 {
+        let target = (t + self.dt).min(self.end).min(self.next_frame);
+        if (self.end - target).abs() < self.eps { self.end } else { target }
+    }
+
+    /// The next step's target from `t` ignoring the end (the studio grows past a scene's end on request; a step
+    /// that lands on a frame time or on `t + Δt` is one a batch run ending later makes too).
+    pub fn target_unbounded(&self, t: f64) -> f64 {
+        (t + self.dt).min(self.next_frame)
+    }
+
+    /// After a step that reached `t`: whether a frame is due; advances the frame time when it is.
+    pub fn frame_due(&mut self, t: f64) -> bool {
+        if t >= self.next_frame - self.eps || self.finished(t) {
+            self.next_frame += self.interval;
+            true
+        } else {
+            false
+        }
+    }
 }
 
 /// Progress of a run, reported after every step.
@@ -347,9 +434,9 @@ pub fn run(
     let wall = Instant::now();
     let mut output_s = 0.0;
     let (t0, t_end) = (scene.time.start, scene.time.end);
-    let dt = scene.dt();
-    let interval = scene.frame_interval();
-    let eps = 1e-9 * (t_end - t0).abs().max(1.0);
+    let mut schedule = Schedule::new(scene);
+    let (t_now, eps) = (sim.time(), schedule.eps);
+    let mut events = scene.event.iter().enumerate().filter(|(_, e)| e.at > t_now + eps).peekable();
     let mut frames = 0usize;
     let write = |sim: &mut Simulation, frames: &mut usize, output_s: &mut f64| -> Result<(), RunError> {
         if scene.output.frames {
@@ -361,15 +448,15 @@ pub fn run(
         Ok(())
     };
     write(sim, &mut frames, &mut output_s)?;
-    let mut next_frame = t0 + interval;
-    while sim.time() < t_end - eps {
+    while !schedule.finished(sim.time()) {
         // Land exactly on frame times and the end time.
-        let target = (sim.time() + dt).min(t_end).min(next_frame);
-        let target = if (t_end - target).abs() < eps { t_end } else { target };
-        sim.step_to(target)?;
-        if sim.time() >= next_frame - eps || sim.time() >= t_end - eps {
+        sim.step_to(schedule.target(sim.time()))?;
+        let reached = sim.time() + eps;
+        while let Some((i, ev)) = events.next_if(|(_, e)| e.at <= reached) {
+            apply_event(sim, &ev.action).map_err(|e| RunError::Input(format!("event[{i}] at t = {}: {e}", ev.at)))?;
+        }
+        if schedule.frame_due(sim.time()) {
             write(sim, &mut frames, &mut output_s)?;
-            next_frame += interval;
         }
         let energy = sim.energy().total();
         on_progress(&Progress {

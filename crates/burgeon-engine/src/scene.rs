@@ -118,6 +118,10 @@ pub struct Scene {
     /// Laplace interpolations of the painted values (§4.3), `[[interpolate]]` tables; applied last, in order.
     #[serde(default)]
     pub interpolate: Vec<InterpolateSpec>,
+    /// Edits made while the surface grows (the studio's, §4's "grow while you paint"), `[[event]]` tables: each
+    /// is applied by a batch run after the first step that reaches its time, in file order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub event: Vec<EventSpec>,
     /// Gravity, `[gravity]`: absent, off.
     #[serde(default)]
     pub gravity: Option<GravitySpec>,
@@ -333,6 +337,106 @@ pub struct TextureSpec {
     /// Only the vertices in this region (material coordinates; default everywhere).
     #[serde(default)]
     pub region: Option<Region>,
+}
+
+/// An edit made at a time after the start (`[[event]]`): what the studio records when the user edits a tool
+/// while the surface grows, so that a batch run replays it at the same moment.
+///
+/// ```toml
+/// [[event]]
+/// at = 0.5                     # applied after the first step that reaches t = 0.5
+/// action = { kind = "add_spot", spot = { position = [0.0, 1.0, 0.0], radius = 0.3, rate = 1.2 } }
+/// ```
+///
+/// Tools are named by their handle `id`: tools are numbered from 0 in the order they are created — the
+/// `[[spot]]` tables, then the `[[curve]]` tables, then split children, leaf curves and the tools added by events,
+/// as they appear while growing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventSpec {
+    /// Simulation time of the edit (after `time.start`, not after `time.end`; non-decreasing in file order).
+    pub at: f64,
+    /// The edit.
+    pub action: EventAction,
+}
+
+/// What an [`EventSpec`] does (`kind = …`), applied by [`crate::run::apply_event`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EventAction {
+    /// Places a hot spot at the surface point closest to `spot.position` on the shape of that moment.
+    AddSpot {
+        /// The spot.
+        spot: SpotSpec,
+    },
+    /// Moves a hot spot's anchor to the surface point closest to `position` (parameters, frame and age kept).
+    MoveSpot {
+        /// Handle.
+        id: u32,
+        /// New position.
+        position: [f64; 3],
+    },
+    /// Replaces a hot spot's parameters (tensor, radius, kernel, activation, twist, rules); its anchor and frame
+    /// stay (`spot.position` and `spot.frame_axis` are ignored).
+    EditSpot {
+        /// Handle.
+        id: u32,
+        /// New parameters.
+        spot: SpotSpec,
+    },
+    /// Removes a hot spot.
+    RemoveSpot {
+        /// Handle.
+        id: u32,
+    },
+    /// Places a hot curve through the surface points closest to `curve.points`.
+    AddCurve {
+        /// The curve.
+        curve: CurveSpec,
+    },
+    /// Replaces a hot curve (control points re-anchored, same handle).
+    EditCurve {
+        /// Handle.
+        id: u32,
+        /// The new curve.
+        curve: CurveSpec,
+    },
+    /// Removes a hot curve.
+    RemoveCurve {
+        /// Handle.
+        id: u32,
+    },
+    /// A brush stroke (§4.3) on the shape of that moment: growth, rigidity or eraser.
+    Paint {
+        /// The stroke.
+        stroke: Stroke,
+    },
+    /// Laplace-interpolates the painted values over a region's unpainted vertices (§4.3).
+    Interpolate {
+        /// The region (material coordinates; absent: everywhere).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        region: Option<Region>,
+    },
+}
+
+impl EventAction {
+    /// Checks the values; errors are `(key, message)` relative to the event's `action` table.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let prefix = |k: &str, (key, m): (String, String)| (format!("{k}.{key}"), m);
+        match self {
+            Self::AddSpot { spot } | Self::EditSpot { spot, .. } => spot.check().map_err(|e| prefix("spot", e)),
+            Self::AddCurve { curve } | Self::EditCurve { curve, .. } => curve.check().map_err(|e| prefix("curve", e)),
+            Self::MoveSpot { position, .. } => {
+                if position.iter().all(|v| v.is_finite()) {
+                    Ok(())
+                } else {
+                    Err(("position".into(), "must be finite".into()))
+                }
+            }
+            Self::Paint { stroke } => stroke.check().map_err(|m| ("stroke".into(), m)),
+            Self::RemoveSpot { .. } | Self::RemoveCurve { .. } | Self::Interpolate { .. } => Ok(()),
+        }
+    }
 }
 
 /// A Laplace interpolation of the painted values over the unpainted vertices of a region (§4.3).
@@ -826,6 +930,24 @@ impl Scene {
         }
         for (i, p) in self.paint.iter().enumerate() {
             p.check().map_err(|m| fail(&format!("paint[{i}].samples"), m))?;
+        }
+        let mut last_event = self.time.start;
+        for (i, ev) in self.event.iter().enumerate() {
+            let key = format!("event[{i}].at");
+            if !(ev.at.is_finite() && ev.at > self.time.start && ev.at <= self.time.end) {
+                return Err(fail(
+                    &key,
+                    format!(
+                        "must be after time.start ({}) and not after time.end ({}), got {}",
+                        self.time.start, self.time.end, ev.at
+                    ),
+                ));
+            }
+            if ev.at < last_event {
+                return Err(fail(&key, format!("events must be in time order: {} comes after {last_event}", ev.at)));
+            }
+            last_event = ev.at;
+            ev.action.check().map_err(|(k, m)| fail(&format!("event[{i}].action.{k}"), m))?;
         }
         self.contact.check().map_err(|m| fail(&format!("contact.{}", m.split(' ').next().unwrap_or("")), m))?;
         if let Some(g) = &self.gravity {

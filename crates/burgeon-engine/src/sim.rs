@@ -193,6 +193,10 @@ struct PaintColumns {
 }
 
 /// A growing surface.
+///
+/// A clone continues exactly as the original would (same bits): every cache is copied, the solver's kept
+/// factorization included (see `NewtonWorkspace`'s `Clone`); the studio's undo history and timeline are clones.
+#[derive(Clone)]
 pub struct Simulation {
     mesh: Mesh,
     cols: Columns,
@@ -578,6 +582,24 @@ impl Simulation {
 
     /// Places a hot curve whose control points are the surface points closest to `spec.points` (§4.2).
     pub fn add_curve(&mut self, spec: &CurveSpec) -> Result<CurveId, EngineError> {
+        let curve = self.make_curve(spec)?;
+        let id = CurveId(self.new_id());
+        self.curves.insert(id, curve);
+        Ok(id)
+    }
+
+    /// Replaces a hot curve by `spec` (control points re-anchored at the surface points closest to
+    /// `spec.points`), keeping its handle and so its place in the order of the tools.
+    pub fn replace_curve(&mut self, id: CurveId, spec: &CurveSpec) -> Result<(), EngineError> {
+        if !self.curves.contains_key(&id) {
+            return Err(EngineError::UnknownTool("hot curve"));
+        }
+        let curve = self.make_curve(spec)?;
+        self.curves.insert(id, curve);
+        Ok(())
+    }
+
+    fn make_curve(&mut self, spec: &CurveSpec) -> Result<HotCurve, EngineError> {
         spec.check().map_err(|(k, m)| EngineError::Tool { what: k, message: m })?;
         self.sync_model();
         let points = spec.points.iter().map(|p| self.anchor_at(*p)).collect::<Result<Vec<_>, _>>()?;
@@ -595,9 +617,7 @@ impl Simulation {
             pace: spec.pace.clone(),
             normalize: spec.normalize,
         };
-        let id = CurveId(self.new_id());
-        self.curves.insert(id, curve);
-        Ok(id)
+        Ok(curve)
     }
 
     /// The hot spots, in handle order.
@@ -608,6 +628,25 @@ impl Simulation {
     /// A hot spot, for editing its parameters.
     pub fn spot_mut(&mut self, id: SpotId) -> Result<&mut HotSpot, EngineError> {
         self.spots.get_mut(&id).ok_or(EngineError::UnknownTool("hot spot"))
+    }
+
+    /// Moves a hot spot's anchor to the surface point closest to `position` (on the current shape), keeping its
+    /// parameters, frame and age.
+    pub fn move_spot(&mut self, id: SpotId, position: [f64; 3]) -> Result<(), EngineError> {
+        if !position.iter().all(|v| v.is_finite()) {
+            return Err(EngineError::Tool { what: "spot: position".into(), message: "must be finite".into() });
+        }
+        if !self.spots.contains_key(&id) {
+            return Err(EngineError::UnknownTool("hot spot"));
+        }
+        self.sync_model();
+        let anchor = self.anchor_at(position)?;
+        let x = self.pose();
+        let n = anchor.normal(&x, &self.model.topology.faces);
+        let s = self.spot_mut(id)?;
+        s.anchor = anchor;
+        s.frame = growth::transport_frame(s.frame, n);
+        Ok(())
     }
 
     /// Removes a hot spot.

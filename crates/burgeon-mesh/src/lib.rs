@@ -9,7 +9,8 @@
 //!   [`Mesh::validate`] and [`Mesh::compact`];
 //! * [`ops`] — [`Mesh::split_edge`], [`Mesh::flip_edge`], [`Mesh::collapse_edge`];
 //! * [`attributes`] — transfer rules [`VertexTransfer`], [`EdgeTransfer`], [`FaceTransfer`];
-//! * [`shapes`] — built-in starting shapes; [`geometry`] — normals, areas, cotangents, Voronoi areas.
+//! * [`shapes`] — built-in starting shapes; [`geometry`] — normals, areas, cotangents, Voronoi areas;
+//! * [`raycast`] — the first face a ray meets (the studio's picking).
 
 pub mod attributes;
 pub mod error;
@@ -18,6 +19,7 @@ pub mod ids;
 pub mod io;
 pub mod mesh;
 pub mod ops;
+pub mod raycast;
 pub mod shapes;
 pub mod validate;
 

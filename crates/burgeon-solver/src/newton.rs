@@ -252,6 +252,50 @@ pub struct NewtonWorkspace {
     symbolic_factorizations: usize,
 }
 
+impl Factor {
+    /// A copy: the symbolic factorization is recomputed from the pattern (AMD and the elimination tree are
+    /// deterministic, so it is the same structure) and the numeric values are copied, so a solve through the copy
+    /// gives the same bits as through the original. `None` if the symbolic step fails (it succeeded on this
+    /// pattern before, so it does not).
+    fn try_clone(&self) -> Option<Self> {
+        let symbolic = factorize_symbolic_cholesky(
+            self.pattern.as_faer(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .ok()
+        .filter(|s| s.len_val() == self.l_values.len())?;
+        Some(Self { pattern: self.pattern.clone(), symbolic, l_values: self.l_values.clone(), valid: self.valid })
+    }
+}
+
+/// A copy that continues exactly as the original would: the factor (kept across solves by
+/// [`PreconditionedLbfgsOptions::keep_factor`](crate::PreconditionedLbfgsOptions::keep_factor)), the L-BFGS
+/// pairs and the counters are copied; faer's scratch memory is allocated afresh on the next solve.
+impl Clone for NewtonWorkspace {
+    fn clone(&self) -> Self {
+        Self {
+            factor: self.factor.as_ref().and_then(Factor::try_clone),
+            stack: None,
+            hessian: self.hessian.clone(),
+            shifted: self.shifted.clone(),
+            g: self.g.clone(),
+            d: self.d.clone(),
+            trial_x: self.trial_x.clone(),
+            trial_g: self.trial_g.clone(),
+            best_x: self.best_x.clone(),
+            best_g: self.best_g.clone(),
+            s: self.s.clone(),
+            y: self.y.clone(),
+            rho: self.rho.clone(),
+            coef: self.coef.clone(),
+            factor_age: self.factor_age,
+            symbolic_factorizations: self.symbolic_factorizations,
+        }
+    }
+}
+
 impl std::fmt::Debug for NewtonWorkspace {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("NewtonWorkspace")
