@@ -537,7 +537,9 @@ impl Simulation {
         Ok(free)
     }
 
-    fn material_coords(&self) -> &[f64] {
+    /// The material coordinates (the start-shape position each vertex carries; where growth regions and
+    /// interpolation regions are evaluated), flat `[x0, y0, z0, …]`.
+    pub fn material_coords(&self) -> &[f64] {
         &self.mesh.vertex_attr(self.cols.material)[..3 * self.mesh.vertex_count()]
     }
 

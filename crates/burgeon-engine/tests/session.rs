@@ -282,3 +282,33 @@ fn edits_start_only_and_mesh_files() {
     let here = s.scene_to_save(&dir.path().join("x.toml"));
     assert_eq!(here.shape.path.as_deref(), Some(Path::new("tri.obj")), "kept relative in the same folder");
 }
+
+#[test]
+fn event_tables_are_checked() {
+    let file = Path::new("events.toml");
+    let check = |events: &str| {
+        let text = format!("{SCENE}\n{events}");
+        Scene::parse(&text, file).and_then(|s| s.check(&text, file))
+    };
+    let ev = |at: f64, action: &str| format!("[[event]]\nat = {at}\naction = {action}\n\n");
+    let remove = "{ kind = \"remove_spot\", id = 0 }";
+    assert!(check(&(ev(0.3, remove) + &ev(0.5, remove))).is_ok());
+    let e = check(&(ev(0.5, remove) + &ev(0.3, remove))).expect_err("out of order");
+    assert_eq!(e.key, "event[1].at");
+    let e = check(&ev(0.0, remove)).expect_err("at the start");
+    assert_eq!(e.key, "event[0].at");
+    let e = check(&ev(1.5, remove)).expect_err("after the end");
+    assert_eq!(e.key, "event[0].at");
+    let e =
+        check(&ev(0.5, "{ kind = \"add_spot\", spot = { position = [0.0, 1.0, 0.0], radius = -1.0, rate = 1.1 } }"))
+            .expect_err("bad spot");
+    assert!(e.key.starts_with("event[0].action.spot."), "{}", e.key);
+    assert!(check(&ev(0.5, "{ kind = \"explode\" }")).is_err(), "unknown kinds are rejected");
+    // A batch run applies an event whose tool does not exist as an error naming it.
+    let text = format!("{SCENE}\n{}", ev(0.2, remove));
+    let scene = Scene::parse(&text, file).expect("parse");
+    let mut sim = run::prepare(&scene, file).expect("prepare");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let err = run::run(&mut sim, &scene, file, dir.path(), |_| {}).expect_err("no spot 0");
+    assert!(err.to_string().contains("event[0]"), "{err}");
+}

@@ -1,0 +1,313 @@
+//! The studio headless (egui_kittest, wgpu on llvmpipe, no display): clicks and drags on the viewport, play,
+//! undo/redo, saving, and snapshots of the main views.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use burgeon_engine::Scene;
+use burgeon_engine::session::{Command, Session};
+use burgeon_engine::tools::SpotSpec;
+use burgeon_mesh::raycast;
+use burgeon_studio::{Options, StudioApp, Tool, View};
+use egui::{Event, PointerButton, Pos2, Vec2};
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use glam::DVec3;
+
+/// A 642-vertex icosphere (fast on two cores), steps of 0.1.
+const SCENE: &str = r#"
+[shape]
+kind = "icosphere"
+radius = 1.0
+subdivisions = 3
+
+[material]
+thickness = 0.05
+
+[remesh]
+enabled = true
+
+[time]
+end = 2.0
+dt = 0.1
+frame_interval = 0.2
+max_growth_per_substep = 0.05
+"#;
+
+fn harness() -> Harness<'static, StudioApp> {
+    let file = Path::new("studio-test.toml");
+    let scene = Scene::parse(SCENE, file).expect("parse");
+    scene.check(SCENE, file).expect("check");
+    let session = Session::new(scene, file, Default::default()).expect("session");
+    let mut h = Harness::builder()
+        .with_size(Vec2::new(960.0, 640.0))
+        .wgpu()
+        .build_eframe(|cc| StudioApp::create(cc, session, Options::default()));
+    settle(&mut h);
+    h
+}
+
+/// Runs frames until the simulation thread has handled every request and the UI shows its view.
+fn settle(h: &mut Harness<'static, StudioApp>) {
+    let end = Instant::now() + Duration::from_secs(120);
+    loop {
+        h.step();
+        if h.state_mut().wait_idle(Duration::from_millis(20)) {
+            h.step();
+            h.step();
+            return;
+        }
+        assert!(Instant::now() < end, "the simulation thread did not answer");
+    }
+}
+
+fn view(h: &Harness<'static, StudioApp>) -> std::sync::Arc<View> {
+    h.state().view.clone().expect("a view")
+}
+
+/// The ray cast, computed here from the camera and the view's mesh, at a window position.
+fn cast_at(h: &Harness<'static, StudioApp>, p: Pos2) -> raycast::Hit {
+    let app = h.state();
+    let r = app.viewport_rect();
+    let (o, d) =
+        app.camera.ray(f64::from(p.x - r.min.x), f64::from(p.y - r.min.y), f64::from(r.width()), f64::from(r.height()));
+    let v = view(h);
+    raycast::cast(o.to_array(), d.to_array(), &v.positions, &v.triangles).expect("the point is on the surface")
+}
+
+fn press(h: &Harness<'static, StudioApp>, pos: Pos2, pressed: bool) {
+    h.event(Event::PointerButton { pos, button: PointerButton::Primary, pressed, modifiers: Default::default() });
+}
+
+fn click_viewport(h: &mut Harness<'static, StudioApp>, pos: Pos2) {
+    h.hover_at(pos);
+    h.step();
+    press(h, pos, true);
+    press(h, pos, false);
+    h.step();
+    settle(h);
+}
+
+fn drag_viewport(h: &mut Harness<'static, StudioApp>, from: Pos2, to: Pos2, steps: usize) {
+    h.hover_at(from);
+    h.step();
+    press(h, from, true);
+    h.step();
+    for k in 1..=steps {
+        h.hover_at(from + (to - from) * (k as f32 / steps as f32));
+        h.step();
+    }
+    press(h, to, false);
+    h.step();
+    settle(h);
+}
+
+fn bits(v: &View) -> Vec<u64> {
+    v.positions.iter().flatten().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn a_click_on_the_viewport_places_a_spot_at_the_ray_cast_hit() {
+    let mut h = harness();
+    assert_eq!(h.state().tool, Tool::Spot);
+    let c = h.state().viewport_rect().center() + Vec2::new(25.0, -40.0);
+    let hit = cast_at(&h, c);
+    click_viewport(&mut h, c);
+    let v = view(&h);
+    assert_eq!(v.spots.len(), 1, "one spot placed: {}", h.state().status);
+    let p = DVec3::from_array(v.spots[0].position);
+    assert!(p.distance(DVec3::from_array(hit.point)) < 1e-9, "spot at {p} but the ray hit {:?}", hit.point);
+    // The scene records it (at the start: a [[spot]] table).
+    assert!(!v.can_redo && v.can_undo);
+    // A click that misses the surface places nothing.
+    let corner = h.state().viewport_rect().min + Vec2::new(5.0, 5.0);
+    click_viewport(&mut h, corner);
+    assert_eq!(view(&h).spots.len(), 1);
+}
+
+fn drag_paints_along(dir: Vec2) {
+    let mut h = harness();
+    h.get_by_label("Paint growth").click();
+    h.step();
+    assert_eq!(h.state().tool, Tool::Paint);
+    h.state_mut().brush.radius = 0.2;
+    let c = h.state().viewport_rect().center();
+    let (a, b) = (c - dir * 80.0, c + dir * 80.0);
+    let (ha, hb) = (cast_at(&h, a), cast_at(&h, b));
+    // The surface points under the pointer along the drag.
+    let path: Vec<DVec3> =
+        (0..=8).map(|k| DVec3::from_array(cast_at(&h, a + (b - a) * (k as f32 / 8.0)).point)).collect();
+    drag_viewport(&mut h, a, b, 8);
+    let v = view(&h);
+    let painted: Vec<usize> = (0..v.positions.len()).filter(|&i| v.paint.is_painted(i)).collect();
+    assert!(painted.len() > 5, "the drag painted {} vertices: {}", painted.len(), h.state().status);
+    let (pa, pb) = (DVec3::from_array(ha.point), DVec3::from_array(hb.point));
+    let seg_dist = |p: DVec3| {
+        path.windows(2)
+            .map(|w| {
+                let t = ((p - w[0]).dot(w[1] - w[0]) / (w[1] - w[0]).length_squared()).clamp(0.0, 1.0);
+                p.distance(w[0] + t * (w[1] - w[0]))
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let motion = (pb - pa).normalize();
+    for i in 0..v.positions.len() {
+        let p = DVec3::from_array(v.positions[i]);
+        let d = seg_dist(p);
+        // Within the brush radius of the drag's path on the surface (the stroke's samples are a subset of it, at
+        // least a fifth of the radius apart), and everything near its middle painted.
+        if v.paint.is_painted(i) {
+            assert!(d < 0.2 + 1e-9, "vertex {i} painted {d} from the drag");
+        } else {
+            assert!(d > 0.2 * 0.5, "vertex {i} unpainted {d} from the drag");
+        }
+    }
+    // Orientation: d1 along the drag's motion, projected on the tangent plane, where the brush is opaque (within
+    // 0.3 radius: opacity ≥ 0.78; further out the old direction is blended in, as it should be).
+    let core: Vec<usize> =
+        painted.iter().copied().filter(|&i| seg_dist(DVec3::from_array(v.positions[i])) < 0.3 * 0.2).collect();
+    assert!(core.len() >= 3, "{} vertices at the core of the stroke", core.len());
+    let mut aligned = 0;
+    for &i in &core {
+        let n = DVec3::from_array(v.positions[i]).normalize();
+        let m = (motion - motion.dot(n) * n).normalize();
+        let d = DVec3::from_array(v.paint.dir[i]);
+        if d.dot(m).abs() > 0.9 {
+            aligned += 1;
+        }
+    }
+    assert_eq!(aligned, core.len(), "painted directions along the drag at the core");
+    let max = v.paint.log_d1.iter().copied().fold(0.0, f64::max);
+    assert!((max - 1.4_f64.ln()).abs() < 0.05, "the brush's D1 at the core: ln D1 = {max}");
+}
+
+#[test]
+fn a_drag_paints_the_vertices_along_it_with_its_orientation() {
+    drag_paints_along(Vec2::new(1.0, 0.0));
+    drag_paints_along(Vec2::new(0.0, 1.0));
+}
+
+#[test]
+fn play_advances_the_clock_and_changes_the_mesh() {
+    let mut h = harness();
+    h.state_mut().command(Command::AddSpot(SpotSpec::isotropic([0.0, 1.0, 0.0], 0.5, 1.6)));
+    settle(&mut h);
+    let before = view(&h);
+    assert_eq!(before.time, 0.0);
+    h.get_by_label("Play").click();
+    let end = Instant::now() + Duration::from_secs(120);
+    while view(&h).time < 0.25 {
+        h.step();
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(Instant::now() < end, "the clock did not advance: {}", h.state().status);
+    }
+    assert!(view(&h).playing);
+    h.get_by_label("Pause").click();
+    settle(&mut h);
+    let after = view(&h);
+    assert!(!after.playing && after.time >= 0.25);
+    assert!(after.samples.len() >= 3 && after.samples.iter().all(|s| s.iterations > 0));
+    let moved = before
+        .positions
+        .iter()
+        .zip(&after.positions)
+        .map(|(a, b)| DVec3::from_array(*a).distance(DVec3::from_array(*b)))
+        .fold(0.0, f64::max);
+    assert!(moved > 1e-3 || before.positions.len() != after.positions.len(), "the mesh changed: {moved}");
+}
+
+#[test]
+fn undo_and_redo_restore_states_exactly() {
+    let mut h = harness();
+    let c = h.state().viewport_rect().center();
+    click_viewport(&mut h, c);
+    h.get_by_label("Step").click();
+    settle(&mut h);
+    h.get_by_label("Step").click();
+    settle(&mut h);
+    let before = view(&h);
+    assert!(before.time > 0.0 && before.spots.len() == 1);
+    // An edit while growing, then one more step.
+    h.state_mut().tool = Tool::Paint;
+    drag_viewport(&mut h, c - Vec2::new(60.0, 0.0), c + Vec2::new(60.0, 0.0), 6);
+    h.get_by_label("Step").click();
+    settle(&mut h);
+    let after = view(&h);
+    assert_ne!(bits(&before), bits(&after));
+    h.get_by_label("Undo").click();
+    settle(&mut h);
+    let undone = view(&h);
+    assert_eq!(undone.time, before.time);
+    assert_eq!(bits(&undone), bits(&before), "undo restores the positions bit for bit");
+    assert_eq!(undone.paint, before.paint);
+    assert_eq!(undone.spots, before.spots);
+    h.get_by_label("Redo").click();
+    settle(&mut h);
+    let redone = view(&h);
+    assert_eq!((redone.time, bits(&redone)), (after.time, bits(&after)));
+    assert_eq!(redone.paint, after.paint);
+}
+
+#[test]
+fn a_saved_session_run_by_burgeon_run_gives_the_apps_mesh() {
+    let mut h = harness();
+    let c = h.state().viewport_rect().center();
+    click_viewport(&mut h, c + Vec2::new(0.0, -60.0));
+    for _ in 0..2 {
+        h.get_by_label("Step").click();
+        settle(&mut h);
+    }
+    h.state_mut().tool = Tool::Paint;
+    drag_viewport(&mut h, c - Vec2::new(50.0, -30.0), c + Vec2::new(50.0, 30.0), 5);
+    h.get_by_label("Step").click();
+    settle(&mut h);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("session.toml");
+    h.state_mut().path = file.display().to_string();
+    h.get_by_label("Save").click();
+    settle(&mut h);
+    assert!(file.is_file(), "saved: {}", h.state().status);
+    let app = view(&h);
+    // What `burgeon run session.toml` does.
+    let scene = Scene::load(&file).expect("the saved scene loads");
+    assert_eq!(scene.event.len(), 1, "the stroke made while growing is an event");
+    let mut sim = burgeon_engine::run::prepare(&scene, &file).expect("prepare");
+    burgeon_engine::run::run(&mut sim, &scene, &file, dir.path(), |_| {}).expect("run");
+    let replay: Vec<u64> = sim.pose().iter().map(|x| x.to_bits()).collect();
+    assert_eq!(sim.time(), app.time);
+    assert_eq!(replay, bits(&app), "the batch run gives the app's mesh bit for bit");
+}
+
+fn snapshot_viewport(h: &mut Harness<'static, StudioApp>, name: &str) {
+    let image = h.render().expect("render");
+    let r = h.state().viewport_rect();
+    let ppp = h.ctx.pixels_per_point();
+    let (x, y) = ((r.min.x * ppp) as u32, (r.min.y * ppp) as u32);
+    let (w, hh) = ((r.width() * ppp) as u32, (r.height() * ppp) as u32);
+    let crop = image::imageops::crop_imm(&image, x, y, w.min(image.width() - x), hh.min(image.height() - y)).to_image();
+    let opts = egui_kittest::SnapshotOptions::new().threshold(2.0).max_failed_pixels(400);
+    egui_kittest::try_image_snapshot_options(&crop, name, &opts).unwrap_or_else(|e| panic!("{name}: {e}"));
+}
+
+#[test]
+fn snapshots_of_the_main_views() {
+    let mut h = harness();
+    h.state_mut().command(Command::AddSpot(SpotSpec::isotropic([0.0, 1.0, 0.0], 0.6, 2.0)));
+    settle(&mut h);
+    for _ in 0..3 {
+        h.state_mut().command(Command::Step);
+    }
+    settle(&mut h);
+    h.state_mut().tool = Tool::Navigate;
+    h.hover_at(Pos2::new(1.0, 1.0));
+    h.step();
+    snapshot_viewport(&mut h, "shaded");
+    h.state_mut().display.wireframe = true;
+    h.step();
+    snapshot_viewport(&mut h, "wireframe");
+    h.state_mut().display.wireframe = false;
+    h.state_mut().display.property = Some("growth_rate".into());
+    h.state_mut().send(burgeon_studio::Request::Property(Some("growth_rate".into())));
+    settle(&mut h);
+    snapshot_viewport(&mut h, "growth_rate");
+}
