@@ -223,6 +223,9 @@ pub struct StudioApp {
     screenshot_done: Arc<std::sync::Mutex<Option<Result<PathBuf, String>>>>,
     screenshot_saved: bool,
     help: bool,
+    closing: bool,
+    /// Frames drawn while growing and their total time (seconds), for the frame-time report.
+    growing_frames: (usize, f64),
     gpu: bool,
     viewport_rect: Rect,
 }
@@ -294,6 +297,8 @@ impl StudioApp {
             screenshot_done: Arc::default(),
             screenshot_saved: false,
             help: false,
+            closing: false,
+            growing_frames: (0, 0.0),
             gpu,
             viewport_rect: Rect::NOTHING,
         }
@@ -1261,7 +1266,12 @@ impl StudioApp {
     fn tick(&mut self, ctx: &egui::Context) {
         let now = Instant::now();
         if let Some(last) = self.last_frame {
-            self.frame_times.push_back((now, (now - last).as_secs_f64()));
+            let dt = (now - last).as_secs_f64();
+            self.frame_times.push_back((now, dt));
+            if self.view.as_ref().is_some_and(|v| v.playing) {
+                self.growing_frames.0 += 1;
+                self.growing_frames.1 += dt;
+            }
         }
         self.last_frame = Some(now);
         while self.frame_times.front().is_some_and(|(t, _)| now.duration_since(*t) > Duration::from_secs(2)) {
@@ -1273,7 +1283,23 @@ impl StudioApp {
             match self.options.screenshot.clone() {
                 Some(p) if !self.screenshot_saved && self.screenshot_requested.is_none() => self.screenshot(ctx, p),
                 Some(_) if !self.screenshot_saved => {}
-                _ => ctx.send_viewport_cmd(egui::ViewportCommand::Close),
+                _ if self.closing => {}
+                _ => {
+                    self.closing = true;
+                    if let Some(v) = &self.view {
+                        let (fps, ms) = self.fps();
+                        let (n, total) = self.growing_frames;
+                        let grow_ms = if n > 0 { total / n as f64 * 1000.0 } else { 0.0 };
+                        eprintln!(
+                            "burgeon-studio: quitting at t = {}, {} vertices, {} steps; UI while growing: {n} frames, \
+                             {grow_ms:.1} ms per frame; last 2 s: {fps:.1} fps ({ms:.1} ms per frame)",
+                            v.time,
+                            v.positions.len(),
+                            v.samples.len()
+                        );
+                    }
+                    ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                }
             }
         }
         if self.view.as_ref().is_some_and(|v| v.playing) || self.options.quit_after.is_some() {

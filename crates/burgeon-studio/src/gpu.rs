@@ -12,6 +12,9 @@ use burgeon_render::{MeshPipeline, RenderMesh, RenderOptions};
 pub struct ViewportGpu {
     pipeline: MeshPipeline,
     uploaded: Option<u64>,
+    /// What the output texture holds (the mesh version and options it was drawn with): an unchanged frame is not
+    /// drawn again, only blitted.
+    drawn: Option<(u64, RenderOptions)>,
     blit: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
@@ -98,7 +101,7 @@ impl ViewportGpu {
             min_filter: wgpu::FilterMode::Nearest,
             ..Default::default()
         });
-        Self { pipeline, uploaded: None, blit, layout, sampler, bind_group: None }
+        Self { pipeline, uploaded: None, drawn: None, blit, layout, sampler, bind_group: None }
     }
 }
 
@@ -126,7 +129,12 @@ impl egui_wgpu::CallbackTrait for ViewportCallback {
             gpu.pipeline.set_mesh(device, queue, &self.mesh);
             gpu.uploaded = Some(self.version);
         }
+        let key = (self.version, self.options.clone());
+        if gpu.bind_group.is_some() && gpu.drawn.as_ref() == Some(&key) {
+            return Vec::new();
+        }
         gpu.bind_group = None;
+        gpu.drawn = Some(key);
         if gpu.pipeline.draw(device, queue, encoder, &self.options).is_ok()
             && let Some(view) = gpu.pipeline.output_view()
         {

@@ -14,6 +14,7 @@ use burgeon_engine::tools::{CurveId, CurveSpec, HotCurve, HotSpot, SpotId, SpotS
 
 /// What the UI asks of the simulation thread.
 #[derive(Clone, Debug, PartialEq)]
+#[allow(clippy::large_enum_variant, reason = "a handful of requests per frame at most: boxing would buy nothing")]
 pub enum Request {
     /// A session command (edit, step, undo…).
     Command(Command),
@@ -257,7 +258,15 @@ impl Worker {
         let (updates, rx) = channel::<Update>();
         let thread = std::thread::Builder::new()
             .name("burgeon-sim".into())
-            .spawn(move || run(session, requests, updates, wake))
+            .spawn(move || {
+                // Leave a core to the UI: the solver's pool gets one thread less than the machine has (results do
+                // not depend on the thread count, see ARCHITECTURE.md).
+                let threads = std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1));
+                match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                    Ok(pool) => pool.install(|| run(session, requests, updates, wake)),
+                    Err(_) => run(session, requests, updates, wake),
+                }
+            })
             .ok();
         Self { tx: Some(tx), rx, thread, sent: 0 }
     }
@@ -314,6 +323,7 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
         return;
     }
     loop {
+        let mut changed = false;
         // Block for requests when idle; only peek while growing.
         let first = if playing && !session.at_end() {
             match requests.try_recv() {
@@ -324,6 +334,7 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
         } else {
             if playing {
                 playing = false;
+                changed = true;
                 send(Update::Info(format!("reached the end time t = {}", session.scene().time.end)));
             }
             match requests.recv_timeout(Duration::from_millis(500)) {
@@ -332,7 +343,6 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
                 Err(RecvTimeoutError::Disconnected) => return,
             }
         };
-        let mut changed = false;
         let mut batch: Vec<Request> = first.into_iter().collect();
         batch.extend(requests.try_iter());
         for r in batch {
