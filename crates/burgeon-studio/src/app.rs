@@ -906,11 +906,7 @@ impl StudioApp {
 
     fn target_path(&self, ext: &str) -> PathBuf {
         if !self.path.trim().is_empty() {
-            let p = PathBuf::from(self.path.trim());
-            if p.extension().is_some() {
-                return p.with_extension(ext);
-            }
-            return p.with_extension(ext);
+            return PathBuf::from(self.path.trim()).with_extension(ext);
         }
         let base = self.view.as_ref().map_or_else(|| PathBuf::from("session.toml"), |v| v.scene_file.clone());
         let stem = base.file_stem().map_or_else(|| "session".into(), |s| s.to_string_lossy().into_owned());
