@@ -1,8 +1,9 @@
-//! Contact benchmarks: the share of a growth step spent in self-contact on the crumpling disk at about 10k
-//! vertices (printed, measured on a real step), and criterion timings of the pieces at that state: energy +
-//! gradient with and without self-contact, and the continuous collision check of one line search.
+//! Contact benchmarks: the share of growth-step time spent in self-contact on the crumpling disk at about 10k
+//! vertices (printed, measured on real steps: before the folds touch, and the first step in which they do), and
+//! criterion timings of the pieces at the touching state: energy + gradient with and without self-contact, the
+//! continuous collision check of one line search, and a rebuild of the candidate list.
 //!
-//! `cargo bench -p burgeon-engine --bench contact`
+//! `cargo bench -p burgeon-engine --bench contact` (about five minutes on two cores).
 
 use std::hint::black_box;
 
@@ -14,8 +15,8 @@ use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::{SimConfig, Simulation};
 use criterion::{Criterion, criterion_group, criterion_main};
 
-/// The crumpling test's disk (rim log-rate `ln 3`, middle cancelled), `rings` rings.
-fn crumpling(rings: u32) -> Simulation {
+/// The crumpling test's disk (rim log-rate `ln 3`, middle cancelled), `rings` rings, self-contact on.
+fn crumpling(rings: u32, method: SolverName) -> Simulation {
     let mesh = burgeon_mesh::shapes::disk(1.0, rings).expect("disk");
     let config = SimConfig {
         material: Material { thickness: 0.01, ..Material::default() },
@@ -31,7 +32,8 @@ fn crumpling(rings: u32) -> Simulation {
                 activation: Activation::default(),
             },
         ],
-        solver: SolverSpec { method: SolverName::Lbfgs, ..SolverSpec::default() },
+        solver: SolverSpec { method, ..SolverSpec::default() },
+        contact: options(),
         ..SimConfig::default()
     };
     Simulation::new(mesh, Vec::new(), config).expect("simulation")
@@ -41,34 +43,50 @@ fn options() -> ContactOptions {
     ContactOptions { self_contact: true, thickness: 0.002, band: 0.002, ..ContactOptions::default() }
 }
 
-fn self_contact(c: &mut Criterion) {
-    // 58 rings: 10,267 vertices. Buckle without contact first (the rim waves before they touch), then grow one
-    // more step with self-contact on and report the share of its solve time spent in contact.
-    let mut sim = crumpling(58);
-    let n = sim.mesh().vertex_count();
-    for k in 1..=3 {
+/// Grows `sim` through the steps to `0.1 k`, `k ∈ ks`, and prints their solve time, the part of it in contact and
+/// the iterations.
+fn steps(sim: &mut Simulation, ks: std::ops::RangeInclusive<u32>, label: &str) {
+    let before = *sim.stats();
+    let t = 0.1 * *ks.end() as f64;
+    for k in ks {
         sim.step_to(0.1 * k as f64).expect("step");
     }
-    sim.set_contact(options()).expect("the buckled disk does not touch itself yet");
-    let before = *sim.stats();
-    sim.step_to(0.4).expect("step with self-contact");
     let after = *sim.stats();
     let solve = after.solve_s - before.solve_s;
     let contact_s = after.contact_s - before.contact_s;
     println!(
-        "crumpling disk, {n} vertices, one step with self-contact: solve {solve:.2} s, in contact {contact_s:.2} s \
-         ({:.0} %), {} iterations over {} sub-steps",
+        "  {label}, to t = {t:.1}: solve {solve:.2} s, in contact {contact_s:.2} s ({:.0} %), {} iterations, {} \
+         list rebuilds so far",
         100.0 * contact_s / solve,
         after.iterations_total - before.iterations_total,
-        after.substeps - before.substeps,
+        sim.contact_rebuilds(),
     );
+}
+
+fn self_contact(c: &mut Criterion) {
+    // 58 rings: 10,267 vertices, self-contact on from the start. The rim waves without touching until t = 0.7
+    // (the cost is then the candidate list's upkeep), and the folds meet during the step to t = 0.8.
+    let mut lbfgs = crumpling(58, SolverName::Lbfgs);
+    println!("crumpling disk, {} vertices, lbfgs", lbfgs.mesh().vertex_count());
+    steps(&mut lbfgs, 1..=7, "before touching");
+    let mut sim = crumpling(58, SolverName::Plbfgs);
+    println!("crumpling disk, {} vertices, plbfgs (the default solver)", sim.mesh().vertex_count());
+    steps(&mut sim, 1..=7, "before touching");
+    steps(&mut sim, 8..=8, "touching");
 
     let x = sim.pose();
     let with = sim.model().clone();
     let mut without = with.clone();
     without.contact = None;
+    let m = with.contact.as_ref().expect("contact on");
+    let t = &with.topology;
+    let mut cache = contact::Cache::default();
+    cache.rebuild(m, &t.faces, &t.edges, &x);
+    let (pt, ee) = cache.len();
+    println!("  candidate list when touching: {pt} vertex–triangle and {ee} edge–edge pairs");
+
     let mut g = vec![0.0; x.len()];
-    let mut group = c.benchmark_group("contact-10k");
+    let mut group = c.benchmark_group("contact-10k-touching");
     group.sample_size(20);
     let mut scratch = Scratch::default();
     group.bench_function("energy_gradient_elastic", |b| {
@@ -80,12 +98,13 @@ fn self_contact(c: &mut Criterion) {
     });
     let e = with.evaluate(&x, Some(&mut g), &mut Scratch::default());
     assert!(e.total().is_finite());
-    let d: Vec<f64> = g.iter().map(|v| -v).collect();
-    let m = with.contact.as_ref().expect("contact on");
-    let t = &with.topology;
+    // A line search along the steepest descent, scaled so that its longest move is the list's whole room.
+    let longest = g.chunks(3).map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max);
+    let d: Vec<f64> = g.iter().map(|v| -m.max_step_length * v / longest).collect();
     group.bench_function("continuous_collision_check", |b| {
-        b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0)))
+        b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0, &mut cache)))
     });
+    group.bench_function("candidate_list_rebuild", |b| b.iter(|| cache.rebuild(m, &t.faces, &t.edges, black_box(&x))));
     group.finish();
 }
 

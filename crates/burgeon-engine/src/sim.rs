@@ -657,6 +657,12 @@ impl Simulation {
         self.time = t;
     }
 
+    /// How many times the self-contact candidate list was rebuilt so far (for the benchmarks: each rebuild is a
+    /// broad phase over the whole mesh).
+    pub fn contact_rebuilds(&self) -> usize {
+        self.scratch.contact.rebuilds
+    }
+
     /// Running totals.
     pub fn stats(&self) -> &Stats {
         &self.stats
@@ -1086,19 +1092,19 @@ impl Simulation {
             self.solve_newton(&mut x, &options)?
         } else {
             let model = &self.model;
-            let scratch = &mut self.scratch;
-            let mut ccd_s = 0.0;
-            let bound = |x: &[f64], d: &[f64], alpha_max: f64| model_max_step(model, x, d, alpha_max, &mut ccd_s);
-            let r = minimize_bounded(
+            // The energy and the step bound share the contact candidate list.
+            let scratch = std::cell::RefCell::new(&mut self.scratch);
+            let bound = |x: &[f64], d: &[f64], alpha_max: f64| {
+                model_max_step(model, x, d, alpha_max, &mut scratch.borrow_mut().contact)
+            };
+            minimize_bounded(
                 &mut x,
-                |x, g| model.evaluate(x, Some(g), scratch).total(),
+                |x, g| model.evaluate(x, Some(g), &mut scratch.borrow_mut()).total(),
                 bound,
                 &options,
                 &mut self.workspace,
             )
-            .map_err(|source| EngineError::Solver { time: self.time, source });
-            self.scratch.contact.seconds += ccd_s;
-            r?
+            .map_err(|source| EngineError::Solver { time: self.time, source })?
         };
         self.stats.contact_s += std::mem::take(&mut self.scratch.contact.seconds);
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
@@ -1360,20 +1366,15 @@ impl SecondOrderObjective for NewtonObjective<'_> {
     }
 
     fn max_step(&mut self, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
-        model_max_step(self.model, x, d, alpha_max, &mut self.scratch.contact.seconds)
+        model_max_step(self.model, x, d, alpha_max, &mut self.scratch.contact)
     }
 }
 
-/// The contact's continuous collision check ([`crate::contact::max_step`]), `alpha_max` without contact; adds its
-/// time to `seconds`.
-fn model_max_step(model: &EnergyModel, x: &[f64], d: &[f64], alpha_max: f64, seconds: &mut f64) -> f64 {
+/// The contact's continuous collision check ([`crate::contact::max_step`], on the candidate list the energy
+/// evaluations share), `alpha_max` without contact.
+fn model_max_step(model: &EnergyModel, x: &[f64], d: &[f64], alpha_max: f64, cache: &mut crate::contact::Cache) -> f64 {
     match model.contact.as_ref().filter(|c| c.is_active()) {
-        Some(c) => {
-            let started = Instant::now();
-            let a = crate::contact::max_step(c, &model.topology.faces, &model.topology.edges, x, d, alpha_max);
-            *seconds += started.elapsed().as_secs_f64();
-            a
-        }
+        Some(c) => crate::contact::max_step(c, &model.topology.faces, &model.topology.edges, x, d, alpha_max, cache),
         None => alpha_max,
     }
 }

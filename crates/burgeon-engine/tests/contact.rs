@@ -328,3 +328,141 @@ fn scene_tables_for_contact_parse_and_check() {
     let e = scene.check(&bad, file).expect_err("zero thickness");
     assert!(e.to_string().contains("contact.thickness"), "{e}");
 }
+
+/// Two wavy sheets of `n × n` vertices in the xz-plane, one at `y = 0` and one at `y = gap`, jittered: faces,
+/// edges (each once, smaller index first) and positions.
+fn two_sheets(n: u32, gap: f64, seed: u64) -> (Vec<[u32; 3]>, Vec<[u32; 2]>, Vec<f64>) {
+    let mut s = seed;
+    let mut x = Vec::new();
+    let mut faces = Vec::new();
+    for layer in 0..2u32 {
+        let base = layer * n * n;
+        for i in 0..n {
+            for j in 0..n {
+                let (u, v) = (i as f64 / (n - 1) as f64, j as f64 / (n - 1) as f64);
+                let wave = 0.03 * (7.0 * u).sin() * (5.0 * v).cos();
+                let h = 0.3 / n as f64;
+                x.extend([u + h * lcg(&mut s), layer as f64 * gap + wave + 0.2 * h * lcg(&mut s), v + h * lcg(&mut s)]);
+                if i + 1 < n && j + 1 < n {
+                    let (a, b, c, d) =
+                        (base + i * n + j, base + (i + 1) * n + j, base + (i + 1) * n + j + 1, base + i * n + j + 1);
+                    faces.push([a, b, c]);
+                    faces.push([a, c, d]);
+                }
+            }
+        }
+    }
+    let mut edges: Vec<[u32; 2]> = faces
+        .iter()
+        .flat_map(|f| [[f[0], f[1]], [f[1], f[2]], [f[2], f[0]]])
+        .map(|[a, b]| [a.min(b), a.max(b)])
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    (faces, edges, x)
+}
+
+fn at(x: &[f64], v: u32) -> DVec3 {
+    let i = 3 * v as usize;
+    DVec3::new(x[i], x[i + 1], x[i + 2])
+}
+
+/// Every non-incident vertex–triangle pair and every edge–edge pair sharing no vertex closer than `limit`, by
+/// brute force, with the smallest distance over all of them.
+fn close_pairs(faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], limit: f64) -> (Vec<[u32; 2]>, Vec<[u32; 2]>, f64) {
+    let n = (x.len() / 3) as u32;
+    let (mut pt, mut ee, mut closest) = (Vec::new(), Vec::new(), f64::INFINITY);
+    for (fi, f) in faces.iter().enumerate() {
+        for v in (0..n).filter(|v| !f.contains(v)) {
+            let d = contact::geometry::point_triangle_distance(at(x, v), at(x, f[0]), at(x, f[1]), at(x, f[2]));
+            closest = closest.min(d);
+            if d < limit {
+                pt.push([v, fi as u32]);
+            }
+        }
+    }
+    for (a, ea) in edges.iter().enumerate() {
+        for (b, eb) in edges.iter().enumerate().skip(a + 1) {
+            if ea.iter().any(|v| eb.contains(v)) {
+                continue;
+            }
+            let d = contact::geometry::segment_segment_distance(at(x, ea[0]), at(x, ea[1]), at(x, eb[0]), at(x, eb[1]));
+            closest = closest.min(d);
+            if d < limit {
+                ee.push([a as u32, b as u32]);
+            }
+        }
+    }
+    (pt, ee, closest)
+}
+
+fn sheet_model(max_step_length: f64) -> ContactModel {
+    ContactModel {
+        obstacles: Arc::new(Vec::new()),
+        thickness: 0.01,
+        band: 0.02,
+        kappa: 1.0,
+        self_contact: true,
+        max_step_length,
+    }
+}
+
+#[test]
+fn candidate_list_holds_exactly_the_pairs_within_its_limit() {
+    // The list's limit is ξ + ŝ + m with m = 2 · max_step_length = 0.06: 0.09, which the sheets' waves and
+    // jitter straddle (the sheets are 0.07 apart, the edges about 0.07 long).
+    let (faces, edges, x) = two_sheets(15, 0.07, 11);
+    let model = sheet_model(0.03);
+    let mut cache = Cache::default();
+    cache.rebuild(&model, &faces, &edges, &x);
+    let (pt, ee, _) = close_pairs(&faces, &edges, &x, 0.09);
+    let (mut got_pt, mut got_ee) = (cache.pairs().0.to_vec(), cache.pairs().1.to_vec());
+    got_pt.sort_unstable();
+    got_ee.sort_unstable();
+    let mut want_pt = pt.clone();
+    want_pt.sort_unstable();
+    println!("{} vertex–triangle and {} edge–edge pairs", want_pt.len(), ee.len());
+    assert!(!want_pt.is_empty() && !ee.is_empty(), "the configuration must have pairs on both sides of the limit");
+    let (all_pt, all_ee, _) = close_pairs(&faces, &edges, &x, f64::INFINITY);
+    assert!(all_pt.len() > 4 * want_pt.len() && all_ee.len() > 4 * ee.len(), "and many beyond it");
+    assert_eq!(got_pt, want_pt);
+    assert_eq!(got_ee, ee);
+    // The same list, in the same order, from a second build (the broad phase is parallel).
+    let mut again = Cache::default();
+    again.rebuild(&model, &faces, &edges, &x);
+    assert_eq!(again.pairs(), cache.pairs());
+}
+
+#[test]
+fn bounded_line_searches_never_close_a_gap_even_for_pairs_the_list_did_not_hold() {
+    // The top sheet starts 0.5 above the bottom one (far outside the list, which is empty) and is pushed through
+    // it: a direction that, taken whole, would carry it 1.0 down. Every step the bound allows keeps every pair of
+    // the surface beyond the thickness, and the sheets still end up touching.
+    let (faces, edges, mut x) = two_sheets(8, 0.5, 5);
+    let model = sheet_model(0.02);
+    let half = x.len() / 2;
+    let d: Vec<f64> = (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.0 }).collect();
+    let mut cache = Cache::default();
+    let mut closest = f64::INFINITY;
+    // Each bounded step closes at most 90 % of the smallest gap, so the gap shrinks tenfold per step once the
+    // sheets meet: stop 5 steps after they enter the band, long before it reaches rounding level.
+    let mut left = 5;
+    for _ in 0..400 {
+        let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, &mut cache);
+        assert!((0.0..=1.0).contains(&alpha));
+        for (xi, di) in x.iter_mut().zip(&d) {
+            *xi += alpha * di;
+        }
+        closest = close_pairs(&faces, &edges, &x, 0.0).2;
+        assert!(closest > model.thickness, "a gap closed: distance {closest}");
+        if closest < model.thickness + model.band {
+            left -= 1;
+            if left == 0 {
+                break;
+            }
+        }
+    }
+    println!("closest pair {closest}, {} list rebuilds", cache.rebuilds);
+    assert!(closest < model.thickness + model.band, "the sheets should have come into the band: {closest}");
+    assert!(cache.rebuilds > 1, "the list must have been rebuilt on the way down");
+}

@@ -21,15 +21,20 @@
 //! # Never through
 //! An infinite energy only stops a line search at trial points that land inside; a long step could jump over a
 //! thin sheet. So every solver asks [`max_step`] before each line search (the solver crate's feasible-step
-//! bound): a swept broad phase over the step and additive continuous collision detection
-//! ([`geometry::accd`]) per candidate pair return a step along which no gap closes, and no trial goes beyond it.
-//! The minimiser therefore never accepts a state in which the surface passed through an obstacle or itself.
+//! bound): additive continuous collision detection ([`geometry::accd`]) over the candidate pairs returns a step
+//! along which no gap closes, and no trial goes beyond it. The minimiser therefore never accepts a state in which
+//! the surface passed through an obstacle or itself.
 //!
 //! # Cost
-//! Energy evaluations reuse a candidate list (a Verlet list: pairs within `ξ + ŝ + m` of each other at a
-//! reference pose, valid while no vertex has moved more than `m / 2` from it), so most evaluations only run the
-//! narrow phase over a short list. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the
-//! diagonal vertex blocks only (a PSD approximation on the fixed sparsity pattern).
+//! Self-contact keeps one candidate list (a Verlet list: the pairs within `ξ + ŝ + m` of each other at a
+//! reference pose, found by a grid broad phase and then the exact distance) and bounds every line search so that
+//! no vertex leaves the ball of radius `m / 2` around its reference position. A pair outside the list then cannot
+//! come within `ξ + ŝ` during the step, so both the collision check and the energy evaluations of the line search
+//! run over the list alone; the list is rebuilt only when the iterate has used up half its room. With `m` half an
+//! edge, a smooth patch contributes (nearly) no pair: the list holds what folding brought close. The narrow phase
+//! runs in parallel over fixed chunks whose sums are added in list order, so results do not depend on the thread
+//! count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal vertex blocks only (a
+//! PSD approximation on the fixed sparsity pattern).
 
 pub mod broad;
 pub mod geometry;
@@ -42,7 +47,8 @@ use parry3d_f64::math::Pose;
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, HalfSpace, SharedShape, TriMesh, TriMeshFlags};
 use serde::{Deserialize, Serialize};
 
-use broad::{Aabb, overlapping_pairs};
+use broad::{Aabb, overlapping_pairs, overlapping_pairs_par};
+use rayon::prelude::*;
 
 /// The shape of a static obstacle, as written in a scene's `[[obstacle]]` table (`kind = …`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -286,14 +292,19 @@ pub struct ContactOptions {
     /// Keep the surface from passing through itself (vertex–triangle and edge–edge pairs). Default `false`.
     #[serde(rename = "self")]
     pub self_contact: bool,
-    /// With self-contact, the largest distance any vertex may move in one line search, as a multiple of the mean
-    /// edge length (it bounds the swept broad phase, whose candidate count grows with the sweep). Default `0.5`.
+    /// With self-contact, half the margin `m` of the candidate list, in mean edge lengths (`m / 2` is
+    /// [`ContactModel::max_step_length`]). The list holds the pairs within `ξ + ŝ + m` of each other and stays
+    /// valid while no vertex is farther than `m / 2` from where it was built; line searches never go beyond that,
+    /// so no vertex moves more than `m` in one. Larger values mean longer steps and fewer rebuilds but longer
+    /// lists (at `m` about an edge, the list starts holding every pair of a smooth patch's two-ring; on the
+    /// benchmark's crumpling disk it is empty before the folds touch at `0.15` and holds 30,000 pairs at `0.25`).
+    /// Default `0.15`.
     pub max_step_edges: f64,
 }
 
 impl Default for ContactOptions {
     fn default() -> Self {
-        Self { thickness: 0.005, band: 0.005, stiffness: 1.0, self_contact: false, max_step_edges: 0.5 }
+        Self { thickness: 0.005, band: 0.005, stiffness: 1.0, self_contact: false, max_step_edges: 0.15 }
     }
 }
 
@@ -342,7 +353,8 @@ pub struct ContactModel {
     pub kappa: f64,
     /// Self-contact on.
     pub self_contact: bool,
-    /// Largest vertex displacement per line search with self-contact on (absolute length).
+    /// Half the candidate list's margin with self-contact on (absolute length; see
+    /// [`ContactOptions::max_step_edges`]).
     pub max_step_length: f64,
 }
 
@@ -377,6 +389,27 @@ pub struct Cache {
 }
 
 impl Cache {
+    /// The list's length: `(vertex–triangle, edge–edge)` candidates (for the benchmarks).
+    pub fn len(&self) -> (usize, usize) {
+        (self.pt.len(), self.ee.len())
+    }
+
+    /// The candidate pairs: vertex–triangle `(vertex, face)` and edge–edge `(edge, edge)` (first index smaller).
+    pub fn pairs(&self) -> (&[[u32; 2]], &[[u32; 2]]) {
+        (&self.pt, &self.ee)
+    }
+
+    /// Rebuilds the list at pose `x`: every non-incident pair closer than `ξ + ŝ + m` (`m` the margin), in a
+    /// deterministic order. The energy and [`max_step`] do this themselves when needed.
+    pub fn rebuild(&mut self, model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) {
+        refresh(self, faces, edges, x, model.thickness + model.band, margin_of(model), true);
+    }
+
+    /// Whether the list holds no pair.
+    pub fn is_empty(&self) -> bool {
+        self.pt.is_empty() && self.ee.is_empty()
+    }
+
     /// Drops the list (the topology changed).
     pub fn clear(&mut self) {
         self.x_ref.clear();
@@ -405,51 +438,48 @@ pub fn mean_edge_length(edges: &[[u32; 2]], x: &[f64]) -> f64 {
     edges.iter().map(|e| (pos(x, e[0]) - pos(x, e[1])).length()).sum::<f64>() / edges.len() as f64
 }
 
-/// Candidate self-contact pairs whose primitives' boxes, widened by `pad`, overlap at pose `x` (`dx`: also
-/// sweep each box over `x + α dx`, `α ∈ [0, alpha]`).
+/// Candidate self-contact pairs whose primitives' boxes, widened by `pad`, overlap at pose `x` and that `keep`
+/// accepts: vertex–triangle pairs `(vertex, face)` with the vertex not on the face, and edge–edge pairs `(a, b)`,
+/// `a < b`, sharing no vertex. Found in parallel, in a deterministic order.
 fn candidates(
     faces: &[[u32; 3]],
     edges: &[[u32; 2]],
     x: &[f64],
-    sweep: Option<(&[f64], f64)>,
     pad: f64,
+    keep_pt: impl Fn(u32, u32) -> bool + Sync,
+    keep_ee: impl Fn(u32, u32) -> bool + Sync,
 ) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
-    let point = |v: u32| -> [[f64; 3]; 2] {
-        let p = pos(x, v);
-        let q = match sweep {
-            Some((dx, a)) => p + a * pos(dx, v),
-            None => p,
-        };
-        [p.to_array(), q.to_array()]
-    };
     let boxed = |vs: &[u32]| -> Aabb {
-        let pts: Vec<[f64; 3]> = vs.iter().flat_map(|v| point(*v)).collect();
-        Aabb::around(&pts, pad)
-    };
-    let n = x.len() / 3;
-    let vboxes: Vec<Aabb> = (0..n as u32).map(|v| boxed(&[v])).collect();
-    let fboxes: Vec<Aabb> = faces.iter().map(|f| boxed(f)).collect();
-    let eboxes: Vec<Aabb> = edges.iter().map(|e| boxed(e)).collect();
-    let cell = {
-        let m = mean_edge_length(edges, x);
-        if m > 0.0 { m.max(2.0 * pad) } else { 1.0 }
-    };
-    let mut pt = Vec::new();
-    overlapping_pairs(&fboxes, &vboxes, cell, |f, v| {
-        let face = faces[f];
-        let v = v as u32;
-        if !face.contains(&v) {
-            pt.push([v, f as u32]);
-        }
-    });
-    let mut ee = Vec::new();
-    overlapping_pairs(&eboxes, &eboxes, cell, |a, b| {
-        if a < b {
-            let (ea, eb) = (edges[a], edges[b]);
-            if ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] {
-                ee.push([a as u32, b as u32]);
+        let mut b = Aabb { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
+        for &v in vs {
+            let i = 3 * v as usize;
+            for a in 0..3 {
+                b.min[a] = b.min[a].min(x[i + a] - pad);
+                b.max[a] = b.max[a].max(x[i + a] + pad);
             }
         }
+        b
+    };
+    let n = x.len() / 3;
+    let vboxes: Vec<Aabb> = (0..n as u32).into_par_iter().map(|v| boxed(&[v])).collect();
+    let fboxes: Vec<Aabb> = faces.par_iter().map(|f| boxed(f)).collect();
+    let eboxes: Vec<Aabb> = edges.par_iter().map(|e| boxed(e)).collect();
+    // The grid spacing follows the boxes' mean extent; this only bounds it below for degenerate boxes.
+    let cell = {
+        let m = mean_edge_length(edges, x);
+        if m > 0.0 { (0.25 * m).max(pad) } else { 1.0 }
+    };
+    // Queried by face, binned by vertex: pairs come out as (face, vertex); stored as (vertex, face).
+    let pt = overlapping_pairs_par(&fboxes, &vboxes, cell, |f, v| {
+        let v = v as u32;
+        !faces[f].contains(&v) && keep_pt(v, f as u32)
+    })
+    .into_iter()
+    .map(|[f, v]| [v, f])
+    .collect();
+    let ee = overlapping_pairs_par(&eboxes, &eboxes, cell, |a, b| {
+        let (ea, eb) = (edges[a], edges[b]);
+        a < b && ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] && keep_ee(a as u32, b as u32)
     });
     (pt, ee)
 }
@@ -491,24 +521,81 @@ fn energy_inner(
         }
     }
     if model.self_contact {
-        refresh(cache, faces, edges, x, reach);
-        let pairs = cache.pt.iter().map(|&[v, f]| pt_pair(x, faces, v, f));
-        for pair in pairs.chain(cache.ee.iter().map(|&[ea, eb]| ee_pair(x, edges, ea, eb))) {
-            let d = pair.delta.length();
-            if d >= reach {
-                continue;
+        refresh(cache, faces, edges, x, reach, margin_of(model), false);
+        let want = grad.is_some();
+        // The bounding-sphere test skips most of the list before the closest points.
+        let pt = narrow_phase(
+            &cache.pt,
+            |&[v, f]| (!pt_far(x, faces, v, f, reach)).then(|| pt_pair(x, faces, v, f)),
+            model,
+            want,
+        );
+        let ee = narrow_phase(
+            &cache.ee,
+            |&[a, b]| (!ee_far(x, edges, a, b, reach)).then(|| ee_pair(x, edges, a, b)),
+            model,
+            want,
+        );
+        // Chunk sums in list order: the same bits whatever the thread count.
+        for part in pt.into_iter().chain(ee) {
+            if part.closed {
+                return f64::INFINITY;
             }
-            let Some((bv, db, _)) = barrier(d - xi, band) else { return f64::INFINITY };
-            e += kappa * bv;
+            e += part.energy;
             if let Some(g) = grad.as_deref_mut() {
-                let f = kappa * db * pair.delta / d;
-                for (v, c) in pair.ids.iter().zip(pair.coef) {
-                    add(g, *v, c * f);
+                for (pair, scale) in part.active {
+                    let f = scale * pair.delta;
+                    for (v, c) in pair.ids.iter().zip(pair.coef) {
+                        add(g, *v, c * f);
+                    }
                 }
             }
         }
     }
     e
+}
+
+/// One chunk's share of the self-contact energy: its barrier sum, whether a gap is closed, and (with gradients)
+/// the pairs inside the band with their `κ b'(s) / d` (the force is that times `delta`).
+#[derive(Default)]
+struct Partial {
+    energy: f64,
+    closed: bool,
+    active: Vec<(PairGeometry, f64)>,
+}
+
+/// The barrier over a candidate list in fixed chunks, in parallel (chunk results come back in list order);
+/// `geometry` gives a pair's closest points, or `None` for a pair surely beyond the band.
+fn narrow_phase<T: Sync>(
+    list: &[T],
+    geometry: impl Fn(&T) -> Option<PairGeometry> + Sync,
+    model: &ContactModel,
+    want_gradient: bool,
+) -> Vec<Partial> {
+    const CHUNK: usize = 2048;
+    let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
+    let reach = xi + band;
+    list.par_chunks(CHUNK)
+        .map(|chunk| {
+            let mut part = Partial::default();
+            for item in chunk {
+                let Some(pair) = geometry(item) else { continue };
+                let d = pair.delta.length();
+                if d >= reach {
+                    continue;
+                }
+                let Some((b, db, _)) = barrier(d - xi, band) else {
+                    part.closed = true;
+                    break;
+                };
+                part.energy += kappa * b;
+                if want_gradient {
+                    part.active.push((pair, kappa * db / d));
+                }
+            }
+            part
+        })
+        .collect()
 }
 
 /// The vertex–obstacle pairs that may be within `reach` at pose `x` (a bounding-box test skips the far ones), as
@@ -539,6 +626,34 @@ struct PairGeometry {
     delta: DVec3,
 }
 
+/// A lower bound of the distance from vertex `v` to face `f`: to the face's bounding sphere around its centroid
+/// (a cheap filter before the exact distance).
+fn pt_distance_lower_bound(x: &[f64], faces: &[[u32; 3]], v: u32, f: u32) -> f64 {
+    let face = faces[f as usize];
+    let (a, b, c) = (pos(x, face[0]), pos(x, face[1]), pos(x, face[2]));
+    let m = (a + b + c) / 3.0;
+    let r2 = (a - m).length_squared().max((b - m).length_squared()).max((c - m).length_squared());
+    (pos(x, v) - m).length() - r2.sqrt()
+}
+
+/// A lower bound of the distance between edges `ea` and `eb`: between their bounding spheres around the
+/// midpoints.
+fn ee_distance_lower_bound(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32) -> f64 {
+    let (a, b) = (edges[ea as usize], edges[eb as usize]);
+    let (p0, p1, q0, q1) = (pos(x, a[0]), pos(x, a[1]), pos(x, b[0]), pos(x, b[1]));
+    (0.5 * (p0 + p1 - q0 - q1)).length() - 0.5 * ((p1 - p0).length() + (q1 - q0).length())
+}
+
+/// Whether vertex `v` and face `f` are surely `limit` or more apart ([`pt_distance_lower_bound`]).
+fn pt_far(x: &[f64], faces: &[[u32; 3]], v: u32, f: u32, limit: f64) -> bool {
+    pt_distance_lower_bound(x, faces, v, f) >= limit
+}
+
+/// Whether edges `ea` and `eb` are surely `limit` or more apart ([`ee_distance_lower_bound`]).
+fn ee_far(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32, limit: f64) -> bool {
+    ee_distance_lower_bound(x, edges, ea, eb) >= limit
+}
+
 /// Vertex `v` against face `f`: `coef = (1, −w_a, −w_b, −w_c)` with `w` the closest point's barycentric weights.
 fn pt_pair(x: &[f64], faces: &[[u32; 3]], v: u32, f: u32) -> PairGeometry {
     let face = faces[f as usize];
@@ -563,23 +678,44 @@ fn ee_pair(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32) -> PairGeometry {
     }
 }
 
-/// Rebuilds the Verlet list when a vertex moved more than half the margin from the reference pose.
-fn refresh(cache: &mut Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], reach: f64) {
-    let stale = cache.x_ref.len() != x.len() || cache.faces_len != faces.len() || {
-        let lim = 0.25 * cache.margin * cache.margin;
+/// The Verlet margin `m` of the candidate list: twice [`ContactModel::max_step_length`], at least the reach.
+fn margin_of(model: &ContactModel) -> f64 {
+    let reach = model.thickness + model.band;
+    (2.0 * model.max_step_length).max(reach)
+}
+
+/// Rebuilds the Verlet list when a vertex is farther than half the margin from the reference pose (or the
+/// topology changed, or `force`). Returns whether it rebuilt.
+fn refresh(
+    cache: &mut Cache,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    reach: f64,
+    margin: f64,
+    force: bool,
+) -> bool {
+    let stale = force || cache.x_ref.len() != x.len() || cache.faces_len != faces.len() || cache.margin != margin || {
+        let lim = 0.25 * margin * margin;
         x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
             let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
             d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
         })
     };
     if !stale {
-        return;
+        return false;
     }
-    // The margin trades rebuilds for list length: half an edge keeps both small (the neighbours of a vertex on a
-    // smooth patch stay outside the list).
-    let margin = reach.max(0.5 * mean_edge_length(edges, x));
-    // Boxes widened by half the radius each overlap when their primitives are within `reach + margin`.
-    let (pt, ee) = candidates(faces, edges, x, None, 0.5 * (reach + margin));
+    // Boxes widened by half the limit each overlap when their primitives are within it; the exact distance then
+    // keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none).
+    let limit = reach + margin;
+    let (pt, ee) = candidates(
+        faces,
+        edges,
+        x,
+        0.5 * limit,
+        |v, f| !pt_far(x, faces, v, f, limit) && pt_pair(x, faces, v, f).delta.length() < limit,
+        |a, b| !ee_far(x, edges, a, b, limit) && ee_pair(x, edges, a, b).delta.length() < limit,
+    );
     cache.pt = pt;
     cache.ee = ee;
     cache.x_ref.clear();
@@ -587,6 +723,29 @@ fn refresh(cache: &mut Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64],
     cache.margin = margin;
     cache.faces_len = faces.len();
     cache.rebuilds += 1;
+    true
+}
+
+/// The largest `α` (at most `alpha`) for which every vertex of `x + α dx` stays within `radius` of the list's
+/// reference pose, and the largest distance of a vertex of `x` from it.
+fn ball_cap(cache: &Cache, x: &[f64], dx: &[f64], radius: f64, alpha: f64) -> (f64, f64) {
+    let r2 = radius * radius;
+    let mut cap = alpha;
+    let mut used: f64 = 0.0;
+    for ((p, q), d) in x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).zip(dx.chunks_exact(3)) {
+        let r = DVec3::new(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+        let d = DVec3::new(d[0], d[1], d[2]);
+        used = used.max(r.length());
+        let dd = d.length_squared();
+        if dd == 0.0 {
+            continue;
+        }
+        // |r + α d|² = r2: the positive root (the vertex starts inside, |r|² ≤ r2).
+        let rd = r.dot(d);
+        let disc = (rd * rd - dd * (r.length_squared() - r2)).max(0.0);
+        cap = cap.min(((-rd + disc.sqrt()) / dd).max(0.0));
+    }
+    (cap, used)
 }
 
 /// The Gauss–Newton blocks `κ b''(s) c_i² n nᵀ` of every active pair at `x`, per vertex (`[xx, xy, xz, yy, yz,
@@ -612,7 +771,14 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
         }
     }
     if model.self_contact {
-        let (pt, ee) = candidates(faces, edges, x, None, 0.5 * reach);
+        let (pt, ee) = candidates(
+            faces,
+            edges,
+            x,
+            0.5 * reach,
+            |v, f| !pt_far(x, faces, v, f, reach) && pt_pair(x, faces, v, f).delta.length() < reach,
+            |a, b| !ee_far(x, edges, a, b, reach) && ee_pair(x, edges, a, b).delta.length() < reach,
+        );
         let pairs = pt.iter().map(|&[v, f]| pt_pair(x, faces, v, f));
         for pair in pairs.chain(ee.iter().map(|&[ea, eb]| ee_pair(x, edges, ea, eb))) {
             let d = pair.delta.length();
@@ -628,8 +794,13 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
 }
 
 /// The continuous collision check: the largest `α ≤ alpha_max` such that moving along `dx` from `x` by any step
-/// up to `α` closes no gap (each pair keeps at least a tenth of its gap). With self-contact the step is also capped
-/// so no vertex moves more than [`ContactModel::max_step_length`].
+/// up to `α` closes no gap (each pair keeps at least a tenth of its gap).
+///
+/// With self-contact the step also keeps every vertex within half the margin `m` of the pose at which `cache`'s
+/// candidate list was built (rebuilding it at `x` first when `x` has used more than half of that room). A pair
+/// missing from the list was farther apart than `ξ + ŝ + m` there, and each of its points moves by at most `m / 2`
+/// along the whole (convex) path, so it stays beyond `ξ + ŝ`: only the list's pairs need the CCD, and the energy
+/// evaluations of the line search that follows reuse the same list. `cache.seconds` gains the time spent.
 pub fn max_step(
     model: &ContactModel,
     faces: &[[u32; 3]],
@@ -637,6 +808,22 @@ pub fn max_step(
     x: &[f64],
     dx: &[f64],
     alpha_max: f64,
+    cache: &mut Cache,
+) -> f64 {
+    let started = std::time::Instant::now();
+    let a = max_step_inner(model, faces, edges, x, dx, alpha_max, cache);
+    cache.seconds += started.elapsed().as_secs_f64();
+    a
+}
+
+fn max_step_inner(
+    model: &ContactModel,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    dx: &[f64],
+    alpha_max: f64,
+    cache: &mut Cache,
 ) -> f64 {
     const SCALE: f64 = 0.1;
     let xi = model.thickness;
@@ -646,8 +833,15 @@ pub fn max_step(
     if !(longest > 0.0) {
         return alpha;
     }
-    if model.self_contact && model.max_step_length > 0.0 {
-        alpha = alpha.min(model.max_step_length / longest);
+    if model.self_contact {
+        let (reach, margin) = (xi + model.band, margin_of(model));
+        let rebuilt = refresh(cache, faces, edges, x, reach, margin, false);
+        let (mut cap, used) = ball_cap(cache, x, dx, 0.5 * margin, alpha);
+        if cap < alpha && !rebuilt && used > 0.25 * margin {
+            refresh(cache, faces, edges, x, reach, margin, true);
+            cap = ball_cap(cache, x, dx, 0.5 * margin, alpha).0;
+        }
+        alpha = cap;
     }
     for o in model.obstacles.iter() {
         for v in 0..n as u32 {
@@ -663,26 +857,40 @@ pub fn max_step(
         }
     }
     if model.self_contact {
-        let (pt, ee) = candidates(faces, edges, x, Some((dx, alpha)), 0.5 * xi);
+        // The minimum is exact in any order, so the pairs run in parallel with a deterministic result.
         let t_max = alpha;
-        let mut t = t_max;
-        for [v, f] in pt {
-            let face = faces[f as usize];
-            let ids = [v, face[0], face[1], face[2]];
-            let pts = ids.map(|i| pos(x, i));
-            let dxs = ids.map(|i| pos(dx, i));
-            let dist = |q: &[DVec3; 4]| geometry::point_triangle_distance(q[0], q[1], q[2], q[3]);
-            t = t.min(geometry::accd(pts, dxs, 1, xi, SCALE, t, dist));
-        }
-        for [ea, eb] in ee {
-            let (a, b) = (edges[ea as usize], edges[eb as usize]);
-            let ids = [a[0], a[1], b[0], b[1]];
-            let pts = ids.map(|i| pos(x, i));
-            let dxs = ids.map(|i| pos(dx, i));
-            let dist = |q: &[DVec3; 4]| geometry::segment_segment_distance(q[0], q[1], q[2], q[3]);
-            t = t.min(geometry::accd(pts, dxs, 2, xi, SCALE, t, dist));
-        }
-        alpha = t;
+        // A pair whose points move apart by at most `2 t_max v` (`v` its fastest vertex) keeps `SCALE` of its gap
+        // when `(1 − SCALE)(d_lb − ξ) ≥ 2 t_max v`, `d_lb` a lower bound of its distance: no CCD needed.
+        let moves = |ids: &[u32; 4]| 2.0 * t_max * ids.iter().map(|&i| pos(dx, i).length()).fold(0.0, f64::max);
+        let pt = cache
+            .pt
+            .par_iter()
+            .map(|&[v, f]| {
+                let face = faces[f as usize];
+                let ids = [v, face[0], face[1], face[2]];
+                let gap = (1.0 - SCALE) * (pt_distance_lower_bound(x, faces, v, f) - xi);
+                if gap >= moves(&ids) {
+                    return t_max;
+                }
+                let dist = |q: &[DVec3; 4]| geometry::point_triangle_distance(q[0], q[1], q[2], q[3]);
+                geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 1, xi, SCALE, t_max, dist)
+            })
+            .reduce(|| t_max, f64::min);
+        let ee = cache
+            .ee
+            .par_iter()
+            .map(|&[ea, eb]| {
+                let (a, b) = (edges[ea as usize], edges[eb as usize]);
+                let ids = [a[0], a[1], b[0], b[1]];
+                let gap = (1.0 - SCALE) * (ee_distance_lower_bound(x, edges, ea, eb) - xi);
+                if gap >= moves(&ids) {
+                    return t_max;
+                }
+                let dist = |q: &[DVec3; 4]| geometry::segment_segment_distance(q[0], q[1], q[2], q[3]);
+                geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 2, xi, SCALE, t_max, dist)
+            })
+            .reduce(|| t_max, f64::min);
+        alpha = pt.min(ee);
     }
     alpha
 }
@@ -698,7 +906,7 @@ pub fn intersecting_triangle_pairs(faces: &[[u32; 3]], x: &[f64]) -> Vec<(usize,
         let t = tri(f);
         edge_sum += (t[0] - t[1]).length() + (t[1] - t[2]).length() + (t[2] - t[0]).length();
     }
-    let cell = if faces.is_empty() { 1.0 } else { (edge_sum / (3.0 * faces.len() as f64)).max(1e-12) };
+    let cell = if faces.is_empty() { 1.0 } else { (0.25 * edge_sum / (3.0 * faces.len() as f64)).max(1e-12) };
     let mut out = Vec::new();
     overlapping_pairs(&boxes, &boxes, cell, |i, j| {
         if i < j {
