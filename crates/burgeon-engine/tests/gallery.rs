@@ -274,7 +274,8 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         println!("{name}: stem top {top:.3}, stem width {stem_width:.3}, cap size {size:.3}, waviness {w:.4}");
         assert!(top > 0.5, "{name}: no stem grew ({top})");
         // A cap that overhangs its stem. Measured: 1.285 over 0.760 (1.69×) without, 1.235 over 0.684 (1.81×)
-        // with the normalisation (with D_T = 1 and no normalisation the band only lengthens the stem: no cap).
+        // with the normalisation (a trial run of the CLI with D_T = 1 and no normalisation, not repeated here, grew
+        // no cap: the band only lengthened the stem).
         assert!(size > 1.4 * stem_width, "{name}: the cap ({size}) does not overhang the stem ({stem_width})");
         results.push(w);
     }
