@@ -599,9 +599,11 @@ fn f1_cabbage_leaf_ruffles_all_round() {
 #[test]
 fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
     // At full resolution (2,562 vertices at the start): the thin branches of the second generation need it. The
-    // scene's seed and another one: the apexes split at different random times, and each apex grows its own tip
-    // (the mechanics push the branches apart, some sideways and low over the sphere: tips are counted from 10 %
-    // of the plant's height).
+    // scene's seed and another one: the apexes split at different random times, and each apex grows its own tip.
+    // Tips are counted on the output mesh as the farthest points along the surface from the sphere's lower half
+    // ([`branch_tips`]): a branch that droops below its fork still ends in one (where the height over the sphere
+    // peaks at its elbow), and maxima within 0.25 of a farther one (the two corners a leaf can end in) count once;
+    // the tips of different branches stood 0.41 apart or more.
     let mut runs = Vec::new();
     for seed in [None, Some(5)] {
         let (mut scene, file) = full("g1-procedural");
@@ -609,12 +611,12 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
             scene.initial.seed = s;
         }
         let sim = grow(&scene, &file);
-        let top = positions(&sim).iter().map(|q| q[1]).fold(f64::MIN, f64::max);
-        let found = tips(&sim, 0.1 * (top - 1.0));
+        let reach = branch_tips(&sim, 0.0, 0.0).iter().map(|t| t.1).fold(0.0, f64::max);
+        let found = branch_tips(&sim, 0.25 * reach, 0.25);
         let births: Vec<f64> = sim.spots().map(|(_, s)| s.born).collect();
         let spots: Vec<[f64; 3]> = sim.spots().map(|(id, _)| sim.spot_position(id).expect("spot")).collect();
         println!(
-            "g1 (seed {}): {} splits, {} apexes born at {births:?}, {} tips",
+            "g1 (seed {}): {} splits, {} apexes born at {births:?}, {} tips (reach beyond the sphere's top) {found:?}",
             scene.initial.seed,
             sim.stats().spot_splits,
             births.len(),
@@ -631,14 +633,16 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
         );
         for s in &spots {
             assert!(
-                found.iter().any(|t| dist(*t, *s) < 0.3),
+                found.iter().any(|t| dist(t.0, *s) < 0.4),
                 "seed {}: no tip near the apex at {s:?}",
                 scene.initial.seed
             );
         }
         runs.push(births);
     }
-    // Measured: seed 3, 4 apexes (born at 2.92, 2.92, 3.03, 3.03) and 4 tips; seed 5, 4 apexes (2.65, 2.65, 2.85,
-    // 2.85) and 4 tips (3 from 30 % of the height: one branch was pushed down to 0.05 over the sphere).
+    // Measured: seed 3, 4 apexes (born at 5.12, 5.12, 5.23, 5.23) and 4 tips, reaching 1.30–1.58 beyond the
+    // sphere's top; seed 5, 4 apexes (4.85, 4.85, 5.05, 5.05) and 4 tips (1.35–1.55), the two highest 0.41
+    // apart. Every maximum was a branch's tip (none merged). The earlier splits (time 1.0, interval 0.8, end 4.5)
+    // grew branches tangled over the sphere, also 4 tips (0.56–0.97 beyond the top).
     assert_ne!(runs[0], runs[1], "two seeds split at the same times");
 }

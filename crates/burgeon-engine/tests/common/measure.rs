@@ -91,6 +91,58 @@ pub fn tips(sim: &Simulation, min_height: f64) -> Vec<[f64; 3]> {
         .collect()
 }
 
+/// Shortest distances along the mesh's edges from the `sources` (Dijkstra on the current positions).
+pub fn edge_distances(sim: &Simulation, sources: &[usize]) -> Vec<f64> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let p = positions(sim);
+    let adj = neighbours(sim);
+    let mut d = vec![f64::INFINITY; p.len()];
+    // Distances are non-negative, so their IEEE bit patterns order like the values.
+    let mut heap = BinaryHeap::new();
+    for &s in sources {
+        d[s] = 0.0;
+        heap.push(Reverse((0u64, s)));
+    }
+    while let Some(Reverse((bits, v))) = heap.pop() {
+        if f64::from_bits(bits) > d[v] {
+            continue;
+        }
+        for &u in &adj[v] {
+            let du = d[v] + dist(p[v], p[u]);
+            if du < d[u] {
+                d[u] = du;
+                heap.push(Reverse((du.to_bits(), u)));
+            }
+        }
+    }
+    d
+}
+
+/// Branch tips of a plant grown on the unit sphere, robust to branches that droop and to tips that end in
+/// several corners (a leaf's): the local maxima (over the 2-ring) of the distance along the surface from the
+/// sphere's lower half (`y < 0`, which does not grow), reaching at least `min_reach` farther than the sphere's
+/// top does (π/2 from the equator), merged greedily, farthest first, when within `merge` of a kept tip. Returns
+/// `(position, reach beyond π/2)` of each kept tip.
+pub fn branch_tips(sim: &Simulation, min_reach: f64, merge: f64) -> Vec<([f64; 3], f64)> {
+    let p = positions(sim);
+    let sources: Vec<usize> = (0..p.len()).filter(|&v| p[v][1] < 0.0).collect();
+    let g = edge_distances(sim, &sources);
+    let adj = neighbours(sim);
+    let mut maxima: Vec<usize> = (0..p.len())
+        .filter(|&v| g[v] - std::f64::consts::FRAC_PI_2 > min_reach)
+        .filter(|&v| ring(&adj, v, 2).iter().all(|&u| u == v || g[u] < g[v]))
+        .collect();
+    maxima.sort_by(|&a, &b| g[b].total_cmp(&g[a]));
+    let mut kept: Vec<([f64; 3], f64)> = Vec::new();
+    for v in maxima {
+        if kept.iter().all(|(q, _)| dist(*q, p[v]) >= merge) {
+            kept.push((p[v], g[v] - std::f64::consts::FRAC_PI_2));
+        }
+    }
+    kept
+}
+
 /// Rotation of the long axis of a grown branch's cross-sections from its base to its tip: the branch above the
 /// sphere (`y > 1.1`, the junction excluded) and below the active zone at the tip (`r_zone`) is cut into
 /// `slices` slabs across y; each slab's long axis is the principal axis of its vertices' (x, z) covariance.
