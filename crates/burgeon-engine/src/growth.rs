@@ -183,6 +183,14 @@ impl Activation {
         Ok(())
     }
 
+    /// Whether `I(t) < 0` somewhere: a negative level, decay intensity or keyframe value.
+    pub fn has_negative_level(&self) -> bool {
+        match self {
+            Activation::Constant { intensity, .. } | Activation::Decay { intensity, .. } => *intensity < 0.0,
+            Activation::Keyframes { points } => points.iter().any(|p| p[1] < 0.0),
+        }
+    }
+
     /// `I(t)`.
     pub fn intensity(&self, t: f64) -> f64 {
         match self {

@@ -460,11 +460,23 @@ pub struct PressureSpec {
     pub strength: f64,
     /// Preferred side (default outward).
     pub side: Side,
+    /// How the strength varies in time: the load of a sub-step ending at `t` uses `p · I(t)`, with `I` the same
+    /// activation curves as the growth tools (constant with start and duration, decay, keyframes; default 1 for
+    /// ever). For example a stem grown under pressure and a blade grown without it:
+    /// `activation = { kind = "constant", start = 0.0, duration = 1.5 }`. `I(t)` must stay ≥ 0.
+    pub activation: Activation,
 }
 
 impl Default for PressureSpec {
     fn default() -> Self {
-        Self { strength: 0.0, side: Side::Outward }
+        Self { strength: 0.0, side: Side::Outward, activation: Activation::default() }
+    }
+}
+
+impl PressureSpec {
+    /// The strength `p · I(t)` at time `t`.
+    pub fn strength_at(&self, t: f64) -> f64 {
+        self.strength * self.activation.intensity(t)
     }
 }
 
@@ -976,6 +988,13 @@ impl Scene {
         }
         if !(self.pressure.strength.is_finite() && self.pressure.strength >= 0.0) {
             return Err(fail("pressure.strength", "must be ≥ 0".into()));
+        }
+        self.pressure.activation.check().map_err(|m| fail("pressure.activation", m))?;
+        if self.pressure.activation.has_negative_level() {
+            return Err(fail(
+                "pressure.activation",
+                "the level I(t) must stay ≥ 0 (set `side` to push the other way)".into(),
+            ));
         }
         if !(self.plasticity.alpha >= 0.0 && self.plasticity.alpha < 1.0) {
             return Err(fail("plasticity.alpha", "must be in [0, 1)".into()));

@@ -1126,8 +1126,9 @@ impl Simulation {
                 d[i + a] -= cd[a];
             }
         }
-        self.model.pressure = (self.config.pressure.strength > 0.0)
-            .then(|| PressureLoad::compute(&self.model, &x, self.config.pressure.strength, self.config.pressure.side));
+        // The strength at the end of the sub-step being solved (`[pressure] activation`).
+        let p = self.config.pressure.strength_at(self.time);
+        self.model.pressure = (p > 0.0).then(|| PressureLoad::compute(&self.model, &x, p, self.config.pressure.side));
         let options = self.solver_options();
         let report = if matches!(self.config.solver.method, SolverName::Newton | SolverName::Plbfgs) {
             self.solve_newton(&mut x, &options)?

@@ -311,3 +311,46 @@ fn every_solver_reaches_the_same_equilibrium() {
         }
     }
 }
+
+#[test]
+fn pressure_switched_off_by_its_activation_stops_loading_the_surface() {
+    // A growing hot region on a sphere (compressed, so the pressure term pushes it), once with the pressure on
+    // for ever and once with `activation` ending it at t = 0.5: the two runs are the same bits before the switch,
+    // and after it the second has no load (no pressure energy) and a different shape.
+    use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
+    use burgeon_engine::material::Material;
+    use burgeon_engine::scene::PressureSpec;
+    use burgeon_engine::{SimConfig, Simulation};
+    let run = |activation: Activation| {
+        let mesh = burgeon_mesh::shapes::icosphere(1.0, 3).expect("icosphere");
+        let config = SimConfig {
+            material: Material { thickness: 0.02, ..Material::default() },
+            sources: vec![GrowthSource {
+                region: Region::Sphere { center: [0.0, 1.0, 0.0], radius: 0.5, falloff: 0.2 },
+                tensor: Tensor::isotropic(1.5),
+                activation: Activation::default(),
+            }],
+            pressure: PressureSpec { strength: 0.5, activation, ..PressureSpec::default() },
+            ..SimConfig::default()
+        };
+        Simulation::new(mesh, Vec::new(), config).expect("simulation")
+    };
+    let mut always = run(Activation::default());
+    let mut until = run(Activation::Constant { start: 0.0, duration: Some(0.5), intensity: 1.0 });
+    for t in [0.2, 0.4] {
+        always.step_to(t).expect("step");
+        until.step_to(t).expect("step");
+    }
+    assert!(until.model().pressure.is_some(), "the load is on before t = 0.5");
+    assert_eq!(always.pose(), until.pose(), "the same run before the switch");
+    assert!(until.energy().pressure != 0.0, "the pressure term acts on the compressed region");
+    for t in [0.6, 0.8] {
+        always.step_to(t).expect("step");
+        until.step_to(t).expect("step");
+    }
+    assert!(until.model().pressure.is_none(), "the load is off after t = 0.5");
+    assert_eq!(until.energy().pressure, 0.0);
+    assert!(always.model().pressure.is_some());
+    let moved = always.pose().iter().zip(until.pose()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(moved > 1e-6, "switching the pressure off changes the shape: {moved:e}");
+}

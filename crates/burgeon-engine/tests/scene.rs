@@ -74,3 +74,24 @@ fn syntax_and_type_errors_carry_the_source_line() {
     assert_eq!(e.key, "solver.method");
     assert!(e.message.contains("magic"), "{e}");
 }
+
+#[test]
+fn pressure_activation_scales_the_strength_and_a_negative_level_is_refused() {
+    let text = format!(
+        "{BASE}\n[pressure]\nstrength = 0.2\nactivation = {{ kind = \"constant\", start = 0.0, duration = 0.5 }}\n"
+    );
+    let path = Path::new("s.toml");
+    let scene = Scene::parse(&text, path).expect("parses");
+    scene.check(&text, path).expect("is valid");
+    assert_eq!(scene.pressure.strength_at(0.25), 0.2);
+    assert_eq!(scene.pressure.strength_at(0.75), 0.0);
+    // Without `activation` the strength holds for ever.
+    let plain = Scene::parse(&format!("{BASE}\n[pressure]\nstrength = 0.2\n"), path).expect("parses");
+    assert_eq!(plain.pressure.strength_at(1e6), 0.2);
+    let e = error_of(&format!(
+        "{BASE}\n[pressure]\nstrength = 0.2\nactivation = {{ kind = \"keyframes\", points = [[0.0, 1.0], [1.0, -0.5]] }}\n"
+    ));
+    assert_eq!(e.key, "pressure.activation");
+    assert!(e.message.contains("≥ 0"), "{e}");
+    assert_eq!(e.line, Some(11), "{e}");
+}

@@ -177,6 +177,10 @@ pub struct Options {
     pub autosave: Option<PathBuf>,
     /// An autosave found at start-up (the last session did not end cleanly): offered for recovery.
     pub recover: Option<PathBuf>,
+    /// Redraw every frame, as fast as the renderer allows, instead of only on input and when the simulation
+    /// thread sends a new state (the default, which leaves the CPU to the solver). For measuring the frame time
+    /// the UI would have while the user drags (`--continuous`).
+    pub continuous: bool,
 }
 
 /// The application.
@@ -1286,9 +1290,12 @@ impl StudioApp {
                         let (fps, ms) = self.fps();
                         let (n, total) = self.growing_frames;
                         let grow_ms = if n > 0 { total / n as f64 * 1000.0 } else { 0.0 };
+                        let redraw = if self.options.continuous { "continuous" } else { "reactive" };
                         eprintln!(
-                            "burgeon-studio: quitting at t = {}, {} vertices, {} steps; UI while growing: {n} frames, \
-                             {grow_ms:.1} ms per frame; last 2 s: {fps:.1} fps ({ms:.1} ms per frame)",
+                            "burgeon-studio: quitting after {:.1} s at t = {}, {} vertices, {} steps; UI ({redraw} \
+                             redraw) while growing: {n} frames, {grow_ms:.1} ms per frame; last 2 s: {fps:.1} fps \
+                             ({ms:.1} ms per frame)",
+                            self.started.elapsed().as_secs_f64(),
                             v.time,
                             v.positions.len(),
                             v.samples.len()
@@ -1298,8 +1305,14 @@ impl StudioApp {
                 }
             }
         }
-        if self.view.as_ref().is_some_and(|v| v.playing) || self.options.quit_after.is_some() {
+        // Reactive by default: the simulation thread wakes the UI when it sends a state, and input repaints by
+        // itself, so a growing session draws a frame per converged step rather than spinning the renderer (on a
+        // software rasteriser that took both cores from the solver).
+        if self.options.continuous {
             ctx.request_repaint();
+        } else if let Some(q) = self.options.quit_after {
+            let left = (q - self.started.elapsed().as_secs_f64()).max(0.0);
+            ctx.request_repaint_after(Duration::from_secs_f64(left.min(0.25)));
         }
     }
 

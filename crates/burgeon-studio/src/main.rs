@@ -26,6 +26,10 @@ struct Args {
     /// Quit after this many seconds.
     #[arg(long)]
     quit_after: Option<f64>,
+    /// Redraw continuously (as while dragging) instead of only when something changes: for measuring the UI
+    /// frame time, which --quit-after prints.
+    #[arg(long)]
+    continuous: bool,
     /// Autosave file for crash recovery (default: burgeon-studio-autosave.toml in the temporary directory);
     /// "none" turns autosave off.
     #[arg(long)]
@@ -88,6 +92,7 @@ fn main() -> Result<()> {
         quit_after: args.quit_after,
         autosave: autosave.clone(),
         recover,
+        continuous: args.continuous,
     };
     let native = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("Burgeon Studio"),

@@ -35,6 +35,10 @@ max_growth_per_substep = 0.05
 "#;
 
 fn harness() -> Harness<'static, StudioApp> {
+    harness_with(Options::default())
+}
+
+fn harness_with(options: Options) -> Harness<'static, StudioApp> {
     let file = Path::new("studio-test.toml");
     let scene = Scene::parse(SCENE, file).expect("parse");
     scene.check(SCENE, file).expect("check");
@@ -42,7 +46,7 @@ fn harness() -> Harness<'static, StudioApp> {
     let mut h = Harness::builder()
         .with_size(Vec2::new(960.0, 640.0))
         .wgpu()
-        .build_eframe(|cc| StudioApp::create(cc, session, Options::default()));
+        .build_eframe(|cc| StudioApp::create(cc, session, options));
     settle(&mut h);
     h
 }
@@ -214,6 +218,17 @@ fn play_advances_the_clock_and_changes_the_mesh() {
         .map(|(a, b)| DVec3::from_array(*a).distance(DVec3::from_array(*b)))
         .fold(0.0, f64::max);
     assert!(moved > 1e-3 || before.positions.len() != after.positions.len(), "the mesh changed: {moved}");
+}
+
+#[test]
+fn the_ui_redraws_on_its_own_only_when_asked_to_be_continuous() {
+    // Reactive by default: with nothing changing, a frame asks for no next one (the solver keeps the CPU).
+    let mut h = harness();
+    h.step();
+    assert!(!h.ctx.has_requested_repaint(), "an idle default UI keeps redrawing");
+    let mut h = harness_with(Options { continuous: true, ..Options::default() });
+    h.step();
+    assert!(h.ctx.has_requested_repaint(), "--continuous redraws every frame");
 }
 
 #[test]
