@@ -7,36 +7,18 @@
 
 use std::hint::black_box;
 
+use burgeon_engine::Simulation;
 use burgeon_engine::contact::{self, ContactOptions};
 use burgeon_engine::energy::Scratch;
-use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
-use burgeon_engine::material::Material;
-use burgeon_engine::scene::{SolverName, SolverSpec};
-use burgeon_engine::{SimConfig, Simulation};
+use burgeon_engine::scene::SolverName;
 use criterion::{Criterion, criterion_group, criterion_main};
 
-/// The crumpling test's disk (rim log-rate `ln 3`, middle cancelled), `rings` rings, self-contact on.
+#[path = "../tests/common/crumple.rs"]
+mod crumple;
+
+/// The crumpling test's disk ([`crumple::crumpling_disk`]) with `rings` rings, self-contact on.
 fn crumpling(rings: u32, method: SolverName) -> Simulation {
-    let mesh = burgeon_mesh::shapes::disk(1.0, rings).expect("disk");
-    let config = SimConfig {
-        material: Material { thickness: 0.01, ..Material::default() },
-        sources: vec![
-            GrowthSource {
-                region: Region::Everywhere,
-                tensor: Tensor::isotropic(3.0),
-                activation: Activation::default(),
-            },
-            GrowthSource {
-                region: Region::Sphere { center: [0.0, 0.0, 0.0], radius: 0.5, falloff: 0.4 },
-                tensor: Tensor::isotropic(1.0 / 3.0),
-                activation: Activation::default(),
-            },
-        ],
-        solver: SolverSpec { method, ..SolverSpec::default() },
-        contact: options(),
-        ..SimConfig::default()
-    };
-    Simulation::new(mesh, Vec::new(), config).expect("simulation")
+    crumple::crumpling_disk(rings, method, options())
 }
 
 fn options() -> ContactOptions {

@@ -2,6 +2,8 @@
 //! growing sheet dropped onto a box that ends outside it and resting on it, and a crumpling disk that never passes
 //! through itself with self-contact on (and does with it off, so the check can fail).
 
+mod common;
+
 use std::sync::Arc;
 
 use burgeon_engine::attachments::{AttachmentSpec, Hold, Selection};
@@ -11,42 +13,20 @@ use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
 use burgeon_engine::material::Material;
 use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::{SimConfig, Simulation};
+use common::crumple;
 use glam::DVec3;
 
-/// A disk whose rim grows much more than its middle (log-rates: `ln 3` everywhere, `−ln 3` inside radius 0.5
-/// fading out to 0.9), so the rim buckles into waves that fold over each other as they grow.
+/// The crumpling disk ([`crumple::crumpling_disk`], L-BFGS, thickness and band 0.004) grown in steps of 0.1 to
+/// `end`.
 fn crumpling_disk(rings: u32, self_contact: bool, end: f64) -> Simulation {
-    let mesh = burgeon_mesh::shapes::disk(1.0, rings).expect("disk");
-    let config = SimConfig {
-        material: Material { thickness: 0.01, ..Material::default() },
-        sources: vec![
-            GrowthSource {
-                region: Region::Everywhere,
-                tensor: Tensor::isotropic(3.0),
-                activation: Activation::default(),
-            },
-            GrowthSource {
-                region: Region::Sphere { center: [0.0, 0.0, 0.0], radius: 0.5, falloff: 0.4 },
-                tensor: Tensor::isotropic(1.0 / 3.0),
-                activation: Activation::default(),
-            },
-        ],
-        solver: SolverSpec { method: SolverName::Lbfgs, ..SolverSpec::default() },
-        contact: ContactOptions { self_contact, thickness: 0.004, band: 0.004, ..ContactOptions::default() },
-        ..SimConfig::default()
-    };
-    let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
-    perturb(&mut sim);
+    let contact = ContactOptions { self_contact, thickness: 0.004, band: 0.004, ..ContactOptions::default() };
+    let mut sim = crumple::crumpling_disk(rings, SolverName::Lbfgs, contact);
     let mut t = 0.0;
     while t < end - 1e-9 {
         t += 0.1;
         sim.step_to(t).expect("step");
     }
     sim
-}
-
-fn perturb(sim: &mut Simulation) {
-    let _ = sim;
 }
 
 #[test]

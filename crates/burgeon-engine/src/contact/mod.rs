@@ -494,10 +494,15 @@ pub fn energy(
     grad: Option<&mut [f64]>,
     cache: &mut Cache,
 ) -> f64 {
+    timed(cache, |cache| energy_inner(model, faces, edges, x, grad, cache))
+}
+
+/// Runs `f` on the cache and adds its wall-clock time to `cache.seconds` (the contact share of a step).
+fn timed<T>(cache: &mut Cache, f: impl FnOnce(&mut Cache) -> T) -> T {
     let started = std::time::Instant::now();
-    let e = energy_inner(model, faces, edges, x, grad, cache);
+    let out = f(cache);
     cache.seconds += started.elapsed().as_secs_f64();
-    e
+    out
 }
 
 fn energy_inner(
@@ -810,10 +815,7 @@ pub fn max_step(
     alpha_max: f64,
     cache: &mut Cache,
 ) -> f64 {
-    let started = std::time::Instant::now();
-    let a = max_step_inner(model, faces, edges, x, dx, alpha_max, cache);
-    cache.seconds += started.elapsed().as_secs_f64();
-    a
+    timed(cache, |cache| max_step_inner(model, faces, edges, x, dx, alpha_max, cache))
 }
 
 fn max_step_inner(

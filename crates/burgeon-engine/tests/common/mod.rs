@@ -2,6 +2,8 @@
 //! so the energy tests pin the kernels on their own).
 #![allow(dead_code)]
 
+pub mod crumple;
+
 use burgeon_engine::energy::{EnergyModel, RestState, Topology};
 use burgeon_engine::material::Stiffness;
 
