@@ -68,6 +68,18 @@ pub enum EngineError {
     /// A per-vertex property named by a growth region is missing.
     #[error("growth region uses vertex property `{0}`, which the input mesh does not have")]
     MissingProperty(String),
+    /// The state stopped being finite (a position, a rest length or a rest curvature is NaN or infinite): the
+    /// simulation blew up, typically under growth or holds too strong for the step.
+    #[error(
+        "the simulation diverged at t = {time}: {what} is not finite (try a smaller time.dt or \
+         max_growth_per_substep, slower growth, or softer holds)"
+    )]
+    Diverged {
+        /// Simulation time.
+        time: f64,
+        /// The first non-finite value, e.g. `the position of vertex 12`.
+        what: String,
+    },
 }
 
 /// Everything that drives a simulation apart from the mesh.
@@ -1113,6 +1125,7 @@ impl Simulation {
         let started = Instant::now();
         self.sync_model();
         let mut x = self.pose();
+        self.check_finite(&x)?;
         // Attachments at the time being solved for; hard holds start on their constraint and never leave it.
         self.model.held = self.held(self.time);
         let d = self.mesh.vertex_attr_mut(self.cols.displacement);
@@ -1149,6 +1162,7 @@ impl Simulation {
             .map_err(|source| EngineError::Solver { time: self.time, source })?
         };
         self.stats.contact_s += std::mem::take(&mut self.scratch.contact.seconds);
+        self.check_finite(&x)?;
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
             *p = DVec3::new(c[0], c[1], c[2]);
         }
@@ -1169,6 +1183,23 @@ impl Simulation {
         self.stats.solve_s += started.elapsed().as_secs_f64();
         self.last_report = Some(report.clone());
         Ok(report)
+    }
+
+    /// [`EngineError::Diverged`] naming the first non-finite position of `x`, rest length or rest curvature.
+    fn check_finite(&self, x: &[f64]) -> Result<(), EngineError> {
+        let diverged = |what: String| Err(EngineError::Diverged { time: self.time, what });
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return diverged(format!("the position of vertex {}", i / 3));
+        }
+        let ne = self.mesh.edge_count();
+        if let Some(e) = self.mesh.edge_attr(self.cols.rest_len)[..ne].iter().position(|v| !v.is_finite()) {
+            return diverged(format!("the rest length of edge {e}"));
+        }
+        let nv = self.mesh.vertex_count();
+        if let Some(v) = self.mesh.vertex_attr(self.cols.rest_curv)[..nv].iter().position(|v| !v.is_finite()) {
+            return diverged(format!("the rest curvature of vertex {v}"));
+        }
+        Ok(())
     }
 
     /// The second-order solves on the sparse PSD Hessian (`newton_hessian` mode; pattern built once per topology,

@@ -354,3 +354,21 @@ fn pressure_switched_off_by_its_activation_stops_loading_the_surface() {
     let moved = always.pose().iter().zip(until.pose()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(moved > 1e-6, "switching the pressure off changes the shape: {moved:e}");
 }
+
+#[test]
+fn a_non_finite_reference_state_is_a_divergence_error_naming_the_edge() {
+    // A blown-up state used to reach the solver and fail on its options ("stop.energy_scale must be finite");
+    // it is now refused before the solve, saying what is not finite, where and when.
+    use burgeon_engine::{EngineError, SimConfig, Simulation};
+    let mesh = burgeon_mesh::shapes::icosphere(1.0, 1).expect("icosphere");
+    let mut sim = Simulation::new(mesh, Vec::new(), SimConfig::default()).expect("simulation");
+    sim.step_to(0.1).expect("a finite state solves");
+    sim.rest_len_mut()[7] = f64::INFINITY;
+    match sim.step_to(0.2) {
+        Err(e @ EngineError::Diverged { .. }) => {
+            let text = e.to_string();
+            assert!(text.contains("diverged at t = 0.2") && text.contains("rest length of edge 7"), "{text}");
+        }
+        other => panic!("expected a divergence error, got {other:?}"),
+    }
+}
