@@ -12,13 +12,14 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use burgeon_engine::Scene;
-use burgeon_engine::session::Session;
 use burgeon_studio::worker::Request;
 use burgeon_studio::{Options, StudioApp};
 use criterion::{Criterion, criterion_group, criterion_main};
 use egui::Vec2;
 use egui_kittest::Harness;
+
+#[path = "../tests/support/mod.rs"]
+mod support;
 
 fn scene_file() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/bench/hotspot-10k.toml")
@@ -27,25 +28,7 @@ fn scene_file() -> PathBuf {
 fn harness() -> Harness<'static, StudioApp> {
     let file = scene_file();
     let text = std::fs::read_to_string(&file).expect("the benchmark scene");
-    let scene = Scene::parse(&text, &file).expect("parse");
-    scene.check(&text, &file).expect("check");
-    let session = Session::new(scene, &file, Default::default()).expect("session");
-    let mut h = Harness::builder()
-        .with_size(Vec2::new(1280.0, 800.0))
-        .wgpu()
-        .build_eframe(|cc| StudioApp::create(cc, session, Options::default()));
-    settle(&mut h);
-    h
-}
-
-/// Frames until the simulation thread has answered every request.
-fn settle(h: &mut Harness<'static, StudioApp>) {
-    let end = Instant::now() + Duration::from_secs(300);
-    while !h.state_mut().wait_idle(Duration::from_millis(20)) {
-        h.step();
-        assert!(Instant::now() < end, "the simulation thread did not answer");
-    }
-    h.step();
+    support::harness_on(&text, &file, Vec2::new(1280.0, 800.0), Options::default())
 }
 
 fn frame(h: &mut Harness<'static, StudioApp>) {
@@ -69,7 +52,7 @@ fn studio_frame(c: &mut Criterion) {
                 if !playing(&h) {
                     // Grown to the end (or not started): a fresh session, then play (untimed).
                     h.state_mut().send(Request::Open(scene_file()));
-                    settle(&mut h);
+                    support::settle(&mut h);
                     h.state_mut().send(Request::Play(true));
                     let end = Instant::now() + Duration::from_secs(60);
                     while !playing(&h) {

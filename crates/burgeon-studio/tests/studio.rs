@@ -1,11 +1,13 @@
 //! The studio headless (egui_kittest, wgpu on llvmpipe, no display): clicks and drags on the viewport, play,
 //! undo/redo, saving, and snapshots of the main views.
 
+mod support;
+
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use burgeon_engine::Scene;
-use burgeon_engine::session::{Command, Session};
+use burgeon_engine::session::Command;
 use burgeon_engine::tools::SpotSpec;
 use burgeon_mesh::raycast;
 use burgeon_studio::{Options, StudioApp, Tool, View};
@@ -13,6 +15,7 @@ use egui::{Event, PointerButton, Pos2, Vec2};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use glam::DVec3;
+use support::settle;
 
 /// A 642-vertex icosphere (fast on two cores), steps of 0.1.
 const SCENE: &str = r#"
@@ -39,30 +42,7 @@ fn harness() -> Harness<'static, StudioApp> {
 }
 
 fn harness_with(options: Options) -> Harness<'static, StudioApp> {
-    let file = Path::new("studio-test.toml");
-    let scene = Scene::parse(SCENE, file).expect("parse");
-    scene.check(SCENE, file).expect("check");
-    let session = Session::new(scene, file, Default::default()).expect("session");
-    let mut h = Harness::builder()
-        .with_size(Vec2::new(960.0, 640.0))
-        .wgpu()
-        .build_eframe(|cc| StudioApp::create(cc, session, options));
-    settle(&mut h);
-    h
-}
-
-/// Runs frames until the simulation thread has handled every request and the UI shows its view.
-fn settle(h: &mut Harness<'static, StudioApp>) {
-    let end = Instant::now() + Duration::from_secs(120);
-    loop {
-        h.step();
-        if h.state_mut().wait_idle(Duration::from_millis(20)) {
-            h.step();
-            h.step();
-            return;
-        }
-        assert!(Instant::now() < end, "the simulation thread did not answer");
-    }
+    support::harness_on(SCENE, Path::new("studio-test.toml"), Vec2::new(960.0, 640.0), options)
 }
 
 fn view(h: &Harness<'static, StudioApp>) -> std::sync::Arc<View> {
