@@ -6,6 +6,7 @@ mod common;
 
 use std::sync::Arc;
 
+use approx::assert_relative_eq;
 use burgeon_engine::attachments::{AttachmentSpec, Hold, Selection};
 use burgeon_engine::contact::{self, Cache, ContactModel, ContactOptions, Obstacle, ObstacleShape};
 use burgeon_engine::energy::Gravity;
@@ -445,4 +446,33 @@ fn bounded_line_searches_never_close_a_gap_even_for_pairs_the_list_did_not_hold(
     println!("closest pair {closest}, {} list rebuilds", cache.rebuilds);
     assert!(closest < model.thickness + model.band, "the sheets should have come into the band: {closest}");
     assert!(cache.rebuilds > 1, "the list must have been rebuilt on the way down");
+}
+
+#[test]
+fn energy_along_a_checked_line_search_equals_the_energy_from_scratch() {
+    // Trial points of a line search reuse what `max_step` learnt about its ray (pairs that cannot have come
+    // within reach are skipped): the energy and gradient there must be those of a fresh evaluation.
+    let (faces, edges, x) = two_sheets(12, 0.035, 3);
+    let model = sheet_model(0.01);
+    let half = x.len() / 2;
+    let d: Vec<f64> =
+        (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.01 * (i % 7) as f64 }).collect();
+    let mut cache = Cache::default();
+    let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, &mut cache);
+    assert!(alpha > 0.0 && alpha < 0.05, "the step is bounded by the sheets meeting: {alpha}");
+    let mut active = 0;
+    for k in 0..=4 {
+        let a = alpha * k as f64 / 4.0;
+        let at: Vec<f64> = x.iter().zip(&d).map(|(xi, di)| xi + a * di).collect();
+        let (mut g_ray, mut g_fresh) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+        let e_ray = contact::energy(&model, &faces, &edges, &at, Some(&mut g_ray), &mut cache);
+        let e_fresh = contact::energy(&model, &faces, &edges, &at, Some(&mut g_fresh), &mut Cache::default());
+        assert!(e_fresh.is_finite() && e_fresh > 0.0, "pairs inside the band at α = {a}");
+        assert_relative_eq!(e_ray, e_fresh, max_relative = 1e-12);
+        for (p, q) in g_ray.iter().zip(&g_fresh) {
+            assert_relative_eq!(*p, *q, epsilon = 1e-12 * e_fresh.max(1.0), max_relative = 1e-10);
+        }
+        active += g_fresh.iter().filter(|v| **v != 0.0).count();
+    }
+    assert!(active > 0);
 }

@@ -32,8 +32,15 @@ impl Aabb {
     }
 
     /// Whether the two boxes overlap (touching counts).
+    #[inline]
     pub fn overlaps(&self, o: &Aabb) -> bool {
-        (0..3).all(|a| self.min[a] <= o.max[a] && o.min[a] <= self.max[a])
+        // Non-short-circuiting: six comparisons without branches.
+        (self.min[0] <= o.max[0])
+            & (o.min[0] <= self.max[0])
+            & (self.min[1] <= o.max[1])
+            & (o.min[1] <= self.max[1])
+            & (self.min[2] <= o.max[2])
+            & (o.min[2] <= self.max[2])
     }
 
     fn centre(&self) -> [f64; 3] {
@@ -41,11 +48,20 @@ impl Aabb {
     }
 }
 
-/// A binned box in the grid's sorted order: its cell, its index and (inline, for a cache-friendly scan) itself.
+/// A binned box in the grid's sorted order: its index and (inline, for a cache-friendly scan) itself.
 struct Entry {
-    key: [i64; 3],
-    j: u32,
     b: Aabb,
+    j: u32,
+}
+
+/// How a query finds the entries of a run of cells `(cx, cy, z0..=z1)` (contiguous in the sorted order).
+enum Lookup {
+    /// `start[c]` is the first entry of cell `c` of the keys' bounding range (`origin`, `size`; `z` fastest, so
+    /// the cell order is the sort order), and `start[cells]` the entry count: a run is found in O(1).
+    Dense { start: Vec<u32>, origin: [i64; 3], size: [i64; 3] },
+    /// The entries' keys, in order, searched by bisection (when the dense table would be much larger than the
+    /// entries: a few boxes spread over a large volume).
+    Sparse { keys: Vec<[i64; 3]> },
 }
 
 /// Boxes binned by their centre in a uniform grid, sorted by cell (no hashing: fast and ordered). Boxes much
@@ -55,12 +71,14 @@ struct Grid {
     big: Vec<(u32, Aabb)>,
     reach: [f64; 3],
     inv: f64,
-    /// Where each `(x, y)` column of cells starts and ends in `entries`, over the keys' `x, y` range (`origin`,
-    /// `size[1]` columns per `x`); empty when that table would be much larger than the entries (binary search
-    /// then).
-    columns: Vec<[u32; 2]>,
-    origin: [i64; 2],
-    size: [i64; 2],
+    lookup: Lookup,
+}
+
+/// `⌊t⌋` as an integer (saturating), without a call to libm's `floor`.
+#[inline]
+fn cell_of(t: f64) -> i64 {
+    let i = t as i64;
+    if (i as f64) > t { i - 1 } else { i }
 }
 
 fn finite(b: &Aabb) -> bool {
@@ -83,8 +101,8 @@ impl Grid {
         }
         let spacing = if count > 0 { cell.max(sum / count as f64) } else { cell };
         let inv = 1.0 / spacing;
-        let key = |p: [f64; 3]| -> [i64; 3] { p.map(|v| (v * inv).floor() as i64) };
-        let mut entries = Vec::with_capacity(binned.len());
+        let key = |p: [f64; 3]| -> [i64; 3] { p.map(|v| cell_of(v * inv)) };
+        let mut keyed = Vec::with_capacity(binned.len());
         let mut big = Vec::new();
         let mut reach = [0.0f64; 3];
         for (j, b) in binned.iter().enumerate() {
@@ -98,70 +116,90 @@ impl Grid {
             for a in 0..3 {
                 reach[a] = reach[a].max(0.5 * (b.max[a] - b.min[a]));
             }
-            entries.push(Entry { key: key(b.centre()), j: j as u32, b: *b });
+            keyed.push((key(b.centre()), Entry { b: *b, j: j as u32 }));
         }
-        entries.sort_unstable_by_key(|e| (e.key, e.j));
-        let mut grid = Self { entries, big, reach, inv, columns: Vec::new(), origin: [0; 2], size: [0; 2] };
-        grid.index_columns();
-        Some(grid)
+        let (entries, lookup) = Self::dense(&keyed).unwrap_or_else(|| {
+            keyed.sort_unstable_by_key(|(k, e)| (*k, e.j));
+            let keys = keyed.iter().map(|(k, _)| *k).collect();
+            (keyed.into_iter().map(|(_, e)| e).collect(), Lookup::Sparse { keys })
+        });
+        Some(Self { entries, big, reach, inv, lookup })
+    }
+
+    /// The entries (`keyed` is in index order) placed in cell order by a counting sort, with the dense cell
+    /// table; `None` when that table would be large (a surface fills a thin slab of its bounding grid, so it
+    /// rarely is) or the indices do not fit in `u32`.
+    fn dense(keyed: &[([i64; 3], Entry)]) -> Option<(Vec<Entry>, Lookup)> {
+        let first = keyed.first()?.0;
+        let (mut lo, mut hi) = (first, first);
+        for (k, _) in keyed {
+            for a in 0..3 {
+                lo[a] = lo[a].min(k[a]);
+                hi[a] = hi[a].max(k[a]);
+            }
+        }
+        let size = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1];
+        let cells = size.iter().map(|&n| n as f64).product::<f64>();
+        if cells > 16.0 * keyed.len() as f64 + 4096.0 || keyed.len() >= u32::MAX as usize {
+            return None;
+        }
+        let index = |k: &[i64; 3]| (((k[0] - lo[0]) * size[1] + (k[1] - lo[1])) * size[2] + (k[2] - lo[2])) as usize;
+        // Count per cell, then prefix sums: `start[c]` = the entries in cells before `c`.
+        let mut start = vec![0u32; cells as usize + 1];
+        for (k, _) in keyed {
+            start[index(k) + 1] += 1;
+        }
+        for c in 1..start.len() {
+            start[c] += start[c - 1];
+        }
+        // Scattered in index order, so each cell's entries stay in index order.
+        let mut next = start.clone();
+        let mut slots: Vec<Option<Entry>> = Vec::new();
+        slots.resize_with(keyed.len(), || None);
+        for (k, e) in keyed {
+            let c = index(k);
+            slots[next[c] as usize] = Some(Entry { b: e.b, j: e.j });
+            next[c] += 1;
+        }
+        let entries = slots.into_iter().flatten().collect();
+        Some((entries, Lookup::Dense { start, origin: lo, size }))
     }
 
     fn key(&self, p: [f64; 3]) -> [i64; 3] {
-        p.map(|v| (v * self.inv).floor() as i64)
+        p.map(|v| cell_of(v * self.inv))
     }
 
-    /// Builds the dense column table when it is small (a surface's cells fill a 2-D slab of the grid).
-    fn index_columns(&mut self) {
-        let Some(first) = self.entries.first() else { return };
-        let (mut lo, mut hi) = ([first.key[0], first.key[1]], [first.key[0], first.key[1]]);
-        for e in &self.entries {
-            for a in 0..2 {
-                lo[a] = lo[a].min(e.key[a]);
-                hi[a] = hi[a].max(e.key[a]);
+    /// The entries of the cells `(cx, cy, z0..=z1)`.
+    fn run(&self, cx: i64, cy: i64, z0: i64, z1: i64) -> &[Entry] {
+        match &self.lookup {
+            Lookup::Dense { start, origin, size } => {
+                let (x, y) = (cx - origin[0], cy - origin[1]);
+                let (z0, z1) = ((z0 - origin[2]).max(0), (z1 - origin[2]).min(size[2] - 1));
+                if x < 0 || y < 0 || x >= size[0] || y >= size[1] || z0 > z1 {
+                    return &[];
+                }
+                let base = (x * size[1] + y) * size[2];
+                &self.entries[start[(base + z0) as usize] as usize..start[(base + z1 + 1) as usize] as usize]
+            }
+            Lookup::Sparse { keys } => {
+                let from = keys.partition_point(|k| *k < [cx, cy, z0]);
+                let to = from + keys[from..].partition_point(|k| *k <= [cx, cy, z1]);
+                &self.entries[from..to]
             }
         }
-        let size = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
-        let cells = size[0] as f64 * size[1] as f64;
-        if cells > 8.0 * self.entries.len() as f64 + 4096.0 || self.entries.len() >= u32::MAX as usize {
-            return;
-        }
-        self.columns = vec![[0, 0]; (size[0] * size[1]) as usize];
-        let mut start = 0;
-        while start < self.entries.len() {
-            let c = self.entries[start].key;
-            let mut end = start + 1;
-            while end < self.entries.len() && self.entries[end].key[0] == c[0] && self.entries[end].key[1] == c[1] {
-                end += 1;
-            }
-            let slot = ((c[0] - lo[0]) * size[1] + (c[1] - lo[1])) as usize;
-            self.columns[slot] = [start as u32, end as u32];
-            start = end;
-        }
-        self.origin = lo;
-        self.size = size;
     }
 
-    /// The entries of column `(cx, cy)` from height `z` up.
-    fn column(&self, cx: i64, cy: i64, z: i64) -> &[Entry] {
-        if self.columns.is_empty() {
-            let from = self.entries.partition_point(|e| e.key < [cx, cy, z]);
-            return &self.entries[from..];
-        }
-        let (x, y) = (cx - self.origin[0], cy - self.origin[1]);
-        if x < 0 || y < 0 || x >= self.size[0] || y >= self.size[1] {
-            return &[];
-        }
-        let [a, b] = self.columns[(x * self.size[1] + y) as usize];
-        let col = &self.entries[a as usize..b as usize];
-        &col[col.partition_point(|e| e.key[2] < z)..]
-    }
-
-    /// Calls `found(j)` for every binned box overlapping `q`: the grid's in cell order, then binned order, then
-    /// the big ones in index order.
-    fn query(&self, q: &Aabb, mut found: impl FnMut(usize)) {
+    /// Calls `found(j)` for every binned box `j ≥ from` overlapping `q`: the grid's in cell order, then binned
+    /// order, then the big ones in index order.
+    fn query(&self, q: &Aabb, from: usize, mut found: impl FnMut(usize)) {
         if !finite(q) {
             return;
         }
+        let mut test = |e: &Aabb, j: u32| {
+            if j as usize >= from && q.overlaps(e) {
+                found(j as usize);
+            }
+        };
         let r = self.reach;
         // A binned box overlapping `q` has its centre within `reach` of it.
         let lo = self.key([q.min[0] - r[0], q.min[1] - r[1], q.min[2] - r[2]]);
@@ -170,29 +208,19 @@ impl Grid {
         if span > 4.0 * self.entries.len() as f64 + 64.0 {
             // A huge query would visit too many cells: test every binned box.
             for e in &self.entries {
-                if q.overlaps(&e.b) {
-                    found(e.j as usize);
-                }
+                test(&e.b, e.j);
             }
         } else {
             for cx in lo[0]..=hi[0] {
                 for cy in lo[1]..=hi[1] {
-                    // The cells (cx, cy, lo_z..=hi_z) are contiguous in the sorted order.
-                    for e in self.column(cx, cy, lo[2]) {
-                        if e.key[0] != cx || e.key[1] != cy || e.key[2] > hi[2] {
-                            break;
-                        }
-                        if q.overlaps(&e.b) {
-                            found(e.j as usize);
-                        }
+                    for e in self.run(cx, cy, lo[2], hi[2]) {
+                        test(&e.b, e.j);
                     }
                 }
             }
         }
         for (j, b) in &self.big {
-            if q.overlaps(b) {
-                found(*j as usize);
-            }
+            test(b, *j);
         }
     }
 }
@@ -203,7 +231,7 @@ impl Grid {
 pub fn overlapping_pairs(queries: &[Aabb], binned: &[Aabb], cell: f64, mut found: impl FnMut(usize, usize)) {
     let Some(grid) = Grid::new(binned, cell) else { return };
     for (i, q) in queries.iter().enumerate() {
-        grid.query(q, |j| found(i, j));
+        grid.query(q, 0, |j| found(i, j));
     }
 }
 
@@ -215,9 +243,27 @@ pub fn overlapping_pairs_par(
     cell: f64,
     keep: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<[u32; 2]> {
+    let Some(grid) = Grid::new(binned, cell) else { return Vec::new() };
+    pairs_par(&grid, queries, false, keep)
+}
+
+/// The overlapping pairs `(i, j)`, `i < j`, of one set of boxes for which `keep(i, j)` holds: the
+/// [`overlapping_pairs_par`] of `boxes` with itself, each unordered pair tested once. Same order whatever the
+/// thread count.
+pub fn self_overlapping_pairs_par(
+    boxes: &[Aabb],
+    cell: f64,
+    keep: impl Fn(usize, usize) -> bool + Sync,
+) -> Vec<[u32; 2]> {
+    let Some(grid) = Grid::new(boxes, cell) else { return Vec::new() };
+    pairs_par(&grid, boxes, true, keep)
+}
+
+/// The kept pairs of `queries` against `grid` over fixed chunks of queries in parallel, concatenated in query
+/// order; with `upper`, only binned indices above the query's.
+fn pairs_par(grid: &Grid, queries: &[Aabb], upper: bool, keep: impl Fn(usize, usize) -> bool + Sync) -> Vec<[u32; 2]> {
     use rayon::prelude::*;
     const CHUNK: usize = 1024;
-    let Some(grid) = Grid::new(binned, cell) else { return Vec::new() };
     let parts: Vec<Vec<[u32; 2]>> = queries
         .par_chunks(CHUNK)
         .enumerate()
@@ -225,7 +271,7 @@ pub fn overlapping_pairs_par(
             let mut out = Vec::new();
             for (k, q) in chunk.iter().enumerate() {
                 let i = c * CHUNK + k;
-                grid.query(q, |j| {
+                grid.query(q, if upper { i + 1 } else { 0 }, |j| {
                     if keep(i, j) {
                         out.push([i as u32, j as u32]);
                     }
@@ -241,39 +287,91 @@ pub fn overlapping_pairs_par(
 mod tests {
     use super::*;
 
-    #[test]
-    fn grid_finds_exactly_the_brute_force_pairs() {
-        let mut seed = 12345u64;
+    fn random_boxes(seed: &mut u64, n: usize, size: f64) -> Vec<Aabb> {
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
+            *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (*seed >> 11) as f64 / (1u64 << 53) as f64
         };
-        let mut boxes = |n: usize, size: f64| -> Vec<Aabb> {
-            (0..n)
-                .map(|_| {
-                    let c = [rnd() * 4.0, rnd() * 4.0, rnd() * 4.0];
-                    let h = [rnd() * size, rnd() * size, rnd() * size];
-                    Aabb { min: [c[0] - h[0], c[1] - h[1], c[2] - h[2]], max: [c[0] + h[0], c[1] + h[1], c[2] + h[2]] }
-                })
-                .collect()
-        };
-        let q = boxes(300, 0.2);
-        let b = boxes(400, 0.3);
-        let mut grid = Vec::new();
-        overlapping_pairs(&q, &b, 0.25, |i, j| grid.push((i, j)));
-        let mut brute = Vec::new();
+        (0..n)
+            .map(|_| {
+                let c = [rnd() * 4.0, rnd() * 4.0, rnd() * 4.0];
+                let h = [rnd() * size, rnd() * size, rnd() * size];
+                Aabb { min: [c[0] - h[0], c[1] - h[1], c[2] - h[2]], max: [c[0] + h[0], c[1] + h[1], c[2] + h[2]] }
+            })
+            .collect()
+    }
+
+    fn brute(q: &[Aabb], b: &[Aabb], upper: bool) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
         for (i, qi) in q.iter().enumerate() {
             for (j, bj) in b.iter().enumerate() {
-                if qi.overlaps(bj) {
-                    brute.push((i, j));
+                if (!upper || j > i) && qi.overlaps(bj) {
+                    out.push((i, j));
                 }
             }
         }
-        let par: Vec<(usize, usize)> =
-            overlapping_pairs_par(&q, &b, 0.25, |_, _| true).iter().map(|p| (p[0] as usize, p[1] as usize)).collect();
+        out
+    }
+
+    fn pairs(p: Vec<[u32; 2]>) -> Vec<(usize, usize)> {
+        p.iter().map(|p| (p[0] as usize, p[1] as usize)).collect()
+    }
+
+    /// The grid's pairs against the brute-force ones, for the cross query (sequential and parallel) and the self
+    /// query.
+    fn check(q: &[Aabb], b: &[Aabb], cell: f64) {
+        let mut grid = Vec::new();
+        overlapping_pairs(q, b, cell, |i, j| grid.push((i, j)));
+        let par = pairs(overlapping_pairs_par(q, b, cell, |_, _| true));
         assert_eq!(par, grid, "the parallel query keeps the sequential order");
         grid.sort_unstable();
-        assert!(!brute.is_empty());
-        assert_eq!(grid, brute);
+        let expected = brute(q, b, false);
+        assert!(!expected.is_empty());
+        assert_eq!(grid, expected);
+        let mut upper = pairs(self_overlapping_pairs_par(b, cell, |_, _| true));
+        upper.sort_unstable();
+        let expected = brute(b, b, true);
+        assert!(!expected.is_empty());
+        assert_eq!(upper, expected, "the self query finds each overlapping pair once, lower index first");
+    }
+
+    #[test]
+    fn grid_finds_exactly_the_brute_force_pairs() {
+        let mut seed = 12345u64;
+        let q = random_boxes(&mut seed, 300, 0.2);
+        let b = random_boxes(&mut seed, 400, 0.3);
+        assert!(matches!(Grid::new(&b, 0.25).expect("grid").lookup, Lookup::Dense { .. }));
+        check(&q, &b, 0.25);
+        // A few long boxes (kept aside from the grid) among the others.
+        let mut long = b.clone();
+        for k in 0..5 {
+            long[7 * k].max[k % 3] += 3.0;
+        }
+        check(&q, &long, 0.25);
+    }
+
+    #[test]
+    fn sparse_grid_finds_exactly_the_brute_force_pairs() {
+        // Two clusters far apart: the dense cell table would be huge, so runs are found by bisection.
+        let mut seed = 777u64;
+        let shift = |bs: Vec<Aabb>, d: f64| -> Vec<Aabb> {
+            bs.into_iter()
+                .enumerate()
+                .map(|(k, mut b)| {
+                    if k % 2 == 1 {
+                        for a in 0..3 {
+                            b.min[a] += d;
+                            b.max[a] += d;
+                        }
+                    }
+                    b
+                })
+                .collect()
+        };
+        let q = shift(random_boxes(&mut seed, 300, 0.2), 1e4);
+        let b = shift(random_boxes(&mut seed, 400, 0.3), 1e4);
+        let grid = Grid::new(&b, 0.25).expect("grid");
+        assert!(matches!(grid.lookup, Lookup::Sparse { .. }));
+        check(&q, &b, 0.25);
     }
 }

@@ -28,16 +28,24 @@
 //! # Cost
 //! Self-contact keeps one candidate list (a Verlet list: the pairs within `ξ + ŝ + m` of each other at a
 //! reference pose, found by a grid broad phase and then the exact distance) and bounds every line search so that
-//! no vertex leaves the ball of radius `m / 2` around its reference position. A pair outside the list then cannot
-//! come within `ξ + ŝ` during the step, so both the collision check and the energy evaluations of the line search
-//! run over the list alone; the list is rebuilt only when the iterate has used up half its room. With `m` half an
-//! edge, a smooth patch contributes (nearly) no pair: the list holds what folding brought close. The narrow phase
-//! runs in parallel over fixed chunks whose sums are added in list order, so results do not depend on the thread
-//! count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal vertex blocks only (a
+//! no pair missing from the list can come within `ξ + ŝ`: so both the collision check and the energy evaluations
+//! of the line search run over the list alone. The plain Verlet rule for that (no vertex leaves the ball of radius
+//! `m / 2` around its reference position) is far too strict for growth, where the surface travels many edge
+//! lengths per step while its neighbourhoods barely deform; the bound used is on the motion *relative to an
+//! affine map per patch* of the surface (module `patches`), which allows the plain rule's steps and far more for
+//! smooth motion. The list is rebuilt only when the iterate has used up half its room; it keeps the margin it was
+//! built with while the model's (a fraction of the mean edge length) follows the growing surface. With `m` a few
+//! tenths of an edge, a smooth patch contributes (nearly) no pair: the list holds what folding brought close.
+//!
+//! [`max_step`] also records, per list pair, its distance and closing speed along the line search's direction, so
+//! the energy evaluations at the line search's trial points skip at once the pairs that cannot have come within
+//! reach. The narrow phase runs in parallel over fixed chunks whose sums are added in list order, so results do
+//! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal vertex blocks only (a
 //! PSD approximation on the fixed sparsity pattern).
 
 pub mod broad;
 pub mod geometry;
+mod patches;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -47,7 +55,7 @@ use parry3d_f64::math::Pose;
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, HalfSpace, SharedShape, TriMesh, TriMeshFlags};
 use serde::{Deserialize, Serialize};
 
-use broad::{Aabb, overlapping_pairs, overlapping_pairs_par};
+use broad::{Aabb, overlapping_pairs_par, self_overlapping_pairs_par};
 use rayon::prelude::*;
 
 /// The shape of a static obstacle, as written in a scene's `[[obstacle]]` table (`kind = …`).
@@ -377,11 +385,16 @@ impl ContactModel {
 pub struct Cache {
     x_ref: Vec<f64>,
     margin: f64,
+    reach: f64,
     faces_len: usize,
     /// Vertex–triangle candidates `(vertex, face)`.
     pt: Vec<[u32; 2]>,
     /// Edge–edge candidates `(edge, edge)` with the first index smaller.
     ee: Vec<[u32; 2]>,
+    /// The reference pose cut into patches, for the list's validity under motion that is locally affine.
+    patches: patches::Patches,
+    /// The last line search's ray, along which [`max_step`] found the list valid.
+    ray: Option<Ray>,
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
     /// Seconds spent in [`energy`] with this cache (broad and narrow phase), for the step-time share.
@@ -413,6 +426,8 @@ impl Cache {
     /// Drops the list (the topology changed).
     pub fn clear(&mut self) {
         self.x_ref.clear();
+        self.patches = patches::Patches::default();
+        self.ray = None;
         self.pt.clear();
         self.ee.clear();
     }
@@ -477,9 +492,9 @@ fn candidates(
     .into_iter()
     .map(|[f, v]| [v, f])
     .collect();
-    let ee = overlapping_pairs_par(&eboxes, &eboxes, cell, |a, b| {
+    let ee = self_overlapping_pairs_par(&eboxes, cell, |a, b| {
         let (ea, eb) = (edges[a], edges[b]);
-        a < b && ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] && keep_ee(a as u32, b as u32)
+        ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] && keep_ee(a as u32, b as u32)
     });
     (pt, ee)
 }
@@ -528,16 +543,26 @@ fn energy_inner(
     if model.self_contact {
         refresh(cache, faces, edges, x, reach, margin_of(model), false);
         let want = grad.is_some();
-        // The bounding-sphere test skips most of the list before the closest points.
+        // On the line search's ray, a pair that cannot have closed to the reach is skipped at once; otherwise the
+        // bounding-sphere test skips most of the list before the closest points.
+        let along = on_ray(cache, x).zip(cache.ray.as_ref());
+        let far = |bounds: fn(&Ray) -> &[[f64; 2]], k: usize| {
+            along.is_some_and(|(alpha, ray)| {
+                let [d0, v] = bounds(ray)[k];
+                // Trial points are `x0 + α d` to rounding: a few ulps of the largest coordinate.
+                let tol = 64.0 * f64::EPSILON * (ray.x0_max + alpha * ray.d_max);
+                d0 - alpha * v - tol >= reach
+            })
+        };
         let pt = narrow_phase(
             &cache.pt,
-            |&[v, f]| (!pt_far(x, faces, v, f, reach)).then(|| pt_pair(x, faces, v, f)),
+            |k, &[v, f]| (!far(|r| &r.pt, k) && !pt_far(x, faces, v, f, reach)).then(|| pt_pair(x, faces, v, f)),
             model,
             want,
         );
         let ee = narrow_phase(
             &cache.ee,
-            |&[a, b]| (!ee_far(x, edges, a, b, reach)).then(|| ee_pair(x, edges, a, b)),
+            |k, &[a, b]| (!far(|r| &r.ee, k) && !ee_far(x, edges, a, b, reach)).then(|| ee_pair(x, edges, a, b)),
             model,
             want,
         );
@@ -570,10 +595,10 @@ struct Partial {
 }
 
 /// The barrier over a candidate list in fixed chunks, in parallel (chunk results come back in list order);
-/// `geometry` gives a pair's closest points, or `None` for a pair surely beyond the band.
+/// `geometry` gives the closest points of the pair at a list index, or `None` for a pair surely beyond the band.
 fn narrow_phase<T: Sync>(
     list: &[T],
-    geometry: impl Fn(&T) -> Option<PairGeometry> + Sync,
+    geometry: impl Fn(usize, &T) -> Option<PairGeometry> + Sync,
     model: &ContactModel,
     want_gradient: bool,
 ) -> Vec<Partial> {
@@ -581,10 +606,11 @@ fn narrow_phase<T: Sync>(
     let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
     let reach = xi + band;
     list.par_chunks(CHUNK)
-        .map(|chunk| {
+        .enumerate()
+        .map(|(c, chunk)| {
             let mut part = Partial::default();
-            for item in chunk {
-                let Some(pair) = geometry(item) else { continue };
+            for (k, item) in chunk.iter().enumerate() {
+                let Some(pair) = geometry(c * CHUNK + k, item) else { continue };
                 let d = pair.delta.length();
                 if d >= reach {
                     continue;
@@ -689,8 +715,13 @@ fn margin_of(model: &ContactModel) -> f64 {
     (2.0 * model.max_step_length).max(reach)
 }
 
-/// Rebuilds the Verlet list when a vertex is farther than half the margin from the reference pose (or the
-/// topology changed, or `force`). Returns whether it rebuilt.
+/// Patch side and horizon of the list's validity bound (module `patches`), in mean edge lengths.
+const PATCH_EDGES: f64 = 3.0;
+const HORIZON_EDGES: f64 = 6.0;
+
+/// Rebuilds the Verlet list when it may have lost a pair (or the topology changed, or `force`): valid while every
+/// vertex is within half the margin of the reference pose, or, beyond that, while the motion relative to nearby
+/// surface keeps every missing pair beyond the reach (module `patches`). Returns whether it rebuilt.
 fn refresh(
     cache: &mut Cache,
     faces: &[[u32; 3]],
@@ -700,12 +731,15 @@ fn refresh(
     margin: f64,
     force: bool,
 ) -> bool {
-    let stale = force || cache.x_ref.len() != x.len() || cache.faces_len != faces.len() || cache.margin != margin || {
-        let lim = 0.25 * margin * margin;
-        x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
+    // The list keeps the margin it was built with (the model's follows the mean edge length as the surface grows;
+    // the next rebuild takes it up).
+    let stale = force || cache.x_ref.len() != x.len() || cache.faces_len != faces.len() || cache.reach != reach || {
+        let lim = 0.25 * cache.margin * cache.margin;
+        let moved = x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
             let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
             d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
-        })
+        });
+        moved && on_ray(cache, x).is_none() && !(cache.patches.bound(&cache.x_ref, x, None, 0.0).slack >= 0.0)
     };
     if !stale {
         return false;
@@ -721,36 +755,114 @@ fn refresh(
         |v, f| !pt_far(x, faces, v, f, limit) && pt_pair(x, faces, v, f).delta.length() < limit,
         |a, b| !ee_far(x, edges, a, b, limit) && ee_pair(x, edges, a, b).delta.length() < limit,
     );
+    let edge = mean_edge_length(edges, x);
+    cache.patches = if edge > 0.0 {
+        let horizon = (HORIZON_EDGES * edge).max(limit);
+        patches::Patches::new(faces, edges, x, PATCH_EDGES * edge, horizon, limit, reach)
+    } else {
+        patches::Patches::default()
+    };
     cache.pt = pt;
     cache.ee = ee;
+    cache.ray = None;
     cache.x_ref.clear();
     cache.x_ref.extend_from_slice(x);
     cache.margin = margin;
+    cache.reach = reach;
     cache.faces_len = faces.len();
     cache.rebuilds += 1;
     true
 }
 
+/// A line search's ray `x0 + α d`, `0 ≤ α ≤ cap`, along which the candidate list stays valid (so its trial
+/// points need no validity check), with, per list pair, its distance `d₀` at `x0` and the speed `v` at which it
+/// can close (the fastest vertex of each primitive, summed): at `α` the pair is at least `d₀ − α v` apart, so
+/// the energy evaluations of the line search skip the pairs that cannot be within reach.
+#[derive(Clone, Debug)]
+struct Ray {
+    x0: Vec<f64>,
+    d: Vec<f64>,
+    cap: f64,
+    /// `[d₀, v]` of `Cache::pt` and `Cache::ee`, in list order.
+    pt: Vec<[f64; 2]>,
+    ee: Vec<[f64; 2]>,
+    /// The largest coordinate of `x0` and of `d`, for the rounding allowance of trial points off the exact ray.
+    x0_max: f64,
+    d_max: f64,
+}
+
+/// The ray `x + α dx`, `α ≤ cap`, with the distance and closing speed of every list pair (in parallel, in list
+/// order).
+fn ray(cache: &Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], dx: &[f64], cap: f64) -> Ray {
+    let speed: Vec<f64> = dx.par_chunks_exact(3).map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).collect();
+    let fastest = |ids: &[u32]| ids.iter().map(|&i| speed[i as usize]).fold(0.0, f64::max);
+    let pt = cache
+        .pt
+        .par_iter()
+        .map(|&[v, f]| [pt_pair(x, faces, v, f).delta.length(), speed[v as usize] + fastest(&faces[f as usize])])
+        .collect();
+    let ee = cache
+        .ee
+        .par_iter()
+        .map(|&[a, b]| {
+            let (ea, eb) = (edges[a as usize], edges[b as usize]);
+            [ee_pair(x, edges, a, b).delta.length(), fastest(&ea) + fastest(&eb)]
+        })
+        .collect();
+    let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    Ray { x0: x.to_vec(), d: dx.to_vec(), cap, pt, ee, x0_max: largest(x), d_max: largest(dx) }
+}
+
+/// The `α` for which `x` is the point `x0 + α d` of the cache's ray (to rounding: the line search computes its
+/// trial points that way, and `α` is recovered from the component that moves most), if it is one.
+fn on_ray(cache: &Cache, x: &[f64]) -> Option<f64> {
+    let ray = cache.ray.as_ref()?;
+    let (x0, d) = (&ray.x0, &ray.d);
+    if x0.len() != x.len() {
+        return None;
+    }
+    let (j, dj) = d.iter().enumerate().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
+    if *dj == 0.0 {
+        return None;
+    }
+    let alpha = (x[j] - x0[j]) / dj;
+    // The recovered `α` carries the rounding of `x[j]` and `x0[j]`.
+    let slop = 4.0 * f64::EPSILON * (x[j].abs() + x0[j].abs()) / dj.abs();
+    if !(alpha >= -slop && alpha <= ray.cap + slop) {
+        return None;
+    }
+    let alpha = alpha.clamp(0.0, ray.cap);
+    x.iter()
+        .zip(x0)
+        .zip(d)
+        .all(|((xi, ai), di)| {
+            let step = alpha * di;
+            (xi - (ai + step)).abs() <= 8.0 * f64::EPSILON * (ai.abs() + step.abs()) + 2.0 * slop * di.abs()
+        })
+        .then_some(alpha)
+}
+
 /// The largest `α` (at most `alpha`) for which every vertex of `x + α dx` stays within `radius` of the list's
-/// reference pose, and the largest distance of a vertex of `x` from it.
-fn ball_cap(cache: &Cache, x: &[f64], dx: &[f64], radius: f64, alpha: f64) -> (f64, f64) {
+/// reference pose (0 when a vertex of `x` is already outside).
+fn ball_cap(cache: &Cache, x: &[f64], dx: &[f64], radius: f64, alpha: f64) -> f64 {
     let r2 = radius * radius;
     let mut cap = alpha;
-    let mut used: f64 = 0.0;
     for ((p, q), d) in x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).zip(dx.chunks_exact(3)) {
         let r = DVec3::new(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
         let d = DVec3::new(d[0], d[1], d[2]);
-        used = used.max(r.length());
         let dd = d.length_squared();
         if dd == 0.0 {
+            if r.length_squared() > r2 {
+                return 0.0;
+            }
             continue;
         }
-        // |r + α d|² = r2: the positive root (the vertex starts inside, |r|² ≤ r2).
+        // |r + α d|² = r2: the positive root (0 when the vertex starts outside).
         let rd = r.dot(d);
         let disc = (rd * rd - dd * (r.length_squared() - r2)).max(0.0);
         cap = cap.min(((-rd + disc.sqrt()) / dd).max(0.0));
     }
-    (cap, used)
+    cap
 }
 
 /// The Gauss–Newton blocks `κ b''(s) c_i² n nᵀ` of every active pair at `x`, per vertex (`[xx, xy, xz, yy, yz,
@@ -801,11 +913,13 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
 /// The continuous collision check: the largest `α ≤ alpha_max` such that moving along `dx` from `x` by any step
 /// up to `α` closes no gap (each pair keeps at least a tenth of its gap).
 ///
-/// With self-contact the step also keeps every vertex within half the margin `m` of the pose at which `cache`'s
-/// candidate list was built (rebuilding it at `x` first when `x` has used more than half of that room). A pair
-/// missing from the list was farther apart than `ξ + ŝ + m` there, and each of its points moves by at most `m / 2`
-/// along the whole (convex) path, so it stays beyond `ξ + ŝ`: only the list's pairs need the CCD, and the energy
-/// evaluations of the line search that follows reuse the same list. `cache.seconds` gains the time spent.
+/// With self-contact the step also keeps every pair missing from `cache`'s candidate list beyond `ξ + ŝ` along
+/// the whole (straight) path: it stays within the plain Verlet rule (every vertex within half the margin `m` of
+/// the pose at which the list was built) or, beyond it, within the patch bound of the motion relative to nearby
+/// surface (module `patches`); the list is rebuilt at `x` first when `x` has used more than half of its room. So only the
+/// list's pairs need the CCD, and the energy evaluations of the line search that follows reuse the same list,
+/// skipping the pairs that cannot have closed to the reach by their trial point. `cache.seconds` gains the time
+/// spent.
 pub fn max_step(
     model: &ContactModel,
     faces: &[[u32; 3]],
@@ -836,14 +950,26 @@ fn max_step_inner(
         return alpha;
     }
     if model.self_contact {
-        let (reach, margin) = (xi + model.band, margin_of(model));
-        let rebuilt = refresh(cache, faces, edges, x, reach, margin, false);
-        let (mut cap, used) = ball_cap(cache, x, dx, 0.5 * margin, alpha);
-        if cap < alpha && !rebuilt && used > 0.25 * margin {
-            refresh(cache, faces, edges, x, reach, margin, true);
-            cap = ball_cap(cache, x, dx, 0.5 * margin, alpha).0;
+        let (reach, new_margin) = (xi + model.band, margin_of(model));
+        let rebuilt = refresh(cache, faces, edges, x, reach, new_margin, false);
+        let margin = cache.margin;
+        // The plain rule first (cheap); beyond it, the patch bound (never smaller, see [`patches`]).
+        let cap = |cache: &Cache| {
+            let plain = ball_cap(cache, x, dx, 0.5 * cache.margin, alpha);
+            if plain >= alpha {
+                return (plain, cache.margin);
+            }
+            let b = cache.patches.bound(&cache.x_ref, x, Some(dx), alpha);
+            (plain.max(b.cap), b.slack)
+        };
+        let (mut capped, slack) = cap(cache);
+        // Rebuild rather than take a short step when the list has used up half its room.
+        if capped < alpha && !rebuilt && slack < 0.5 * margin {
+            refresh(cache, faces, edges, x, reach, new_margin, true);
+            capped = cap(cache).0;
         }
-        alpha = cap;
+        alpha = capped;
+        cache.ray = Some(ray(cache, faces, edges, x, dx, alpha));
     }
     for o in model.obstacles.iter() {
         for v in 0..n as u32 {
@@ -858,22 +984,22 @@ fn max_step_inner(
             alpha = alpha.min(geometry::accd(pts, dxs, 1, xi, SCALE, alpha, dist));
         }
     }
-    if model.self_contact {
+    if let (true, Some(ray)) = (model.self_contact, cache.ray.as_ref()) {
         // The minimum is exact in any order, so the pairs run in parallel with a deterministic result.
         let t_max = alpha;
-        // A pair whose points move apart by at most `2 t_max v` (`v` its fastest vertex) keeps `SCALE` of its gap
-        // when `(1 − SCALE)(d_lb − ξ) ≥ 2 t_max v`, `d_lb` a lower bound of its distance: no CCD needed.
-        let moves = |ids: &[u32; 4]| 2.0 * t_max * ids.iter().map(|&i| pos(dx, i).length()).fold(0.0, f64::max);
+        // A pair that closes at most at speed `v` keeps `SCALE` of its gap when `(1 − SCALE)(d₀ − ξ) ≥ t_max v`:
+        // no CCD needed.
+        let safe = |[d0, v]: [f64; 2]| (1.0 - SCALE) * (d0 - xi) >= t_max * v;
         let pt = cache
             .pt
             .par_iter()
-            .map(|&[v, f]| {
-                let face = faces[f as usize];
-                let ids = [v, face[0], face[1], face[2]];
-                let gap = (1.0 - SCALE) * (pt_distance_lower_bound(x, faces, v, f) - xi);
-                if gap >= moves(&ids) {
+            .zip(&ray.pt)
+            .map(|(&[v, f], &bound)| {
+                if safe(bound) {
                     return t_max;
                 }
+                let face = faces[f as usize];
+                let ids = [v, face[0], face[1], face[2]];
                 let dist = |q: &[DVec3; 4]| geometry::point_triangle_distance(q[0], q[1], q[2], q[3]);
                 geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 1, xi, SCALE, t_max, dist)
             })
@@ -881,13 +1007,13 @@ fn max_step_inner(
         let ee = cache
             .ee
             .par_iter()
-            .map(|&[ea, eb]| {
-                let (a, b) = (edges[ea as usize], edges[eb as usize]);
-                let ids = [a[0], a[1], b[0], b[1]];
-                let gap = (1.0 - SCALE) * (ee_distance_lower_bound(x, edges, ea, eb) - xi);
-                if gap >= moves(&ids) {
+            .zip(&ray.ee)
+            .map(|(&[ea, eb], &bound)| {
+                if safe(bound) {
                     return t_max;
                 }
+                let (a, b) = (edges[ea as usize], edges[eb as usize]);
+                let ids = [a[0], a[1], b[0], b[1]];
                 let dist = |q: &[DVec3; 4]| geometry::segment_segment_distance(q[0], q[1], q[2], q[3]);
                 geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 2, xi, SCALE, t_max, dist)
             })
@@ -909,17 +1035,11 @@ pub fn intersecting_triangle_pairs(faces: &[[u32; 3]], x: &[f64]) -> Vec<(usize,
         edge_sum += (t[0] - t[1]).length() + (t[1] - t[2]).length() + (t[2] - t[0]).length();
     }
     let cell = if faces.is_empty() { 1.0 } else { (0.25 * edge_sum / (3.0 * faces.len() as f64)).max(1e-12) };
-    let mut out = Vec::new();
-    overlapping_pairs(&boxes, &boxes, cell, |i, j| {
-        if i < j {
-            let (a, b) = (faces[i], faces[j]);
-            if a.iter().any(|v| b.contains(v)) {
-                return;
-            }
-            if geometry::triangles_intersect(tri(&a), tri(&b)) {
-                out.push((i, j));
-            }
-        }
-    });
-    out
+    self_overlapping_pairs_par(&boxes, cell, |i, j| {
+        let (a, b) = (faces[i], faces[j]);
+        !a.iter().any(|v| b.contains(v)) && geometry::triangles_intersect(tri(&a), tri(&b))
+    })
+    .into_iter()
+    .map(|[i, j]| (i as usize, j as usize))
+    .collect()
 }

@@ -1,0 +1,400 @@
+//! How long a self-contact candidate list stays valid, measured on the motion *relative to nearby surface*.
+//!
+//! The list (module docs of [`super`]) holds the pairs closer than `L = ξ + ŝ + m` at its reference pose; every
+//! other pair was at least `L` apart. The plain Verlet rule keeps it valid while no vertex has moved more than
+//! `m / 2`. A growing surface moves far more than that while its neighbourhoods barely deform (the disk's rim
+//! expands by edges per step while its triangles change by a few per cent), so that rule rebuilds the list many
+//! times per step for nothing. This module bounds pair distances by the motion's departure from an affine map per
+//! patch instead.
+//!
+//! # The bound
+//! The reference pose is cut into patches (cubic cells of side `h`); every primitive (vertex, edge, triangle)
+//! belongs to the patch of its first vertex, and a patch's *members* are the vertices of its primitives, with
+//! their reference bounding box `B_c`. For any affine map `f_c(y) = A_c (y − y_c) + b_c` per patch and the
+//! displacement `u = x − x_ref`, let `ρ_c = max |u_i − f_c(x_ref,i)|` over the members. A point `P` of a primitive
+//! of patch `c` and a point `Q` of one of patch `c'` (barycentric combinations, so the residuals combine
+//! convexly) then satisfy
+//!
+//! ```text
+//! P' − Q' = (I + A_c)(P − Q) + (f_c − f_c')(Q) + r_P − r_Q,
+//! |P' − Q'| ≥ (1 − ‖A_c‖_F) |P − Q| − max_{Q ∈ B_c'} |(f_c − f_c')(Q)| − ρ_c − ρ_c'.
+//! ```
+//!
+//! A pair missing from the list has `|P − Q| ≥ M_cc' = max(L, gap(B_c, B_c'))`, so it stays beyond the reach
+//! `ξ + ŝ` while, for every pair of patches, `(1 − ‖A_c‖) M_cc' − δ_cc' − ρ_c − ρ_c' ≥ ξ + ŝ` (the *slack* is
+//! non-negative). Each patch pair may use either the least-squares affine fit of the motion or the zero map (the
+//! plain rule, `ρ_c = max |u_i|`), whichever gives more slack; the plain rule is the special case where every
+//! patch uses the zero map, so this never allows less than it. Patch pairs farther apart than a horizon `G` are
+//! covered by the zero map with the global largest motion `U`: `G − 2U ≥ ξ + ŝ`.
+//!
+//! Along a line search `u(α) = u_0 + α d` the fits are linear in `α` (`A = A_0 + α A_d`, residuals `r_0 + α r_d`),
+//! so each slack is bounded below by `s_0 − α s_1` and the largest safe step is a closed form per patch pair.
+
+use glam::{DMat3, DVec3};
+
+use super::broad::{Aabb, self_overlapping_pairs_par};
+
+fn pos(x: &[f64], v: u32) -> DVec3 {
+    let i = 3 * v as usize;
+    DVec3::new(x[i], x[i + 1], x[i + 2])
+}
+
+/// The patch decomposition of a candidate list's reference pose (plain data, rebuilt with the list).
+#[derive(Clone, Debug, Default)]
+pub(super) struct Patches {
+    /// Members of patch `c`: `members[start[c]..start[c + 1]]` (vertex indices), and their reference positions
+    /// relative to the patch centre.
+    members: Vec<u32>,
+    offsets: Vec<DVec3>,
+    start: Vec<u32>,
+    /// Per patch: members' reference centroid `y_c`, the inverse of their (ridge-regularised) second moment
+    /// `Σ (y − y_c)(y − y_c)ᵀ` for the least-squares fit, and their reference bounding box.
+    centre: Vec<DVec3>,
+    inverse_moment: Vec<DMat3>,
+    lo: Vec<DVec3>,
+    hi: Vec<DVec3>,
+    /// Patch pairs `(c, c')`, `c ≤ c'`, whose boxes are closer than the horizon, with their `M_cc'`.
+    near: Vec<[u32; 2]>,
+    near_m: Vec<f64>,
+    horizon: f64,
+    reach: f64,
+}
+
+/// One patch's fit of a displacement field `w`: the affine map (`a`, `b` at the patch centre), the largest
+/// residual of the members, their largest `|w|`, and `‖a‖_F`.
+#[derive(Clone, Copy, Default)]
+struct Fit {
+    a: DMat3,
+    b: DVec3,
+    residual: f64,
+    largest: f64,
+    norm: f64,
+}
+
+/// The validity of the list at the current pose (`slack` ≥ 0: valid; the smallest slack over patch pairs, in
+/// length units) and the largest step along the direction that keeps it valid.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Bound {
+    pub slack: f64,
+    pub cap: f64,
+}
+
+impl Patches {
+    /// Cuts reference pose `x_ref` into cubic patches of side `side`; pairs of patches closer than `horizon`
+    /// are compared one by one. `limit` is `L`, `reach` is `ξ + ŝ`.
+    pub fn new(
+        faces: &[[u32; 3]],
+        edges: &[[u32; 2]],
+        x_ref: &[f64],
+        side: f64,
+        horizon: f64,
+        limit: f64,
+        reach: f64,
+    ) -> Self {
+        let n = x_ref.len() / 3;
+        let inv = 1.0 / side;
+        let key = |v: u32| pos(x_ref, v).to_array().map(|c| (c * inv).floor() as i64);
+        // Patches numbered in the order of their cells.
+        let mut keyed: Vec<([i64; 3], u32)> = (0..n as u32).map(|v| (key(v), v)).collect();
+        keyed.sort_unstable();
+        let mut patch_of = vec![0u32; n];
+        let mut count = 0u32;
+        for (k, w) in keyed.iter().enumerate() {
+            if k > 0 && keyed[k - 1].0 != w.0 {
+                count += 1;
+            }
+            patch_of[w.1 as usize] = count;
+        }
+        let patches = if n == 0 { 0 } else { count as usize + 1 };
+        // Members: every vertex in its own patch, plus the vertices of primitives owned by another patch.
+        let mut pairs: Vec<(u32, u32)> = (0..n as u32).map(|v| (patch_of[v as usize], v)).collect();
+        for f in faces {
+            let p = patch_of[f[0] as usize];
+            pairs.extend(f[1..].iter().filter(|&&v| patch_of[v as usize] != p).map(|&v| (p, v)));
+        }
+        for e in edges {
+            let p = patch_of[e[0] as usize];
+            if patch_of[e[1] as usize] != p {
+                pairs.push((p, e[1]));
+            }
+        }
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut start = vec![0u32; patches + 1];
+        for &(p, _) in &pairs {
+            start[p as usize + 1] += 1;
+        }
+        for c in 1..start.len() {
+            start[c] += start[c - 1];
+        }
+        let members: Vec<u32> = pairs.iter().map(|&(_, v)| v).collect();
+        let mut centre = Vec::with_capacity(patches);
+        let mut inverse_moment = Vec::with_capacity(patches);
+        let (mut lo, mut hi) = (Vec::with_capacity(patches), Vec::with_capacity(patches));
+        for c in 0..patches {
+            let m = &members[start[c] as usize..start[c + 1] as usize];
+            let y = m.iter().map(|&v| pos(x_ref, v)).sum::<DVec3>() / m.len() as f64;
+            let mut moment = DMat3::ZERO;
+            let (mut l, mut h) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+            for &v in m {
+                let p = pos(x_ref, v);
+                let d = p - y;
+                moment += DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+                l = l.min(p);
+                h = h.max(p);
+            }
+            // A ridge keeps flat or tiny patches' fits tame (any affine map is a valid bound; a wild one only
+            // loses slack, and the zero map is always there).
+            let trace = moment.x_axis.x + moment.y_axis.y + moment.z_axis.z;
+            let ridge = 0.01 * trace / 3.0 + 1e-300;
+            inverse_moment.push((moment + DMat3::from_diagonal(DVec3::splat(ridge))).inverse());
+            centre.push(y);
+            lo.push(l);
+            hi.push(h);
+        }
+        let boxes: Vec<Aabb> = (0..patches)
+            .map(|c| Aabb { min: (lo[c] - 0.5 * horizon).to_array(), max: (hi[c] + 0.5 * horizon).to_array() })
+            .collect();
+        let gap = |c: usize, d: usize| {
+            let e = (lo[c] - hi[d]).max(lo[d] - hi[c]).max(DVec3::ZERO);
+            e.length()
+        };
+        let mut near: Vec<[u32; 2]> = (0..patches as u32).map(|c| [c, c]).collect();
+        near.extend(self_overlapping_pairs_par(&boxes, side, |c, d| gap(c, d) < horizon));
+        let near_m = near.iter().map(|&[c, d]| gap(c as usize, d as usize).max(limit)).collect();
+        let mut offsets = Vec::with_capacity(members.len());
+        for c in 0..patches {
+            offsets
+                .extend(members[start[c] as usize..start[c + 1] as usize].iter().map(|&v| pos(x_ref, v) - centre[c]));
+        }
+        Self { members, offsets, start, centre, inverse_moment, lo, hi, near, near_m, horizon, reach }
+    }
+
+    fn members(&self, c: usize) -> (&[u32], &[DVec3]) {
+        let r = self.start[c] as usize..self.start[c + 1] as usize;
+        (&self.members[r.clone()], &self.offsets[r])
+    }
+
+    /// Every patch's fit of the field `w` (per vertex, length `3n`), patches in parallel.
+    fn fits(&self, w: &[f64]) -> Vec<Fit> {
+        use rayon::prelude::*;
+        (0..self.centre.len())
+            .into_par_iter()
+            .map(|c| {
+                let (m, offsets) = self.members(c);
+                let b = m.iter().map(|&v| pos(w, v)).sum::<DVec3>() / m.len() as f64;
+                let mut cross = DMat3::ZERO;
+                for (&v, &d) in m.iter().zip(offsets) {
+                    let dw = pos(w, v) - b;
+                    cross += DMat3::from_cols(dw * d.x, dw * d.y, dw * d.z);
+                }
+                let a = cross * self.inverse_moment[c];
+                let (mut residual, mut largest) = (0.0f64, 0.0f64);
+                for (&v, &d) in m.iter().zip(offsets) {
+                    let wv = pos(w, v);
+                    residual = residual.max((wv - (a * d + b)).length_squared());
+                    largest = largest.max(wv.length_squared());
+                }
+                let norm = (a.x_axis.length_squared() + a.y_axis.length_squared() + a.z_axis.length_squared()).sqrt();
+                Fit { a, b, residual: residual.sqrt(), largest: largest.sqrt(), norm }
+            })
+            .collect()
+    }
+
+    /// `max |(f − g)(q)|` over the corners `q` of patch `d`'s box, for the fits `f` of patch `c` and `g` of `d`
+    /// (an affine function's norm is largest at a corner).
+    fn delta(&self, c: usize, d: usize, f: &Fit, g: &Fit) -> f64 {
+        let m = f.a - g.a;
+        let (lo, span) = (self.lo[d], self.hi[d] - self.lo[d]);
+        let at_lo = f.a * (lo - self.centre[c]) + f.b - g.a * (lo - self.centre[d]) - g.b;
+        let (ex, ey, ez) = (m.x_axis * span.x, m.y_axis * span.y, m.z_axis * span.z);
+        let mut worst = 0.0f64;
+        for k in 0..8 {
+            let mut v = at_lo;
+            if k & 1 != 0 {
+                v += ex;
+            }
+            if k & 2 != 0 {
+                v += ey;
+            }
+            if k & 4 != 0 {
+                v += ez;
+            }
+            worst = worst.max(v.length_squared());
+        }
+        worst.sqrt()
+    }
+
+    /// The list's slack at `x` and the largest `α ≤ alpha_max` keeping it valid along `x + α dx` (`dx`
+    /// `None`: only the slack; `cap` is then `alpha_max` when valid). `x_ref` is the list's reference pose.
+    /// Deterministic: a minimum over patch pairs, in any order.
+    pub fn bound(&self, x_ref: &[f64], x: &[f64], dx: Option<&[f64]>, alpha_max: f64) -> Bound {
+        use rayon::prelude::*;
+        if self.centre.is_empty() {
+            // Not built: no guarantee.
+            return Bound { slack: f64::NEG_INFINITY, cap: 0.0 };
+        }
+        let u: Vec<f64> = x.iter().zip(x_ref).map(|(a, b)| a - b).collect();
+        let f0 = self.fits(&u);
+        let fd = dx.map(|d| self.fits(d));
+        // Far patch pairs: the zero map with the largest motion anywhere.
+        let u0 = f0.iter().map(|f| f.largest).fold(0.0, f64::max);
+        let ud = fd.as_ref().map_or(0.0, |f| f.iter().map(|f| f.largest).fold(0.0, f64::max));
+        let far = self.horizon - self.reach - 2.0 * u0;
+        let (near_slack, near_cap) = self
+            .near
+            .par_iter()
+            .zip(&self.near_m)
+            .map(|(&[c, d], &m)| {
+                let (c, d) = (c as usize, d as usize);
+                let (c0, d0) = (&f0[c], &f0[d]);
+                // The zero map on both sides, and the fitted maps.
+                let z0 = m - self.reach - c0.largest - d0.largest;
+                let delta0 = if c == d { 0.0 } else { self.delta(c, d, c0, d0) };
+                let s0 = (1.0 - c0.norm) * m - delta0 - c0.residual - d0.residual - self.reach;
+                let slack = z0.max(s0);
+                let Some(fd) = &fd else { return (slack, alpha_max) };
+                // Slopes along the step (the fits of `dx`).
+                let (cs, ds) = (&fd[c], &fd[d]);
+                let z1 = cs.largest + ds.largest;
+                let deltad = if c == d { 0.0 } else { self.delta(c, d, cs, ds) };
+                let s1 = cs.norm * m + deltad + cs.residual + ds.residual;
+                // `σ = 1 − ‖A‖` must stay non-negative along the step too.
+                let fitted = step(s0, s1).min(step(1.0 - c0.norm, cs.norm));
+                (slack, step(z0, z1).max(fitted))
+            })
+            .reduce(|| (f64::INFINITY, f64::INFINITY), |a, b| (a.0.min(b.0), a.1.min(b.1)));
+        let slack = far.min(near_slack);
+        let cap = alpha_max.min(step(far, 2.0 * ud)).min(near_cap);
+        Bound { slack, cap: if slack >= 0.0 { cap.max(0.0) } else { 0.0 } }
+    }
+}
+
+/// The largest `α ≥ 0` with `s0 − α s1 ≥ 0` (`−∞` when `s0 < 0`, `+∞` when `s1 ≤ 0`).
+fn step(s0: f64, s1: f64) -> f64 {
+    if !(s0 >= 0.0) {
+        f64::NEG_INFINITY
+    } else if s1 > 0.0 {
+        s0 / s1
+    } else {
+        f64::INFINITY
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::geometry::{point_triangle_distance, segment_segment_distance};
+    use super::*;
+
+    /// A flat `n × n` grid of unit size in the `xy` plane: positions, triangles, edges.
+    fn sheet(n: u32) -> (Vec<f64>, Vec<[u32; 3]>, Vec<[u32; 2]>) {
+        let id = |i: u32, j: u32| i * (n + 1) + j;
+        let mut x = Vec::new();
+        for i in 0..=n {
+            for j in 0..=n {
+                x.extend([j as f64 / n as f64, i as f64 / n as f64, 0.0]);
+            }
+        }
+        let mut faces = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                faces.push([id(i, j), id(i, j + 1), id(i + 1, j + 1)]);
+                faces.push([id(i, j), id(i + 1, j + 1), id(i + 1, j)]);
+            }
+        }
+        let mut edges: Vec<[u32; 2]> = faces
+            .iter()
+            .flat_map(|f| [[f[0], f[1]], [f[1], f[2]], [f[2], f[0]]])
+            .map(|[a, b]| [a.min(b), a.max(b)])
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
+        (x, faces, edges)
+    }
+
+    /// The smallest distance at pose `x` over the non-incident vertex–triangle and edge–edge pairs that were at
+    /// least `limit` apart at `x_ref` (the pairs a candidate list built at `x_ref` leaves out).
+    fn closest_missing(x_ref: &[f64], x: &[f64], faces: &[[u32; 3]], edges: &[[u32; 2]], limit: f64) -> f64 {
+        let mut closest = f64::INFINITY;
+        let n = x.len() as u32 / 3;
+        for v in 0..n {
+            for f in faces.iter().filter(|f| !f.contains(&v)) {
+                let d = |x: &[f64]| point_triangle_distance(pos(x, v), pos(x, f[0]), pos(x, f[1]), pos(x, f[2]));
+                if d(x_ref) >= limit {
+                    closest = closest.min(d(x));
+                }
+            }
+        }
+        for (k, a) in edges.iter().enumerate() {
+            for b in edges[k + 1..].iter().filter(|b| !b.iter().any(|v| a.contains(v))) {
+                let d = |x: &[f64]| segment_segment_distance(pos(x, a[0]), pos(x, a[1]), pos(x, b[0]), pos(x, b[1]));
+                if d(x_ref) >= limit {
+                    closest = closest.min(d(x));
+                }
+            }
+        }
+        closest
+    }
+
+    const N: u32 = 10;
+    const REACH: f64 = 0.01;
+    const LIMIT: f64 = 0.04;
+
+    fn patches(x: &[f64], faces: &[[u32; 3]], edges: &[[u32; 2]]) -> Patches {
+        let edge = 1.0 / N as f64;
+        Patches::new(faces, edges, x, 3.0 * edge, 6.0 * edge, LIMIT, REACH)
+    }
+
+    #[test]
+    fn an_affine_motion_keeps_the_list_valid_far_beyond_the_plain_rule() {
+        let (x, faces, edges) = sheet(N);
+        let p = patches(&x, &faces, &edges);
+        assert!(p.bound(&x, &x, None, 1.0).slack >= LIMIT - REACH - 1e-12, "a fresh list has its whole margin");
+        // Grow by 10 %, turn by 5° and shift: vertices move up to 0.24, sixteen times the plain rule's room.
+        let (c, s) = (5f64.to_radians().cos(), 5f64.to_radians().sin());
+        let moved: Vec<f64> = x
+            .chunks_exact(3)
+            .flat_map(|p| {
+                let (px, py) = (1.1 * p[0], 1.1 * p[1]);
+                [c * px - s * py + 0.1, s * px + c * py, 0.05]
+            })
+            .collect();
+        let dx: Vec<f64> = moved.iter().zip(&x).map(|(a, b)| a - b).collect();
+        let b = p.bound(&x, &x, Some(&dx), 1.0);
+        assert_eq!(b.cap, 1.0, "the whole motion is allowed");
+        assert!(p.bound(&x, &moved, None, 1.0).slack >= 0.0);
+        assert!(closest_missing(&x, &moved, &faces, &edges, LIMIT) >= REACH);
+    }
+
+    #[test]
+    fn folding_onto_itself_is_stopped_before_missing_pairs_come_within_reach() {
+        let (x, faces, edges) = sheet(N);
+        let p = patches(&x, &faces, &edges);
+        // Fold the half x > 0.5 flat over the other half, a little above it, and shake every vertex a little.
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let target: Vec<f64> = x
+            .chunks_exact(3)
+            .flat_map(|p| {
+                let (fx, fz) = if p[0] > 0.5 { (1.0 - p[0], 0.003) } else { (p[0], 0.0) };
+                [fx + 0.002 * rnd(), p[1] + 0.002 * rnd(), fz + 0.002 * rnd()]
+            })
+            .collect();
+        let dx: Vec<f64> = target.iter().zip(&x).map(|(a, b)| a - b).collect();
+        let b = p.bound(&x, &x, Some(&dx), 1.0);
+        assert!(b.cap > 0.0 && b.cap < 1.0, "the fold is allowed part of the way: {}", b.cap);
+        for k in 0..=8 {
+            let alpha = b.cap * k as f64 / 8.0;
+            let at: Vec<f64> = x.iter().zip(&dx).map(|(a, d)| a + alpha * d).collect();
+            assert!(p.bound(&x, &at, None, 1.0).slack >= -1e-12, "valid at α = {alpha}");
+            let closest = closest_missing(&x, &at, &faces, &edges, LIMIT);
+            assert!(closest >= REACH, "a missing pair came within {closest} at α = {alpha}");
+        }
+        // The bound is never below the plain rule (every vertex within half the margin).
+        let longest = dx.chunks_exact(3).map(|d| pos(d, 0).length()).fold(0.0, f64::max);
+        assert!(b.cap >= 0.5 * (LIMIT - REACH) / longest - 1e-12);
+    }
+}
