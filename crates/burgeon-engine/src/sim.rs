@@ -1231,14 +1231,17 @@ impl Simulation {
         if let Some(d) = d_prev {
             // Growth goes on at a similar rate, so the equilibrium moves on by about the same displacement; keep
             // the guess only if it is lower in energy (one evaluation). With contact the jump is a step like any
-            // other: only as far as the continuous collision check allows, so it cannot pass through anything.
-            let mut g = vec![0.0; x.len()];
+            // other, checked by the continuous collision check: a guess that would close a gap (or pass through
+            // something) is not taken; a partial one would start the solve pressed into the contact.
             let alpha = model_max_step(&self.model, x, &d, 1.0, &mut self.scratch.contact);
-            let guess: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + alpha * b).collect();
-            let e0 = self.model.evaluate(x, Some(&mut g), &mut self.scratch).total();
-            let e1 = self.model.evaluate(&guess, Some(&mut g), &mut self.scratch).total();
-            if e1.is_finite() && e1 < e0 {
-                x.copy_from_slice(&guess);
+            if alpha >= 1.0 {
+                let mut g = vec![0.0; x.len()];
+                let guess: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + b).collect();
+                let e0 = self.model.evaluate(x, Some(&mut g), &mut self.scratch).total();
+                let e1 = self.model.evaluate(&guess, Some(&mut g), &mut self.scratch).total();
+                if e1.is_finite() && e1 < e0 {
+                    x.copy_from_slice(&guess);
+                }
             }
         }
         let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp, mode };

@@ -59,8 +59,12 @@ enum Lookup {
     /// `start[c]` is the first entry of cell `c` of the keys' bounding range (`origin`, `size`; `z` fastest, so
     /// the cell order is the sort order), and `start[cells]` the entry count: a run is found in O(1).
     Dense { start: Vec<u32>, origin: [i64; 3], size: [i64; 3] },
-    /// The entries' keys, in order, searched by bisection (when the dense table would be much larger than the
-    /// entries: a few boxes spread over a large volume).
+    /// `start[c]` is the first entry of column `c = (x, y)` of the keys' bounding range, and `z[k]` entry `k`'s
+    /// height: a run is found by bisection inside its column (a small surface in a large box, whose 3-D table
+    /// would be large).
+    Columns { start: Vec<u32>, z: Vec<i64>, origin: [i64; 2], size: [i64; 2] },
+    /// The entries' keys, in order, searched by bisection (when even the column table would be much larger than
+    /// the entries: a few boxes spread over a large volume).
     Sparse { keys: Vec<[i64; 3]> },
 }
 
@@ -120,10 +124,36 @@ impl Grid {
         }
         let (entries, lookup) = Self::dense(&keyed).unwrap_or_else(|| {
             keyed.sort_unstable_by_key(|(k, e)| (*k, e.j));
-            let keys = keyed.iter().map(|(k, _)| *k).collect();
-            (keyed.into_iter().map(|(_, e)| e).collect(), Lookup::Sparse { keys })
+            let keys: Vec<[i64; 3]> = keyed.iter().map(|(k, _)| *k).collect();
+            let lookup = Self::columns(&keys).unwrap_or(Lookup::Sparse { keys });
+            (keyed.into_iter().map(|(_, e)| e).collect(), lookup)
         });
         Some(Self { entries, big, reach, inv, lookup })
+    }
+
+    /// The column table of sorted keys, when it is small (`None` otherwise).
+    fn columns(keys: &[[i64; 3]]) -> Option<Lookup> {
+        let first = keys.first()?;
+        let (mut lo, mut hi) = ([first[0], first[1]], [first[0], first[1]]);
+        for k in keys {
+            for a in 0..2 {
+                lo[a] = lo[a].min(k[a]);
+                hi[a] = hi[a].max(k[a]);
+            }
+        }
+        let size = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
+        let columns = size[0] as f64 * size[1] as f64;
+        if columns > 16.0 * keys.len() as f64 + 4096.0 || keys.len() >= u32::MAX as usize {
+            return None;
+        }
+        let mut start = vec![0u32; columns as usize + 1];
+        for k in keys {
+            start[((k[0] - lo[0]) * size[1] + (k[1] - lo[1])) as usize + 1] += 1;
+        }
+        for c in 1..start.len() {
+            start[c] += start[c - 1];
+        }
+        Some(Lookup::Columns { start, z: keys.iter().map(|k| k[2]).collect(), origin: lo, size })
     }
 
     /// The entries (`keyed` is in index order) placed in cell order by a counting sort, with the dense cell
@@ -180,6 +210,18 @@ impl Grid {
                 }
                 let base = (x * size[1] + y) * size[2];
                 &self.entries[start[(base + z0) as usize] as usize..start[(base + z1 + 1) as usize] as usize]
+            }
+            Lookup::Columns { start, z, origin, size } => {
+                let (x, y) = (cx - origin[0], cy - origin[1]);
+                if x < 0 || y < 0 || x >= size[0] || y >= size[1] {
+                    return &[];
+                }
+                let c = (x * size[1] + y) as usize;
+                let (a, b) = (start[c] as usize, start[c + 1] as usize);
+                let column = &z[a..b];
+                let from = a + column.partition_point(|&h| h < z0);
+                let to = a + column.partition_point(|&h| h <= z1);
+                &self.entries[from..to]
             }
             Lookup::Sparse { keys } => {
                 let from = keys.partition_point(|k| *k < [cx, cy, z0]);
@@ -351,7 +393,7 @@ mod tests {
     }
 
     #[test]
-    fn sparse_grid_finds_exactly_the_brute_force_pairs() {
+    fn sparse_and_column_grids_find_exactly_the_brute_force_pairs() {
         // Two clusters far apart: the dense cell table would be huge, so runs are found by bisection.
         let mut seed = 777u64;
         let shift = |bs: Vec<Aabb>, d: f64| -> Vec<Aabb> {
@@ -372,6 +414,24 @@ mod tests {
         let b = shift(random_boxes(&mut seed, 400, 0.3), 1e4);
         let grid = Grid::new(&b, 0.25).expect("grid");
         assert!(matches!(grid.lookup, Lookup::Sparse { .. }));
+        check(&q, &b, 0.25);
+        // Apart in height only: few columns, each searched by bisection.
+        let lift = |bs: Vec<Aabb>| -> Vec<Aabb> {
+            bs.into_iter()
+                .enumerate()
+                .map(|(k, mut b)| {
+                    if k % 2 == 1 {
+                        b.min[2] += 1e3;
+                        b.max[2] += 1e3;
+                    }
+                    b
+                })
+                .collect()
+        };
+        let q = lift(random_boxes(&mut seed, 300, 0.2));
+        let b = lift(random_boxes(&mut seed, 400, 0.3));
+        let grid = Grid::new(&b, 0.25).expect("grid");
+        assert!(matches!(grid.lookup, Lookup::Columns { .. }));
         check(&q, &b, 0.25);
     }
 }

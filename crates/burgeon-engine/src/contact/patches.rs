@@ -57,6 +57,7 @@ pub(super) struct Patches {
     near: Vec<[u32; 2]>,
     near_m: Vec<f64>,
     horizon: f64,
+    limit: f64,
     reach: f64,
 }
 
@@ -167,7 +168,7 @@ impl Patches {
             offsets
                 .extend(members[start[c] as usize..start[c + 1] as usize].iter().map(|&v| pos(x_ref, v) - centre[c]));
         }
-        Self { members, offsets, start, centre, inverse_moment, lo, hi, near, near_m, horizon, reach }
+        Self { members, offsets, start, centre, inverse_moment, lo, hi, near, near_m, horizon, limit, reach }
     }
 
     fn members(&self, c: usize) -> (&[u32], &[DVec3]) {
@@ -241,6 +242,7 @@ impl Patches {
         let u0 = f0.iter().map(|f| f.largest).fold(0.0, f64::max);
         let ud = fd.as_ref().map_or(0.0, |f| f.iter().map(|f| f.largest).fold(0.0, f64::max));
         let far = self.horizon - self.reach - 2.0 * u0;
+        let upper = alpha_max.min(step(far, 2.0 * ud));
         let (near_slack, near_cap) = self
             .near
             .par_iter()
@@ -250,13 +252,19 @@ impl Patches {
                 let (c0, d0) = (&f0[c], &f0[d]);
                 // The zero map on both sides, and the fitted maps.
                 let z0 = m - self.reach - c0.largest - d0.largest;
+                let z1 = fd.as_ref().map_or(0.0, |f| f[c].largest + f[d].largest);
+                // Enough on its own (most patch pairs, those farther apart than the motion): the fits are not
+                // needed, and the slack reported only has to say "valid, with half the margin left" when it is.
+                let enough = if fd.is_some() { 0.5 * (self.limit - self.reach) } else { 0.0 };
+                if z0 >= enough && step(z0, z1) >= upper {
+                    return (z0, upper);
+                }
                 let delta0 = if c == d { 0.0 } else { self.delta(c, d, c0, d0) };
                 let s0 = (1.0 - c0.norm) * m - delta0 - c0.residual - d0.residual - self.reach;
                 let slack = z0.max(s0);
                 let Some(fd) = &fd else { return (slack, alpha_max) };
                 // Slopes along the step (the fits of `dx`).
                 let (cs, ds) = (&fd[c], &fd[d]);
-                let z1 = cs.largest + ds.largest;
                 let deltad = if c == d { 0.0 } else { self.delta(c, d, cs, ds) };
                 let s1 = cs.norm * m + deltad + cs.residual + ds.residual;
                 // `σ = 1 − ‖A‖` must stay non-negative along the step too.
