@@ -40,8 +40,8 @@
 //! [`max_step`] also records, per list pair, its distance and closing speed along the line search's direction, so
 //! the energy evaluations at the line search's trial points skip at once the pairs that cannot have come within
 //! reach. The narrow phase runs in parallel over fixed chunks whose sums are added in list order, so results do
-//! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal vertex blocks only (a
-//! PSD approximation on the fixed sparsity pattern).
+//! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal
+//! vertex blocks only (a PSD approximation on the fixed sparsity pattern).
 
 pub mod broad;
 pub mod geometry;
@@ -916,10 +916,10 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
 /// With self-contact the step also keeps every pair missing from `cache`'s candidate list beyond `ξ + ŝ` along
 /// the whole (straight) path: it stays within the plain Verlet rule (every vertex within half the margin `m` of
 /// the pose at which the list was built) or, beyond it, within the patch bound of the motion relative to nearby
-/// surface (module `patches`); the list is rebuilt at `x` first when `x` has used more than half of its room. So only the
-/// list's pairs need the CCD, and the energy evaluations of the line search that follows reuse the same list,
-/// skipping the pairs that cannot have closed to the reach by their trial point. `cache.seconds` gains the time
-/// spent.
+/// surface (module `patches`); the list is rebuilt at `x` first when `x` has used more than half of its room. So
+/// only the list's pairs need the CCD, and the energy evaluations of the line search that follows reuse the same
+/// list, skipping the pairs that cannot have closed to the reach by their trial point. `cache.seconds` gains the
+/// time spent.
 pub fn max_step(
     model: &ContactModel,
     faces: &[[u32; 3]],
