@@ -343,6 +343,23 @@ mod tests {
             .collect()
     }
 
+    /// `boxes` with every second one moved by `by`.
+    fn move_odd(boxes: Vec<Aabb>, by: [f64; 3]) -> Vec<Aabb> {
+        boxes
+            .into_iter()
+            .enumerate()
+            .map(|(k, mut b)| {
+                if k % 2 == 1 {
+                    for a in 0..3 {
+                        b.min[a] += by[a];
+                        b.max[a] += by[a];
+                    }
+                }
+                b
+            })
+            .collect()
+    }
+
     fn brute(q: &[Aabb], b: &[Aabb], upper: bool) -> Vec<(usize, usize)> {
         let mut out = Vec::new();
         for (i, qi) in q.iter().enumerate() {
@@ -396,40 +413,14 @@ mod tests {
     fn sparse_and_column_grids_find_exactly_the_brute_force_pairs() {
         // Two clusters far apart: the dense cell table would be huge, so runs are found by bisection.
         let mut seed = 777u64;
-        let shift = |bs: Vec<Aabb>, d: f64| -> Vec<Aabb> {
-            bs.into_iter()
-                .enumerate()
-                .map(|(k, mut b)| {
-                    if k % 2 == 1 {
-                        for a in 0..3 {
-                            b.min[a] += d;
-                            b.max[a] += d;
-                        }
-                    }
-                    b
-                })
-                .collect()
-        };
-        let q = shift(random_boxes(&mut seed, 300, 0.2), 1e4);
-        let b = shift(random_boxes(&mut seed, 400, 0.3), 1e4);
+        let q = move_odd(random_boxes(&mut seed, 300, 0.2), [1e4; 3]);
+        let b = move_odd(random_boxes(&mut seed, 400, 0.3), [1e4; 3]);
         let grid = Grid::new(&b, 0.25).expect("grid");
         assert!(matches!(grid.lookup, Lookup::Sparse { .. }));
         check(&q, &b, 0.25);
         // Apart in height only: few columns, each searched by bisection.
-        let lift = |bs: Vec<Aabb>| -> Vec<Aabb> {
-            bs.into_iter()
-                .enumerate()
-                .map(|(k, mut b)| {
-                    if k % 2 == 1 {
-                        b.min[2] += 1e3;
-                        b.max[2] += 1e3;
-                    }
-                    b
-                })
-                .collect()
-        };
-        let q = lift(random_boxes(&mut seed, 300, 0.2));
-        let b = lift(random_boxes(&mut seed, 400, 0.3));
+        let q = move_odd(random_boxes(&mut seed, 300, 0.2), [0.0, 0.0, 1e3]);
+        let b = move_odd(random_boxes(&mut seed, 400, 0.3), [0.0, 0.0, 1e3]);
         let grid = Grid::new(&b, 0.25).expect("grid");
         assert!(matches!(grid.lookup, Lookup::Columns { .. }));
         check(&q, &b, 0.25);

@@ -460,6 +460,7 @@ fn candidates(
     faces: &[[u32; 3]],
     edges: &[[u32; 2]],
     x: &[f64],
+    mean_edge: f64,
     pad: f64,
     keep_pt: impl Fn(u32, u32) -> bool + Sync,
     keep_ee: impl Fn(u32, u32) -> bool + Sync,
@@ -480,10 +481,7 @@ fn candidates(
     let fboxes: Vec<Aabb> = faces.par_iter().map(|f| boxed(f)).collect();
     let eboxes: Vec<Aabb> = edges.par_iter().map(|e| boxed(e)).collect();
     // The grid spacing follows the boxes' mean extent; this only bounds it below for degenerate boxes.
-    let cell = {
-        let m = mean_edge_length(edges, x);
-        if m > 0.0 { (0.25 * m).max(pad) } else { 1.0 }
-    };
+    let cell = if mean_edge > 0.0 { (0.25 * mean_edge).max(pad) } else { 1.0 };
     // Queried by face, binned by vertex: pairs come out as (face, vertex); stored as (vertex, face).
     let pt = overlapping_pairs_par(&fboxes, &vboxes, cell, |f, v| {
         let v = v as u32;
@@ -747,15 +745,16 @@ fn refresh(
     // Boxes widened by half the limit each overlap when their primitives are within it; the exact distance then
     // keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none).
     let limit = reach + margin;
+    let edge = mean_edge_length(edges, x);
     let (pt, ee) = candidates(
         faces,
         edges,
         x,
+        edge,
         0.5 * limit,
         |v, f| !pt_far(x, faces, v, f, limit) && pt_pair(x, faces, v, f).delta.length() < limit,
         |a, b| !ee_far(x, edges, a, b, limit) && ee_pair(x, edges, a, b).delta.length() < limit,
     );
-    let edge = mean_edge_length(edges, x);
     cache.patches = if edge > 0.0 {
         let horizon = (HORIZON_EDGES * edge).max(limit);
         patches::Patches::new(faces, edges, x, PATCH_EDGES * edge, horizon, limit, reach)
@@ -892,6 +891,7 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
             faces,
             edges,
             x,
+            mean_edge_length(edges, x),
             0.5 * reach,
             |v, f| !pt_far(x, faces, v, f, reach) && pt_pair(x, faces, v, f).delta.length() < reach,
             |a, b| !ee_far(x, edges, a, b, reach) && ee_pair(x, edges, a, b).delta.length() < reach,
