@@ -814,6 +814,7 @@ impl Simulation {
                 kappa: ContactModel::kappa_for(c, st.lambda, st.mu, l),
                 self_contact: c.self_contact,
                 max_step_length: c.max_step_edges * l,
+                affine_validity: matches!(self.config.solver.method, SolverName::Newton | SolverName::Plbfgs),
             }
         });
         // Painted rigidity (§4.3, the pumpkin's rigid lines) multiplies the stiffnesses; empty when all 1.

@@ -82,6 +82,7 @@ fn model(obstacles: Vec<ObstacleShape>, self_contact: bool) -> ContactModel {
         kappa: 3.0,
         self_contact,
         max_step_length: 1.0,
+        affine_validity: true,
     }
 }
 
@@ -385,7 +386,13 @@ fn sheet_model(max_step_length: f64) -> ContactModel {
         kappa: 1.0,
         self_contact: true,
         max_step_length,
+        affine_validity: true,
     }
+}
+
+/// [`sheet_model`] with the list's validity by the plain Verlet rule only (as for the first-order solvers).
+fn plain_sheet_model(max_step_length: f64) -> ContactModel {
+    ContactModel { affine_validity: false, ..sheet_model(max_step_length) }
 }
 
 #[test]
@@ -416,11 +423,17 @@ fn candidate_list_holds_exactly_the_pairs_within_its_limit() {
 
 #[test]
 fn bounded_line_searches_never_close_a_gap_even_for_pairs_the_list_did_not_hold() {
+    // With the patch bound and with the plain rule alike.
+    for model in [sheet_model(0.02), plain_sheet_model(0.02)] {
+        line_searches_through_a_sheet(&model);
+    }
+}
+
+fn line_searches_through_a_sheet(model: &ContactModel) {
     // The top sheet starts 0.5 above the bottom one (far outside the list, which is empty) and is pushed through
     // it: a direction that, taken whole, would carry it 1.0 down. Every step the bound allows keeps every pair of
     // the surface beyond the thickness, and the sheets still end up touching.
     let (faces, edges, mut x) = two_sheets(8, 0.5, 5);
-    let model = sheet_model(0.02);
     let half = x.len() / 2;
     let d: Vec<f64> = (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.0 }).collect();
     let mut cache = Cache::default();
@@ -429,7 +442,7 @@ fn bounded_line_searches_never_close_a_gap_even_for_pairs_the_list_did_not_hold(
     // sheets meet: stop 5 steps after they enter the band, long before it reaches rounding level.
     let mut left = 5;
     for _ in 0..400 {
-        let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, &mut cache);
+        let alpha = contact::max_step(model, &faces, &edges, &x, &d, 1.0, &mut cache);
         assert!((0.0..=1.0).contains(&alpha));
         for (xi, di) in x.iter_mut().zip(&d) {
             *xi += alpha * di;
@@ -451,28 +464,60 @@ fn bounded_line_searches_never_close_a_gap_even_for_pairs_the_list_did_not_hold(
 #[test]
 fn energy_along_a_checked_line_search_equals_the_energy_from_scratch() {
     // Trial points of a line search reuse what `max_step` learnt about its ray (pairs that cannot have come
-    // within reach are skipped): the energy and gradient there must be those of a fresh evaluation.
-    let (faces, edges, x) = two_sheets(12, 0.035, 3);
-    let model = sheet_model(0.01);
-    let half = x.len() / 2;
-    let d: Vec<f64> =
-        (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.01 * (i % 7) as f64 }).collect();
-    let mut cache = Cache::default();
-    let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, &mut cache);
+    // within reach are skipped), and a line search starts from the distance bounds of the last evaluation at its
+    // start: the energy and gradient there must be those of a fresh evaluation, for either validity rule. (The
+    // list's margin leaves the first search room for the second.)
+    for model in [sheet_model(0.04), plain_sheet_model(0.04)] {
+        let (faces, edges, x) = two_sheets(12, 0.035, 3);
+        let half = x.len() / 2;
+        let d: Vec<f64> =
+            (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.01 * (i % 7) as f64 }).collect();
+        let mut cache = Cache::default();
+        let (x1, active) = checked_line_search(&model, &faces, &edges, &x, &d, &mut cache);
+        assert!(active > 0);
+        // The second search starts where the first ended (its last evaluation): the top sheet slides sideways
+        // and a little down.
+        let d2: Vec<f64> = (0..x.len())
+            .map(|i| if i < half { 0.0 } else { [0.3, -0.2, 0.1][i % 3] * (1.0 + 0.1 * (i % 5) as f64) })
+            .collect();
+        let rebuilds = cache.rebuilds;
+        let (_, active) = checked_line_search(&model, &faces, &edges, &x1, &d2, &mut cache);
+        assert_eq!(
+            cache.rebuilds, rebuilds,
+            "the second search should reuse the list (and its distance bounds); affine rule: {}",
+            model.affine_validity
+        );
+        assert!(active > 0);
+    }
+}
+
+/// A line search along `d` from `x` bounded by [`contact::max_step`], with the energy and gradient at five trial
+/// points up to the bound asserted equal to a fresh evaluation's; returns the last point and how many gradient
+/// entries were non-zero.
+fn checked_line_search(
+    model: &ContactModel,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    d: &[f64],
+    cache: &mut Cache,
+) -> (Vec<f64>, usize) {
+    let alpha = contact::max_step(model, faces, edges, x, d, 1.0, cache);
     assert!(alpha > 0.0 && alpha < 0.05, "the step is bounded by the sheets meeting: {alpha}");
-    let mut active = 0;
+    let (mut active, mut last) = (0, Vec::new());
     for k in 0..=4 {
         let a = alpha * k as f64 / 4.0;
-        let at: Vec<f64> = x.iter().zip(&d).map(|(xi, di)| xi + a * di).collect();
+        let at: Vec<f64> = x.iter().zip(d).map(|(xi, di)| xi + a * di).collect();
         let (mut g_ray, mut g_fresh) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-        let e_ray = contact::energy(&model, &faces, &edges, &at, Some(&mut g_ray), &mut cache);
-        let e_fresh = contact::energy(&model, &faces, &edges, &at, Some(&mut g_fresh), &mut Cache::default());
+        let e_ray = contact::energy(model, faces, edges, &at, Some(&mut g_ray), cache);
+        let e_fresh = contact::energy(model, faces, edges, &at, Some(&mut g_fresh), &mut Cache::default());
         assert!(e_fresh.is_finite() && e_fresh > 0.0, "pairs inside the band at α = {a}");
         assert_relative_eq!(e_ray, e_fresh, max_relative = 1e-12);
         for (p, q) in g_ray.iter().zip(&g_fresh) {
             assert_relative_eq!(*p, *q, epsilon = 1e-12 * e_fresh.max(1.0), max_relative = 1e-10);
         }
         active += g_fresh.iter().filter(|v| **v != 0.0).count();
+        last = at;
     }
-    assert!(active > 0);
+    (last, active)
 }

@@ -364,6 +364,12 @@ pub struct ContactModel {
     /// Half the candidate list's margin with self-contact on (absolute length; see
     /// [`ContactOptions::max_step_edges`]).
     pub max_step_length: f64,
+    /// Let the candidate list stay valid beyond the plain Verlet rule while the motion is locally affine (module
+    /// `patches`). The bound costs about one collision check per line search and saves most rebuilds when a
+    /// solver takes long steps (`plbfgs`, `newton`: a growing surface travels edge lengths per step); a
+    /// first-order solver's many short steps do better with the plain rule and a rebuild every few dozen
+    /// iterations. Set from the solver, so a run is deterministic. Default `false` (the plain rule).
+    pub affine_validity: bool,
 }
 
 impl ContactModel {
@@ -378,6 +384,16 @@ impl ContactModel {
     pub fn is_active(&self) -> bool {
         !self.obstacles.is_empty() || self.self_contact
     }
+}
+
+/// Per list pair, a lower bound of its distance at pose `x` (`valid` while the list is the one they were
+/// recorded for).
+#[derive(Clone, Debug, Default)]
+struct Seen {
+    valid: bool,
+    x: Vec<f64>,
+    pt: Vec<f64>,
+    ee: Vec<f64>,
 }
 
 /// The candidate list of self-contact pairs reused between energy evaluations (see the module docs).
@@ -395,6 +411,9 @@ pub struct Cache {
     patches: patches::Patches,
     /// The last line search's ray, along which [`max_step`] found the list valid.
     ray: Option<Ray>,
+    /// Lower bounds of every list pair's distance at the pose of the last energy evaluation (exact where the
+    /// closest points were computed), which the next line search's ray starts from.
+    seen: Seen,
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
     /// Seconds spent in [`energy`] with this cache (broad and narrow phase), for the step-time share.
@@ -415,7 +434,7 @@ impl Cache {
     /// Rebuilds the list at pose `x`: every non-incident pair closer than `ξ + ŝ + m` (`m` the margin), in a
     /// deterministic order. The energy and [`max_step`] do this themselves when needed.
     pub fn rebuild(&mut self, model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) {
-        refresh(self, faces, edges, x, model.thickness + model.band, margin_of(model), true);
+        refresh(self, faces, edges, x, model.thickness + model.band, margin_of(model), model.affine_validity, true);
     }
 
     /// Whether the list holds no pair.
@@ -428,6 +447,7 @@ impl Cache {
         self.x_ref.clear();
         self.patches = patches::Patches::default();
         self.ray = None;
+        self.seen.valid = false;
         self.pt.clear();
         self.ee.clear();
     }
@@ -539,36 +559,58 @@ fn energy_inner(
         }
     }
     if model.self_contact {
-        refresh(cache, faces, edges, x, reach, margin_of(model), false);
+        refresh(cache, faces, edges, x, reach, margin_of(model), model.affine_validity, false);
         let want = grad.is_some();
         // On the line search's ray, a pair that cannot have closed to the reach is skipped at once; otherwise the
         // bounding-sphere test skips most of the list before the closest points.
         let along = on_ray(cache, x).zip(cache.ray.as_ref());
+        // `Err(bound)`: the pair is surely beyond the reach, at least `bound` apart.
         let far = |bounds: fn(&Ray) -> &[[f64; 2]], k: usize| {
-            along.is_some_and(|(alpha, ray)| {
+            along.and_then(|(alpha, ray)| {
                 let [d0, v] = bounds(ray)[k];
                 // Trial points are `x0 + α d` to rounding: a few ulps of the largest coordinate.
                 let tol = 64.0 * f64::EPSILON * (ray.x0_max + alpha * ray.d_max);
-                d0 - alpha * v - tol >= reach
+                let bound = d0 - alpha * v - tol;
+                (bound >= reach).then_some(bound)
             })
         };
         let pt = narrow_phase(
             &cache.pt,
-            |k, &[v, f]| (!far(|r| &r.pt, k) && !pt_far(x, faces, v, f, reach)).then(|| pt_pair(x, faces, v, f)),
+            |k, &[v, f]| {
+                if let Some(bound) = far(|r| &r.pt, k) {
+                    return Err(bound);
+                }
+                let bound = pt_distance_lower_bound(x, faces, v, f);
+                if bound >= reach { Err(bound) } else { Ok(pt_pair(x, faces, v, f)) }
+            },
             model,
             want,
         );
         let ee = narrow_phase(
             &cache.ee,
-            |k, &[a, b]| (!far(|r| &r.ee, k) && !ee_far(x, edges, a, b, reach)).then(|| ee_pair(x, edges, a, b)),
+            |k, &[a, b]| {
+                if let Some(bound) = far(|r| &r.ee, k) {
+                    return Err(bound);
+                }
+                let bound = ee_distance_lower_bound(x, edges, a, b);
+                if bound >= reach { Err(bound) } else { Ok(ee_pair(x, edges, a, b)) }
+            },
             model,
             want,
         );
+        if pt.iter().chain(&ee).any(|p| p.closed) {
+            return f64::INFINITY;
+        }
+        let seen = &mut cache.seen;
+        seen.x.clear();
+        seen.x.extend_from_slice(x);
+        seen.pt.clear();
+        seen.pt.extend(pt.iter().flat_map(|p| p.bounds.iter().copied()));
+        seen.ee.clear();
+        seen.ee.extend(ee.iter().flat_map(|p| p.bounds.iter().copied()));
+        seen.valid = true;
         // Chunk sums in list order: the same bits whatever the thread count.
         for part in pt.into_iter().chain(ee) {
-            if part.closed {
-                return f64::INFINITY;
-            }
             e += part.energy;
             if let Some(g) = grad.as_deref_mut() {
                 for (pair, scale) in part.active {
@@ -583,20 +625,23 @@ fn energy_inner(
     e
 }
 
-/// One chunk's share of the self-contact energy: its barrier sum, whether a gap is closed, and (with gradients)
-/// the pairs inside the band with their `κ b'(s) / d` (the force is that times `delta`).
+/// One chunk's share of the self-contact energy: its barrier sum, whether a gap is closed, (with gradients) the
+/// pairs inside the band with their `κ b'(s) / d` (the force is that times `delta`), and a lower bound of each
+/// pair's distance.
 #[derive(Default)]
 struct Partial {
     energy: f64,
     closed: bool,
     active: Vec<(PairGeometry, f64)>,
+    bounds: Vec<f64>,
 }
 
 /// The barrier over a candidate list in fixed chunks, in parallel (chunk results come back in list order);
-/// `geometry` gives the closest points of the pair at a list index, or `None` for a pair surely beyond the band.
+/// `geometry` gives the closest points of the pair at a list index, or `Err(bound)` for a pair surely beyond the
+/// band (at least `bound` apart).
 fn narrow_phase<T: Sync>(
     list: &[T],
-    geometry: impl Fn(usize, &T) -> Option<PairGeometry> + Sync,
+    geometry: impl Fn(usize, &T) -> Result<PairGeometry, f64> + Sync,
     model: &ContactModel,
     want_gradient: bool,
 ) -> Vec<Partial> {
@@ -606,10 +651,17 @@ fn narrow_phase<T: Sync>(
     list.par_chunks(CHUNK)
         .enumerate()
         .map(|(c, chunk)| {
-            let mut part = Partial::default();
+            let mut part = Partial { bounds: Vec::with_capacity(chunk.len()), ..Partial::default() };
             for (k, item) in chunk.iter().enumerate() {
-                let Some(pair) = geometry(c * CHUNK + k, item) else { continue };
+                let pair = match geometry(c * CHUNK + k, item) {
+                    Ok(pair) => pair,
+                    Err(bound) => {
+                        part.bounds.push(bound);
+                        continue;
+                    }
+                };
                 let d = pair.delta.length();
+                part.bounds.push(d);
                 if d >= reach {
                     continue;
                 }
@@ -673,16 +725,6 @@ fn ee_distance_lower_bound(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32) -> f
     (0.5 * (p0 + p1 - q0 - q1)).length() - 0.5 * ((p1 - p0).length() + (q1 - q0).length())
 }
 
-/// Whether vertex `v` and face `f` are surely `limit` or more apart ([`pt_distance_lower_bound`]).
-fn pt_far(x: &[f64], faces: &[[u32; 3]], v: u32, f: u32, limit: f64) -> bool {
-    pt_distance_lower_bound(x, faces, v, f) >= limit
-}
-
-/// Whether edges `ea` and `eb` are surely `limit` or more apart ([`ee_distance_lower_bound`]).
-fn ee_far(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32, limit: f64) -> bool {
-    ee_distance_lower_bound(x, edges, ea, eb) >= limit
-}
-
 /// Vertex `v` against face `f`: `coef = (1, −w_a, −w_b, −w_c)` with `w` the closest point's barycentric weights.
 fn pt_pair(x: &[f64], faces: &[[u32; 3]], v: u32, f: u32) -> PairGeometry {
     let face = faces[f as usize];
@@ -707,6 +749,52 @@ fn ee_pair(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32) -> PairGeometry {
     }
 }
 
+/// The exact "closer than `limit`" test of the broad phase's pairs, after a test against bounding spheres
+/// computed once per primitive (centroid and radius of each face, midpoint and half-length of each edge);
+/// squared lengths throughout.
+struct Near {
+    faces: Vec<(DVec3, f64)>,
+    edges: Vec<(DVec3, f64)>,
+    limit: f64,
+}
+
+impl Near {
+    fn new(faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], limit: f64) -> Self {
+        let faces = faces
+            .par_iter()
+            .map(|f| {
+                let (a, b, c) = (pos(x, f[0]), pos(x, f[1]), pos(x, f[2]));
+                let m = (a + b + c) / 3.0;
+                (m, (a - m).length_squared().max((b - m).length_squared()).max((c - m).length_squared()).sqrt())
+            })
+            .collect();
+        let edges = edges
+            .par_iter()
+            .map(|e| {
+                let (a, b) = (pos(x, e[0]), pos(x, e[1]));
+                (0.5 * (a + b), 0.5 * (b - a).length())
+            })
+            .collect();
+        Self { faces, edges, limit }
+    }
+
+    /// Whether vertex `v` is closer than the limit to face `f`.
+    fn pt(&self, x: &[f64], faces: &[[u32; 3]], v: u32, f: u32) -> bool {
+        let (m, r) = self.faces[f as usize];
+        let far = self.limit + r;
+        (pos(x, v) - m).length_squared() < far * far
+            && pt_pair(x, faces, v, f).delta.length_squared() < self.limit * self.limit
+    }
+
+    /// Whether edges `a` and `b` are closer than the limit.
+    fn ee(&self, x: &[f64], edges: &[[u32; 2]], a: u32, b: u32) -> bool {
+        let ((ma, ra), (mb, rb)) = (self.edges[a as usize], self.edges[b as usize]);
+        let far = self.limit + ra + rb;
+        (ma - mb).length_squared() < far * far
+            && ee_pair(x, edges, a, b).delta.length_squared() < self.limit * self.limit
+    }
+}
+
 /// The Verlet margin `m` of the candidate list: twice [`ContactModel::max_step_length`], at least the reach.
 fn margin_of(model: &ContactModel) -> f64 {
     let reach = model.thickness + model.band;
@@ -719,7 +807,9 @@ const HORIZON_EDGES: f64 = 6.0;
 
 /// Rebuilds the Verlet list when it may have lost a pair (or the topology changed, or `force`): valid while every
 /// vertex is within half the margin of the reference pose, or, beyond that, while the motion relative to nearby
-/// surface keeps every missing pair beyond the reach (module `patches`). Returns whether it rebuilt.
+/// surface keeps every missing pair beyond the reach (module `patches`, when `affine`). Returns whether it
+/// rebuilt.
+#[allow(clippy::too_many_arguments)]
 fn refresh(
     cache: &mut Cache,
     faces: &[[u32; 3]],
@@ -727,6 +817,7 @@ fn refresh(
     x: &[f64],
     reach: f64,
     margin: f64,
+    affine: bool,
     force: bool,
 ) -> bool {
     // The list keeps the margin it was built with (the model's follows the mean edge length as the surface grows;
@@ -737,7 +828,7 @@ fn refresh(
             let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
             d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
         });
-        moved && on_ray(cache, x).is_none() && !(cache.patches.bound(&cache.x_ref, x, None, 0.0).slack >= 0.0)
+        moved && on_ray(cache, x).is_none() && !(affine && cache.patches.bound(&cache.x_ref, x, None, 0.0).slack >= 0.0)
     };
     if !stale {
         return false;
@@ -746,16 +837,10 @@ fn refresh(
     // keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none).
     let limit = reach + margin;
     let edge = mean_edge_length(edges, x);
-    let (pt, ee) = candidates(
-        faces,
-        edges,
-        x,
-        edge,
-        0.5 * limit,
-        |v, f| !pt_far(x, faces, v, f, limit) && pt_pair(x, faces, v, f).delta.length() < limit,
-        |a, b| !ee_far(x, edges, a, b, limit) && ee_pair(x, edges, a, b).delta.length() < limit,
-    );
-    cache.patches = if edge > 0.0 {
+    let near = Near::new(faces, edges, x, limit);
+    let (pt, ee) =
+        candidates(faces, edges, x, edge, 0.5 * limit, |v, f| near.pt(x, faces, v, f), |a, b| near.ee(x, edges, a, b));
+    cache.patches = if affine && edge > 0.0 {
         let horizon = (HORIZON_EDGES * edge).max(limit);
         patches::Patches::new(faces, edges, x, PATCH_EDGES * edge, horizon, limit, reach)
     } else {
@@ -764,6 +849,7 @@ fn refresh(
     cache.pt = pt;
     cache.ee = ee;
     cache.ray = None;
+    cache.seen.valid = false;
     cache.x_ref.clear();
     cache.x_ref.extend_from_slice(x);
     cache.margin = margin;
@@ -775,8 +861,9 @@ fn refresh(
 
 /// A line search's ray `x0 + α d`, `0 ≤ α ≤ cap`, along which the candidate list stays valid (so its trial
 /// points need no validity check), with, per list pair, its distance `d₀` at `x0` and the speed `v` at which it
-/// can close (the fastest vertex of each primitive, summed): at `α` the pair is at least `d₀ − α v` apart, so
-/// the energy evaluations of the line search skip the pairs that cannot be within reach.
+/// can close ([`closing_speed`]): at `α` the pair is at least `d₀ − α v` apart, so the energy evaluations of the
+/// line search skip the pairs that cannot be within reach, and the collision check skips the pairs that cannot
+/// lose most of their gap.
 #[derive(Clone, Debug)]
 struct Ray {
     x0: Vec<f64>,
@@ -790,22 +877,46 @@ struct Ray {
     d_max: f64,
 }
 
+/// How fast the distance between the primitive of points `ids[..split]` and that of `ids[split..]` can shrink
+/// along `dx`: the distance does not change under a common translation, so with `c` the mean of the four
+/// motions it shrinks at most at `max_{i<split} |dx_i − c| + max_{j≥split} |dx_j − c|` (the relative-motion bound
+/// of additive CCD, Li et al. 2021), and at most at the two primitives' fastest speeds summed; the smaller of
+/// the two. Pairs carried along together by a fold (most pairs in contact) close slowly by the first.
+fn closing_speed(dx: &[f64], ids: [u32; 4], split: usize) -> f64 {
+    let d = ids.map(|i| pos(dx, i));
+    let c = 0.25 * (d[0] + d[1] + d[2] + d[3]);
+    let largest =
+        |r: &[DVec3], shift: DVec3| r.iter().map(|v| (*v - shift).length_squared()).fold(0.0, f64::max).sqrt();
+    let relative = largest(&d[..split], c) + largest(&d[split..], c);
+    let absolute = largest(&d[..split], DVec3::ZERO) + largest(&d[split..], DVec3::ZERO);
+    relative.min(absolute)
+}
+
 /// The ray `x + α dx`, `α ≤ cap`, with the distance and closing speed of every list pair (in parallel, in list
 /// order).
 fn ray(cache: &Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], dx: &[f64], cap: f64) -> Ray {
-    let speed: Vec<f64> = dx.par_chunks_exact(3).map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).collect();
-    let fastest = |ids: &[u32]| ids.iter().map(|&i| speed[i as usize]).fold(0.0, f64::max);
+    // The distances start from the last energy evaluation's bounds when it was at `x` (it usually was: the
+    // solver evaluated the gradient there), else from the closest points.
+    let seen = &cache.seen;
+    let seen = (seen.valid && seen.x == x).then_some(seen);
     let pt = cache
         .pt
         .par_iter()
-        .map(|&[v, f]| [pt_pair(x, faces, v, f).delta.length(), speed[v as usize] + fastest(&faces[f as usize])])
+        .enumerate()
+        .map(|(k, &[v, f])| {
+            let face = faces[f as usize];
+            let d0 = seen.map_or_else(|| pt_pair(x, faces, v, f).delta.length(), |s| s.pt[k]);
+            [d0, closing_speed(dx, [v, face[0], face[1], face[2]], 1)]
+        })
         .collect();
     let ee = cache
         .ee
         .par_iter()
-        .map(|&[a, b]| {
+        .enumerate()
+        .map(|(k, &[a, b])| {
             let (ea, eb) = (edges[a as usize], edges[b as usize]);
-            [ee_pair(x, edges, a, b).delta.length(), fastest(&ea) + fastest(&eb)]
+            let d0 = seen.map_or_else(|| ee_pair(x, edges, a, b).delta.length(), |s| s.ee[k]);
+            [d0, closing_speed(dx, [ea[0], ea[1], eb[0], eb[1]], 2)]
         })
         .collect();
     let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, a| m.max(a.abs()));
@@ -839,6 +950,15 @@ fn on_ray(cache: &Cache, x: &[f64]) -> Option<f64> {
             (xi - (ai + step)).abs() <= 8.0 * f64::EPSILON * (ai.abs() + step.abs()) + 2.0 * slop * di.abs()
         })
         .then_some(alpha)
+}
+
+/// `max_v |x_v − x_ref,v|`: how far the pose has moved from the list's reference.
+fn largest_motion(cache: &Cache, x: &[f64]) -> f64 {
+    let d2 = x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).fold(0.0, |m: f64, (a, b)| {
+        let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        m.max(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    });
+    d2.sqrt()
 }
 
 /// The largest `α` (at most `alpha`) for which every vertex of `x + α dx` stays within `radius` of the list's
@@ -887,14 +1007,15 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
         }
     }
     if model.self_contact {
+        let near = Near::new(faces, edges, x, reach);
         let (pt, ee) = candidates(
             faces,
             edges,
             x,
             mean_edge_length(edges, x),
             0.5 * reach,
-            |v, f| !pt_far(x, faces, v, f, reach) && pt_pair(x, faces, v, f).delta.length() < reach,
-            |a, b| !ee_far(x, edges, a, b, reach) && ee_pair(x, edges, a, b).delta.length() < reach,
+            |v, f| near.pt(x, faces, v, f),
+            |a, b| near.ee(x, edges, a, b),
         );
         let pairs = pt.iter().map(|&[v, f]| pt_pair(x, faces, v, f));
         for pair in pairs.chain(ee.iter().map(|&[ea, eb]| ee_pair(x, edges, ea, eb))) {
@@ -951,13 +1072,18 @@ fn max_step_inner(
     }
     if model.self_contact {
         let (reach, new_margin) = (xi + model.band, margin_of(model));
-        let rebuilt = refresh(cache, faces, edges, x, reach, new_margin, false);
+        let affine = model.affine_validity;
+        let rebuilt = refresh(cache, faces, edges, x, reach, new_margin, affine, false);
         let margin = cache.margin;
-        // The plain rule first (cheap); beyond it, the patch bound (never smaller, see [`patches`]).
+        // The plain rule first (cheap); beyond it, the patch bound (never smaller, see [`patches`]). The slack is
+        // the patch bound's, or the plain rule's `m − 2 max |x − x_ref|` (its slack for far patch pairs).
         let cap = |cache: &Cache| {
             let plain = ball_cap(cache, x, dx, 0.5 * cache.margin, alpha);
             if plain >= alpha {
                 return (plain, cache.margin);
+            }
+            if !affine {
+                return (plain, cache.margin - 2.0 * largest_motion(cache, x));
             }
             let b = cache.patches.bound(&cache.x_ref, x, Some(dx), alpha);
             (plain.max(b.cap), b.slack)
@@ -965,7 +1091,7 @@ fn max_step_inner(
         let (mut capped, slack) = cap(cache);
         // Rebuild rather than take a short step when the list has used up half its room.
         if capped < alpha && !rebuilt && slack < 0.5 * margin {
-            refresh(cache, faces, edges, x, reach, new_margin, true);
+            refresh(cache, faces, edges, x, reach, new_margin, affine, true);
             capped = cap(cache).0;
         }
         alpha = capped;
@@ -1042,4 +1168,53 @@ pub fn intersecting_triangle_pairs(faces: &[[u32; 3]], x: &[f64]) -> Vec<(usize,
     .into_iter()
     .map(|[i, j]| (i as usize, j as usize))
     .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closing_speed_bounds_how_fast_a_pair_closes() {
+        // Random point–triangle and edge–edge pairs under random straight motions with a large common drift
+        // (where the relative bound is far below the absolute one): the distance at `α` is never below
+        // `d₀ − α v`.
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut tight, mut pairs) = (0, 0);
+        for _ in 0..2000 {
+            let x: Vec<f64> = (0..12).map(|_| rnd()).collect();
+            let drift = [5.0 * rnd(), 5.0 * rnd(), 5.0 * rnd()];
+            let dx: Vec<f64> = (0..12).map(|i| drift[i % 3] + rnd()).collect();
+            let faces = [[1u32, 2, 3]];
+            let edges = [[0u32, 1], [2, 3]];
+            for (split, d0) in
+                [(1, pt_pair(&x, &faces, 0, 0).delta.length()), (2, ee_pair(&x, &edges, 0, 1).delta.length())]
+            {
+                let v = closing_speed(&dx, [0, 1, 2, 3], split);
+                let absolute = if split == 1 {
+                    pos(&dx, 0).length() + (1..4).map(|i| pos(&dx, i).length()).fold(0.0, f64::max)
+                } else {
+                    pos(&dx, 0).length().max(pos(&dx, 1).length()) + pos(&dx, 2).length().max(pos(&dx, 3).length())
+                };
+                assert!(v <= absolute + 1e-12);
+                tight += usize::from(v < 0.5 * absolute);
+                pairs += 1;
+                for k in 1..=20 {
+                    let a = 0.05 * k as f64;
+                    let at: Vec<f64> = x.iter().zip(&dx).map(|(p, d)| p + a * d).collect();
+                    let d = if split == 1 {
+                        pt_pair(&at, &faces, 0, 0).delta.length()
+                    } else {
+                        ee_pair(&at, &edges, 0, 1).delta.length()
+                    };
+                    assert!(d >= d0 - a * v - 1e-12, "closer than the bound: {d} < {d0} − {a} · {v}");
+                }
+            }
+        }
+        assert!(tight > pairs / 2, "the relative bound should be the tighter one under drift: {tight} of {pairs}");
+    }
 }
