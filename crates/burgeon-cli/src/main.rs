@@ -141,6 +141,10 @@ fn cmd_validate(path: &Path) -> Result<()> {
 fn cmd_info(path: &Path) -> Result<()> {
     let soup = burgeon_mesh::io::read_mesh_file(path).map_err(|e| InputError(e.to_string()))?;
     let props: Vec<String> = soup.vertex_properties.iter().map(|(n, _)| n.clone()).collect();
+    // Where the surface passes through itself (triangles sharing no vertex that intersect), the check that a
+    // grown shape is physically possible.
+    let x: Vec<f64> = soup.positions.iter().flat_map(|p| p.to_array()).collect();
+    let crossings = burgeon_engine::contact::intersecting_triangle_pairs(&soup.triangles, &x).len();
     let mesh = burgeon_mesh::Mesh::from_triangles(soup.positions, &soup.triangles)
         .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
     let (lo, hi) = mesh.bbox();
@@ -155,6 +159,10 @@ fn cmd_info(path: &Path) -> Result<()> {
     println!("bbox max:    [{:.6}, {:.6}, {:.6}]", hi.x, hi.y, hi.z);
     println!("mean edge:   {:.6}", burgeon_mesh::geometry::mean_edge_length(&mesh));
     println!("area:        {:.6}", burgeon_mesh::geometry::total_area(&mesh));
+    println!(
+        "crossings:   {}",
+        if crossings == 0 { "none".to_string() } else { format!("{crossings} intersecting triangle pair(s)") }
+    );
     println!("properties:  {}", if props.is_empty() { "none".to_string() } else { props.join(", ") });
     Ok(())
 }

@@ -288,6 +288,19 @@ fn info_reports_counts_and_properties() {
     assert!(s.contains("vertices:    7"), "{s}");
     assert!(s.contains("growth"), "{s}");
     assert!(s.contains("1 loop"), "{s}");
+    assert!(s.contains("crossings:   none"), "{s}");
+}
+
+#[test]
+fn info_counts_triangles_that_pass_through_each_other() {
+    // Two separate triangles, the second piercing the first.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0.2 0.2 -0.5\nv 0.3 0.2 0.5\nv 0.2 0.3 0.5\nf 1 2 3\nf 4 5 6\n";
+    let mesh = write(dir.path(), "pierced.obj", obj);
+    let o = run(&["info", mesh.to_str().expect("utf8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("crossings:   1 intersecting triangle pair(s)"), "{s}");
 }
 
 #[test]

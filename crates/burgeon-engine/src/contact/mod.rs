@@ -33,13 +33,17 @@
 //! `m / 2` around its reference position) is far too strict for growth, where the surface travels many edge
 //! lengths per step while its neighbourhoods barely deform; the bound used is on the motion *relative to an
 //! affine map per patch* of the surface (module `patches`), which allows the plain rule's steps and far more for
-//! smooth motion. The list is rebuilt only when the iterate has used up half its room; it keeps the margin it was
+//! smooth motion (with [`ContactModel::affine_validity`], set for the solvers that take long steps; the
+//! first-order solvers' many short steps do better with the plain rule and a rebuild every few dozen
+//! iterations). The list is rebuilt only when the iterate has used up half its room; it keeps the margin it was
 //! built with while the model's (a fraction of the mean edge length) follows the growing surface. With `m` a few
 //! tenths of an edge, a smooth patch contributes (nearly) no pair: the list holds what folding brought close.
 //!
 //! [`max_step`] also records, per list pair, its distance and closing speed along the line search's direction, so
 //! the energy evaluations at the line search's trial points skip at once the pairs that cannot have come within
-//! reach. The narrow phase runs in parallel over fixed chunks whose sums are added in list order, so results do
+//! reach; its distances start from the lower bounds the last energy evaluation recorded at the line search's start
+//! (the solver evaluated the gradient there), and its closing speeds are those of the motion relative to each
+//! pair's mean (a fold carried along as a whole closes slowly). The narrow phase runs in parallel over fixed chunks whose sums are added in list order, so results do
 //! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal
 //! vertex blocks only (a PSD approximation on the fixed sparsity pattern).
 
