@@ -57,6 +57,12 @@ fn grow_reduced(name: &str) -> Simulation {
     grow(&scene, &file)
 }
 
+/// How many pairs of triangles (sharing no vertex) of the grown surface pass through each other.
+fn crossings(sim: &Simulation) -> usize {
+    let x: Vec<f64> = positions(sim).into_iter().flatten().collect();
+    burgeon_engine::contact::intersecting_triangle_pairs(&sim.model().topology.faces, &x).len()
+}
+
 /// The boundary loop of a flat start shape (the longest loop) as `(material angle about the y axis, height over
 /// the plane of the inner part)` pairs: the inner part is the vertices within `inner` of the material centre, its
 /// plane through their centroid with their mean normal.
@@ -561,6 +567,8 @@ fn d1_unmade_bed_folds_follow_the_strokes() {
         assert!(height > 0.03, "no folds in the painted bands (highest {height})");
         assert!(ratio > 2.0, "the folds have no clear direction: eigenvalue ratio {ratio}");
         assert!(off < 30.0, "the folds' wave is {off:.1}° from the strokes");
+        // The cover folds without passing through itself (no self-contact needed: the folds stand apart).
+        assert_eq!(crossings(&sim), 0, "the cover passes through itself");
         found.push(wave);
     }
     assert!(axis_angle_deg(found[0], found[1]) > 60.0, "turning the strokes did not turn the folds: {found:?}");
@@ -583,6 +591,7 @@ fn e1_tablecloth_hem_falls_into_radial_folds() {
     assert!(folds >= 6, "only {folds} folds at the hem");
     assert!((top_r - 1.0).abs() < 0.02, "the top circle should keep zero expansion: radius {top_r}");
     assert!(hi > 1.2, "the hem did not flare out: largest radius {hi}");
+    assert_eq!(crossings(&sim), 0, "the folds of the hem pass through each other");
 }
 
 #[test]
