@@ -116,6 +116,7 @@ fn a1_isotropic_spot_raises_a_round_bulge_on_the_spot_radius() {
     assert!(h > 0.15, "bulge height {h} ≤ 0.15");
     assert!((base - 0.5).abs() < 0.3 * 0.5, "base radius {base} not within 30 % of the spot radius 0.5");
     assert!((ex / ez - 1.0).abs() < 0.2, "isotropic growth should give a round bulge: aspect {}", ex / ez);
+    assert_eq!(crossings(&sim), 0, "the bulge passes through itself");
 }
 
 #[test]
@@ -172,6 +173,10 @@ fn a3_twisted_frame_turns_the_branch_cross_section() {
         println!("a3 (twist {twist}): branch height {:.3}, rotation {r:.1}° over {used} slabs", top - 1.0);
         assert!(top - 1.0 > 1.2, "the branch is too short to measure ({})", top - 1.0);
         assert!(used >= 4, "only {used} elongated cross-sections");
+        // The shipped scene's branch does not pass through itself (the untwisted control's does).
+        if twist {
+            assert_eq!(crossings(&sim), 0, "the twisted branch passes through itself");
+        }
         rotation.push(r);
     }
     // Measured: 74.3° with the twist, 29.0° without (the branch bends a little as it grows).
@@ -189,6 +194,7 @@ fn a4_split_spot_grows_three_tips() {
     println!("a4: {} spots, {} tips at {found:?}, branch top {:.3}", sim.spots().count(), found.len(), top - 1.0);
     assert_eq!(sim.spots().count(), k);
     assert_eq!(found.len(), k, "{k} spots but {} tips", found.len());
+    assert_eq!(crossings(&sim), 0, "the branches pass through each other");
     for (id, _) in sim.spots() {
         let s = sim.spot_position(id).expect("spot");
         assert!(found.iter().any(|t| dist(*t, s) < 0.25), "no tip near the spot at {s:?}");
@@ -324,6 +330,7 @@ fn b3_leaf_blade_widens_flat_across_the_apex() {
             e[0]
         );
         assert!(top > 0.5, "no stem grew ({top})");
+        assert_eq!(crossings(&sim), 0, "the stem or its tip passes through itself (leaf {leaf})");
         shapes.push((e[2], e[1] / e[2], e[0] / e[2]));
     }
     // The leaf's tip widens along one direction (its two largest extents part: a blade), and is thinner for its
@@ -395,6 +402,7 @@ fn c1_pumpkin_has_as_many_ribs_as_painted_rigid_lines() {
         let ribs = periodic_maxima(eq, 2, 0.25 * (hi - lo));
         println!("c1: {lines} rigid lines, {ribs} ribs around the equator, radius {lo:.3}..{hi:.3}");
         assert!((hi - lo) / hi > 0.05, "ribs too shallow: radius range {lo}..{hi}");
+        assert_eq!(crossings(&sim), 0, "the pumpkin passes through itself ({lines} lines)");
         found.push((lines, ribs));
     }
     // Measured: 8 ribs for 8 lines (radius 1.069..1.219), 4 for 4 (1.100..1.244).
@@ -412,6 +420,7 @@ fn c2_c3_leaf_rims_wave_and_more_with_the_high_frequency_tuning() {
         let (n, amp) = rim_waves(&sim, 0.4, 1.0);
         println!("{name}: {n} rim waves, rim height range {amp:.3} of the radius");
         assert!(amp > 0.1, "{name}: rim barely leaves the plane ({amp})");
+        assert_eq!(crossings(&sim), 0, "{name}: the rim's waves pass through each other");
         waves.push(n);
     }
     // Measured (15 rings): 3 waves (low; rim height range 0.78 of the radius), 6 (high; 0.61).
