@@ -465,11 +465,16 @@ pub struct PressureSpec {
     /// ever). For example a stem grown under pressure and a blade grown without it:
     /// `activation = { kind = "constant", start = 0.0, duration = 1.5 }`. `I(t)` must stay ≥ 0.
     pub activation: Activation,
+    /// Saturating travel length `L` (scene units, > 0; default none: the paper's linear load): within a sub-step
+    /// a vertex's push fades once it has moved about `L` along it, so one sub-step cannot fold a free sheet over
+    /// itself ([`crate::energy::pressure`] gives the formula). For example `travel = 0.01`, about a fifth of an
+    /// edge of a 40 × 40 sheet of width 2.
+    pub travel: Option<f64>,
 }
 
 impl Default for PressureSpec {
     fn default() -> Self {
-        Self { strength: 0.0, side: Side::Outward, activation: Activation::default() }
+        Self { strength: 0.0, side: Side::Outward, activation: Activation::default(), travel: None }
     }
 }
 
@@ -988,6 +993,11 @@ impl Scene {
         }
         if !(self.pressure.strength.is_finite() && self.pressure.strength >= 0.0) {
             return Err(fail("pressure.strength", "must be ≥ 0".into()));
+        }
+        if let Some(l) = self.pressure.travel
+            && !(l.is_finite() && l > 0.0)
+        {
+            return Err(fail("pressure.travel", format!("must be a length > 0 (got {l})")));
         }
         self.pressure.activation.check().map_err(|m| fail("pressure.activation", m))?;
         if self.pressure.activation.has_negative_level() {

@@ -1142,7 +1142,9 @@ impl Simulation {
         }
         // The strength at the end of the sub-step being solved (`[pressure] activation`).
         let p = self.config.pressure.strength_at(self.time);
-        self.model.pressure = (p > 0.0).then(|| PressureLoad::compute(&self.model, &x, p, self.config.pressure.side));
+        let spec = &self.config.pressure;
+        self.model.pressure =
+            (p > 0.0).then(|| PressureLoad::compute(&self.model, &x, p, spec.side).with_travel(spec.travel));
         let options = self.solver_options();
         let report = if matches!(self.config.solver.method, SolverName::Newton | SolverName::Plbfgs) {
             self.solve_newton(&mut x, &options)?

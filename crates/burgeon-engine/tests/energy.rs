@@ -166,6 +166,61 @@ fn pressure_gradient_matches_finite_differences() {
         assert!(err < 1e-6, "{name}: pressure gradient relative error {err:e}");
         let err = fd_error(&m, &x, total_term);
         assert!(err < 1e-6, "{name}: total gradient relative error {err:e}");
+        // The saturating load: travels of 0.001 to 0.1 against the jitter of 0.01 put vertices on both sides of
+        // the anchor and well into the saturated regime.
+        for travel in [0.1, 0.01, 0.001] {
+            m.pressure = m.pressure.take().map(|p| p.with_travel(Some(travel)));
+            let err = fd_error(&m, &x, |m, x, g, _| m.pressure.as_ref().map_or(0.0, |p| p.energy(x, g)));
+            assert!(err < 1e-6, "{name}: saturating (L = {travel}) pressure gradient relative error {err:e}");
+            let err = fd_error(&m, &x, total_term);
+            assert!(err < 1e-6, "{name}: total gradient with L = {travel}: relative error {err:e}");
+        }
+    }
+}
+
+#[test]
+fn saturating_pressure_is_the_linear_load_near_the_anchor_and_bounded_below() {
+    use burgeon_engine::energy::pressure::{PressureLoad, Side};
+    for (name, topo, x) in suite() {
+        let rest_len = topo.edge_lengths(&x).into_iter().map(|l| 1.1 * l).collect();
+        let m = EnergyModel::new(
+            topo.clone(),
+            &RestState { rest_len, rest_curv: vec![0.0; topo.vertex_count] },
+            stiffness(),
+        );
+        let linear = PressureLoad::compute(&m, &x, 0.7, Side::Outward);
+        let travel = 0.05;
+        let saturating = linear.clone().with_travel(Some(travel));
+        let work_cap: f64 =
+            linear.force.chunks(3).map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()).sum::<f64>() * travel;
+        assert!(work_cap > 0.0, "{name}: no load");
+        // Moved by ε along the load (d_v = ε m_v): 0 ≤ d − L tanh(d / L) ≤ d³ / (3 L²), so the saturating term
+        // sits above the linear one by at most Σ m_v d_v³ / (3 L²): they agree to third order.
+        let along = |s: f64| -> Vec<f64> { x.iter().zip(&linear.force).map(|(xi, fi)| xi + s * fi).collect() };
+        let mags: Vec<f64> = linear.force.chunks(3).map(|f| (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()).collect();
+        for eps in [1e-4, 1e-3] {
+            let y = along(eps);
+            let (el, es) = (linear.energy(&y, None), saturating.energy(&y, None));
+            let third: f64 = mags.iter().map(|m| m * (eps * m).powi(3) / (3.0 * travel * travel)).sum();
+            let round = 1e-12 * el.abs();
+            assert!(el < 0.0 && es < 0.0, "{name}: moving along the load must release energy");
+            assert!(
+                es - el >= -round && es - el <= third + round,
+                "{name}: ε = {eps}: linear {el:e}, saturating {es:e}, third-order bound {third:e}"
+            );
+            // Backwards (d < 0) the two are the same term.
+            let y = along(-eps);
+            let (el, es) = (linear.energy(&y, None), saturating.energy(&y, None));
+            assert!((el - es).abs() <= 1e-12 * el.abs(), "{name}: backwards: {el:e} vs {es:e}");
+        }
+        // Far along the load the linear term falls without bound; the saturating one stays above −Σ m L.
+        for s in [1.0, 100.0, 1e6] {
+            let y = along(s);
+            let es = saturating.energy(&y, None);
+            assert!(es >= -work_cap * (1.0 + 1e-12), "{name}: E = {es} below the cap −{work_cap}");
+            assert!(linear.energy(&y, None) < es, "{name}: the linear load should release more");
+        }
+        assert!(saturating.energy(&along(1e6), None) < -0.999 * work_cap, "{name}: the cap is reached far out");
     }
 }
 

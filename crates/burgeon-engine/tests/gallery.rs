@@ -443,13 +443,16 @@ fn c4_flower_corners_lift_into_petals() {
         lifts.push(p[corner][1] - cy);
     }
     println!("c4: corner lifts over the centre {lifts:?}");
-    // The petals curl to one side together (a cup of petals: up at full resolution, and down at this one, where
-    // the flat start's buckling picks the other side), each corner well out of the centre's plane. Measured:
-    // −0.54, −0.82, −0.65, −0.52 (the start square's half-side is 1).
+    // The petals rise to one side together (a cup of petals), each corner well out of the centre's plane.
+    // Measured with the saturating pressure (`travel = 0.002`): 0.82, 0.82, 0.82, 0.82, up as at full resolution
+    // (the start square's half-side is 1; with the linear load: −0.54, −0.82, −0.65, −0.52, and the centre folded
+    // through itself).
     let side = lifts[0].signum();
     for l in &lifts {
         assert!(l * side > 0.2, "a corner did not lift into a petal: {lifts:?}");
     }
+    // The saturating pressure (`travel`) keeps the free sheet from folding over its centre in one sub-step.
+    assert_eq!(crossings(&sim), 0, "the petals or the centre pass through each other");
 }
 
 // ---------------------------------------------------------------------------------------------------------------

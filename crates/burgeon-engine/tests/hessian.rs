@@ -498,3 +498,62 @@ fn one_ring_pattern_adds_a_psd_lumping_and_stays_psd() {
         }
     }
 }
+
+#[test]
+fn saturating_pressure_hessian_matches_finite_differences_and_is_psd() {
+    use burgeon_engine::energy::pressure::{PressureLoad, Side};
+    for (name, topo, x) in suite() {
+        let rest_len = topo.edge_lengths(&x).into_iter().map(|l| 1.1 * l).collect();
+        let mut m = EnergyModel::new(
+            topo.clone(),
+            &RestState { rest_len, rest_curv: vec![0.0; topo.vertex_count] },
+            stiffness(),
+        );
+        let mut anchor = x.clone();
+        jitter(&mut anchor, 0.01, 21);
+        let pattern = HessianPattern::new(&topo);
+        let mut elastic = vec![0.0; pattern.nnz()];
+        hessian::assemble(&m, &x, false, &pattern, &mut elastic);
+        for travel in [0.1, 0.01, 0.003] {
+            let mut load = PressureLoad::compute(&m, &anchor, 0.7, Side::Outward).with_travel(Some(travel));
+            load.anchor = anchor.clone();
+            let n = x.len();
+            // Central differences of the pressure gradient alone.
+            let grad = |y: &[f64]| {
+                let mut g = vec![0.0; n];
+                load.energy(y, Some(&mut g));
+                g
+            };
+            let mut fd = vec![0.0; n * n];
+            let mut xp = x.clone();
+            let h = 1e-7;
+            for j in 0..n {
+                xp[j] = x[j] + h;
+                let gp = grad(&xp);
+                xp[j] = x[j] - h;
+                let gm = grad(&xp);
+                xp[j] = x[j];
+                for i in 0..n {
+                    fd[i * n + j] = (gp[i] - gm[i]) / (2.0 * h);
+                }
+            }
+            m.pressure = Some(load);
+            let mut values = vec![0.0; pattern.nnz()];
+            hessian::assemble(&m, &x, false, &pattern, &mut values);
+            let part: Vec<f64> = values.iter().zip(&elastic).map(|(a, b)| a - b).collect();
+            let dense = expand(&pattern, &part);
+            assert!(frob(&dense) > 0.0, "{name}: L = {travel}: no vertex in the saturating regime");
+            let err = rel_err(&dense, &fd);
+            assert!(err < 1e-5, "{name}: L = {travel}: pressure Hessian relative error {err:e}");
+            // The term couples no two vertices: PSD means every 3×3 diagonal block is.
+            let load = m.pressure.take().expect("load");
+            for v in 0..topo.vertex_count {
+                let b = load.vertex_hessian(&x, v);
+                let block = [b[0], b[1], b[2], b[1], b[3], b[4], b[2], b[4], b[5]];
+                let eig = eigenvalues(&block, 3);
+                let top = eig.iter().fold(0.0_f64, |a, e| a.max(e.abs()));
+                assert!(eig.iter().all(|e| *e >= -1e-12 * top), "{name}: L = {travel}: vertex {v} block {eig:?}");
+            }
+        }
+    }
+}

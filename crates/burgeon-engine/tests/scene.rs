@@ -95,3 +95,21 @@ fn pressure_activation_scales_the_strength_and_a_negative_level_is_refused() {
     assert!(e.message.contains("≥ 0"), "{e}");
     assert_eq!(e.line, Some(11), "{e}");
 }
+
+#[test]
+fn pressure_travel_is_a_positive_length() {
+    let path = Path::new("s.toml");
+    let text = format!("{BASE}\n[pressure]\nstrength = 0.2\ntravel = 0.002\n");
+    let scene = Scene::parse(&text, path).expect("parses");
+    scene.check(&text, path).expect("is valid");
+    assert_eq!(scene.pressure.travel, Some(0.002));
+    // Absent: the paper's linear load.
+    let plain = Scene::parse(&format!("{BASE}\n[pressure]\nstrength = 0.2\n"), path).expect("parses");
+    assert_eq!(plain.pressure.travel, None);
+    for bad in ["0.0", "-0.01", "inf"] {
+        let e = error_of(&format!("{BASE}\n[pressure]\nstrength = 0.2\ntravel = {bad}\n"));
+        assert_eq!(e.key, "pressure.travel", "{bad}: {e}");
+        assert!(e.message.contains("> 0"), "{bad}: {e}");
+        assert_eq!(e.line, Some(11), "{bad}: {e}");
+    }
+}

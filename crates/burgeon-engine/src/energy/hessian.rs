@@ -1,8 +1,10 @@
 //! Analytic Hessians of the elastic energy of §3.2, for a second-order (Newton) solve.
 //!
 //! `∇²E = ∇²E_membrane + ∇²E_bending`, with the per-vertex rigidity of [`EnergyModel::rigidity`] applied as in the
-//! energy (face weight `k_t Ā_t` with `k_t` including the corners' mean rigidity, vertex stiffness `k_b r_v`); the pressure term `−Σ_v (x_v − x̃_v)·F_N^v` is linear in `x` within a solver
-//! sub-step (its load is frozen, see [`pressure`](super::pressure)), so its Hessian is zero and it does not appear.
+//! energy (face weight `k_t Ā_t` with `k_t` including the corners' mean rigidity, vertex stiffness `k_b r_v`); the
+//! pressure term `−Σ_v (x_v − x̃_v)·F_N^v` is linear in `x` within a solver sub-step (its load is frozen, see
+//! [`pressure`](super::pressure)), so its Hessian is zero and it does not appear, except with a saturating travel,
+//! whose convex per-vertex blocks [`assemble_mode`] adds to the diagonal.
 //!
 //! * **Membrane** (one dense 9×9 block per face, exact). With the current metric `a = [a11, a12, a22] =
 //!   [e1·e1, e1·e2, e2·e2]`, `e1 = x1 − x0`, `e2 = x2 − x0`, `B = ā⁻¹a`, `tr ε = ½(tr B − 2)`,
@@ -352,7 +354,7 @@ pub enum HessianMode {
 }
 
 /// Fills `values` (the CSC values of `pattern`, length [`HessianPattern::nnz`]) with the lower triangle of
-/// `∇²(E_membrane + E_bending)` at pose `x` (the pressure term's Hessian is zero); with `project_psd` each element
+/// `∇²(E_membrane + E_bending)` at pose `x` (the linear pressure term's Hessian is zero); with `project_psd` each element
 /// block is first projected onto the positive semi-definite cone (module docs). Returns the number of negative
 /// eigenvalues clamped (0 without projection). Same as [`assemble_mode`] with [`HessianMode::Projected`] or
 /// [`HessianMode::Exact`].
@@ -392,26 +394,36 @@ pub fn assemble_mode(
     if let Some(c) = model.contact.as_ref().filter(|c| c.is_active()) {
         let t = &model.topology;
         let blocks = crate::contact::diagonal_blocks(c, &t.faces, &t.edges, x);
-        let (col_ptr, row_idx) = (pattern.col_ptr(), pattern.row_idx());
         for (v, b) in blocks.iter().enumerate() {
-            if b.iter().all(|e| *e == 0.0) {
-                continue;
-            }
-            for cb in 0..3 {
-                for ra in cb..3 {
-                    let (r, col) = (3 * v + ra, 3 * v + cb);
-                    let rows = &row_idx[col_ptr[col]..col_ptr[col + 1]];
-                    if let Ok(i) = rows.binary_search(&r) {
-                        values[col_ptr[col] + i] += super::attach::c_entry(b, ra, cb);
-                    }
-                }
-            }
+            add_diagonal_block(pattern, values, v, b);
+        }
+    }
+    if let Some(p) = model.pressure.as_ref().filter(|p| p.travel.is_some()) {
+        for v in 0..model.topology.vertex_count {
+            add_diagonal_block(pattern, values, v, &p.vertex_hessian(x, v));
         }
     }
     if !model.held.is_empty() {
         apply_held(&model.held, pattern, values);
     }
     clamped
+}
+
+/// Adds the symmetric 3×3 block `b` (packed `[xx, xy, xz, yy, yz, zz]`) to vertex `v`'s diagonal block of the lower-triangle CSC values.
+fn add_diagonal_block(pattern: &HessianPattern, values: &mut [f64], v: usize, b: &[f64; 6]) {
+    if b.iter().all(|e| *e == 0.0) {
+        return;
+    }
+    let (col_ptr, row_idx) = (pattern.col_ptr(), pattern.row_idx());
+    for cb in 0..3 {
+        for ra in cb..3 {
+            let (r, col) = (3 * v + ra, 3 * v + cb);
+            let rows = &row_idx[col_ptr[col]..col_ptr[col + 1]];
+            if let Ok(i) = rows.binary_search(&r) {
+                values[col_ptr[col] + i] += super::attach::c_entry(b, ra, cb);
+            }
+        }
+    }
 }
 
 /// Attachments in the Hessian ([`super::attach`]): soft springs add `k C` to their vertex's diagonal block; hard

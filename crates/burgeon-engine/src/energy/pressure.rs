@@ -17,6 +17,21 @@
 //! below; compressed regions are pushed to the preferred side *relative to* the rest. It is not a conservative
 //! elastic energy: it is not invariant under rigid motions and it
 //! does not vanish at rest unless the surface is free of compression.
+//!
+//! **Saturating travel (optional, Burgeon's addition).** Linear in `x`, the load keeps doing work however far a
+//! vertex travels along it within the sub-step. A free thin sheet bends almost isometrically, so nothing stops the
+//! push: the first sub-step can fold a compressed sheet right over itself, and the minimiser's line searches fail
+//! on an energy that falls without bound along the fold. With a travel length `L` (`[pressure] travel`) each
+//! vertex's term becomes
+//!
+//! `E^v = −m_v φ(d_v)`,  `d_v = (x_v − x̃_v)·û_v`,  `φ(d) = d` for `d ≤ 0`,  `φ(d) = L tanh(d / L)` for `d > 0`,
+//!
+//! with `m_v = |F_N^v|` and `û_v = F_N^v / m_v`. For small travel it is the linear term (`φ(d) = d + O(d³)`: the
+//! same value, force and zero curvature at the anchor, so `φ` is C²); the push `m_v sech²(d_v / L)` fades once the
+//! vertex has moved about `L` along it, so one sub-step can gain at most `m_v L` from it. `φ` is concave, so
+//! `E^v` is convex with the PSD Hessian `−m_v φ''(d_v) û_v û_vᵀ`: it bounds the energy below and keeps the
+//! Newton matrix positive semi-definite. The next sub-step re-anchors the load, so a buckle still grows to its
+//! side, at most about `L` per sub-step.
 
 use super::{EnergyModel, dot, load};
 
@@ -37,6 +52,8 @@ pub struct PressureLoad {
     pub anchor: Vec<f64>,
     /// `F_N` per vertex (`3N`).
     pub force: Vec<f64>,
+    /// The travel length `L` after which a vertex's push fades (module docs); `None`: the linear term.
+    pub travel: Option<f64>,
 }
 
 impl PressureLoad {
@@ -85,20 +102,78 @@ impl PressureLoad {
                 }
             }
         }
-        Self { anchor: x.to_vec(), force }
+        Self { anchor: x.to_vec(), force, travel: None }
     }
 
-    /// `E_pressure = −Σ (x − x̃)·F_N`; adds the gradient `−F_N` into `grad` when given.
+    /// The same load with the saturating travel length `L > 0` (module docs); `None` keeps it linear.
+    pub fn with_travel(mut self, travel: Option<f64>) -> Self {
+        self.travel = travel;
+        self
+    }
+
+    /// `E_pressure = −Σ_v m_v φ(d_v)` (module docs; `−Σ (x − x̃)·F_N` when linear); adds its gradient
+    /// `−Σ_v m_v φ'(d_v) û_v` into `grad` when given (`−F_N` when linear).
     pub fn energy(&self, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        let Some(l) = self.travel else {
+            let mut e = 0.0;
+            for ((xi, ai), fi) in x.iter().zip(&self.anchor).zip(&self.force) {
+                e -= (xi - ai) * fi;
+            }
+            if let Some(g) = grad {
+                for (gi, fi) in g.iter_mut().zip(&self.force) {
+                    *gi -= fi;
+                }
+            }
+            return e;
+        };
         let mut e = 0.0;
-        for ((xi, ai), fi) in x.iter().zip(&self.anchor).zip(&self.force) {
-            e -= (xi - ai) * fi;
-        }
-        if let Some(g) = grad {
-            for (gi, fi) in g.iter_mut().zip(&self.force) {
-                *gi -= fi;
+        let mut grad = grad;
+        for (v, f) in self.force.chunks_exact(3).enumerate() {
+            let i = 3 * v;
+            // With û = F/m: m φ(d) = m d = F·(x − x̃) while d ≤ 0, so only d > 0 needs m and û apart.
+            let fd = (0..3).map(|k| (x[i + k] - self.anchor[i + k]) * f[k]).sum::<f64>();
+            if fd <= 0.0 {
+                e -= fd;
+                if let Some(g) = grad.as_deref_mut() {
+                    for k in 0..3 {
+                        g[i + k] -= f[k];
+                    }
+                }
+                continue;
+            }
+            let m = dot3(f, f).sqrt();
+            let t = (fd / (m * l)).tanh();
+            e -= m * l * t;
+            if let Some(g) = grad.as_deref_mut() {
+                // φ'(d) = sech²(d / L) = 1 − tanh²; the gradient is −m φ' û = −φ' F.
+                let s = 1.0 - t * t;
+                for k in 0..3 {
+                    g[i + k] -= s * f[k];
+                }
             }
         }
         e
     }
+
+    /// The 3×3 Hessian block of vertex `v`'s term at pose `x`, packed symmetric `[xx, xy, xz, yy, yz, zz]` (as
+    /// [`super::attach::c_entry`] reads it): `−m φ''(d) û ûᵀ`, positive semi-definite; zero for the linear load or
+    /// while `d ≤ 0`. The term couples no two vertices.
+    pub fn vertex_hessian(&self, x: &[f64], v: usize) -> [f64; 6] {
+        let Some(l) = self.travel else { return [0.0; 6] };
+        let i = 3 * v;
+        let f = &self.force[i..i + 3];
+        let fd = (0..3).map(|k| (x[i + k] - self.anchor[i + k]) * f[k]).sum::<f64>();
+        if fd <= 0.0 {
+            return [0.0; 6];
+        }
+        let m = dot3(f, f).sqrt();
+        let t = (fd / (m * l)).tanh();
+        // −m φ'' û ûᵀ with φ''(d) = −(2 / L) tanh sech², and û ûᵀ = F Fᵀ / m².
+        let c = 2.0 * t * (1.0 - t * t) / (l * m);
+        [c * f[0] * f[0], c * f[0] * f[1], c * f[0] * f[2], c * f[1] * f[1], c * f[1] * f[2], c * f[2] * f[2]]
+    }
+}
+
+fn dot3(a: &[f64], b: &[f64]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
