@@ -2,10 +2,9 @@
 //! growing sheet dropped onto a box that ends outside it and resting on it, and a crumpling disk that never passes
 //! through itself with self-contact on (and does with it off, so the check can fail).
 
-mod common;
-
 use std::sync::Arc;
 
+use crate::common::crumple;
 use approx::assert_relative_eq;
 use burgeon_engine::attachments::{AttachmentSpec, Hold, Selection};
 use burgeon_engine::contact::{self, Cache, ContactModel, ContactOptions, Obstacle, ObstacleShape};
@@ -14,7 +13,6 @@ use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
 use burgeon_engine::material::Material;
 use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::{SimConfig, Simulation};
-use common::crumple;
 use glam::DVec3;
 
 /// The crumpling disk ([`crumple::crumpling_disk`], L-BFGS, thickness and band 0.004) grown in steps of 0.1 to

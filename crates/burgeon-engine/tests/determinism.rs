@@ -1,11 +1,9 @@
 //! The same bits whatever the thread count: energy, gradient and every Hessian mode on rayon pools of one and two
 //! threads (one thread runs the serial passes, two the parallel ones), on a mesh above the parallel threshold.
 
-mod common;
-
+use crate::common::*;
 use burgeon_engine::energy::hessian::{self, HessianMode, HessianPattern};
 use burgeon_engine::energy::{EnergyModel, PARALLEL_MIN_FACES, Scratch, Topology};
-use common::*;
 
 fn pool(threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool")

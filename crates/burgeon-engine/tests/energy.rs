@@ -1,10 +1,8 @@
 //! Energy kernels: finite-difference gradients, invariants, the CST patch test and closed-form curvature.
 
-mod common;
-
+use crate::common::*;
 use burgeon_engine::energy::{EnergyModel, RestState, Scratch, Topology, bending, membrane};
 use burgeon_engine::material::Stiffness;
-use common::*;
 
 /// The suite of test meshes: the shared hand-built ones (jittered grid with obtuse triangles and a boundary,
 /// curved patch, sphere, noisy sphere) and the built-in shapes.

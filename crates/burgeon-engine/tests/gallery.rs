@@ -4,14 +4,12 @@
 //! Every test prints its measured values; the comment above each assertion gives the value measured when the
 //! threshold was set.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
+use crate::common::measure::*;
 use burgeon_engine::Simulation;
 use burgeon_engine::run;
 use burgeon_engine::scene::Scene;
-use common::measure::*;
 
 fn scene_file(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/gallery").join(format!("{name}.toml"))
@@ -269,9 +267,9 @@ fn cap_waviness(sim: &Simulation, centre: [f64; 3], lo: f64, hi: f64, bins: usiz
 #[test]
 fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
     // At full resolution: the cap grows from the matter within 0.05 (material) of the apex, a few edges of the
-    // reduced mesh (0.1).
-    let mut results = Vec::new();
-    for name in ["b1-mushroom", "b2-mushroom-normalized"] {
+    // reduced mesh (0.1). The two scenes are the gallery's longest runs: they grow side by side, each on its own
+    // thread, so neither waits for the other (each run is deterministic whatever the thread count).
+    let cap = |name: &str| {
         let (scene, file) = full(name);
         let sim = grow(&scene, &file);
         let (p, m) = (positions(&sim), material(&sim));
@@ -289,8 +287,12 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         // with the normalisation (a trial run of the CLI with D_T = 1 and no normalisation, not repeated here, grew
         // no cap: the band only lengthened the stem).
         assert!(size > 1.4 * stem_width, "{name}: the cap ({size}) does not overhang the stem ({stem_width})");
-        results.push(w);
-    }
+        w
+    };
+    let results: Vec<f64> = std::thread::scope(|s| {
+        let runs: Vec<_> = ["b1-mushroom", "b2-mushroom-normalized"].map(|name| s.spawn(move || cap(name))).into();
+        runs.into_iter().map(|r| r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
     // Measured: waviness 0.0599 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0405 with the normalisation
     // (0.68×): the normalised brim is the smoother.
     assert!(results[1] < 0.85 * results[0], "normalised cap not smoother: {results:?}");
@@ -625,8 +627,9 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
     // ([`branch_tips`]): a branch that droops below its fork still ends in one (where the height over the sphere
     // peaks at its elbow), and maxima within 0.25 of a farther one (the two corners a leaf can end in) count once;
     // the tips of different branches stood 0.41 apart or more.
-    let mut runs = Vec::new();
-    for seed in [None, Some(5)] {
+    // The two seeds grow side by side, each on its own thread (each run is deterministic whatever the thread
+    // count).
+    let run = |seed: Option<u64>| {
         let (mut scene, file) = full("g1-procedural");
         if let Some(s) = seed {
             scene.initial.seed = s;
@@ -659,8 +662,12 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
                 scene.initial.seed
             );
         }
-        runs.push(births);
-    }
+        births
+    };
+    let runs: Vec<Vec<f64>> = std::thread::scope(|s| {
+        let handles: Vec<_> = [None, Some(5)].map(|seed| s.spawn(move || run(seed))).into();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
     // Measured: seed 3, 4 apexes (born at 5.12, 5.12, 5.23, 5.23) and 4 tips, reaching 1.30–1.58 beyond the
     // sphere's top; seed 5, 4 apexes (4.85, 4.85, 5.05, 5.05) and 4 tips (1.35–1.55), the two highest 0.41
     // apart. Every maximum was a branch's tip (none merged). The earlier splits (time 1.0, interval 0.8, end 4.5)

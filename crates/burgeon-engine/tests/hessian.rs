@@ -1,12 +1,10 @@
 //! Analytic Hessians: finite differences of the analytic gradients, symmetry, PSD projection, rigid motions and the
 //! sparse assembly against the dense reference.
 
-mod common;
-
+use crate::common::*;
 use burgeon_engine::energy::hessian::{self, HessianMode, HessianPattern};
 use burgeon_engine::energy::{EnergyModel, RestState, Topology, bending, membrane};
 use burgeon_engine::material::Stiffness;
-use common::*;
 
 /// The hand-built meshes of `tests/energy.rs`: a jittered flat grid (obtuse triangles, a boundary), a curved open
 /// patch, a closed sphere and a noisy sphere.
@@ -26,7 +24,7 @@ fn small_suite() -> Vec<(&'static str, Topology, Vec<f64>)> {
     out
 }
 
-/// Like `common::stressed` (rest lengths off by up to ±15 %, rest curvatures in ±0.5), but drawing again until no
+/// Like `crate::common::stressed` (rest lengths off by up to ±15 %, rest curvatures in ±0.5), but drawing again until no
 /// rest triangle is near-degenerate (rest area at least a third of the current one): a rest triple that breaks the
 /// triangle inequality gets the floor area and a huge inverse metric, whose single face would dominate every
 /// relative check here.

@@ -1,7 +1,6 @@
 //! Growing tools (§4): hot spots and hot curves through the simulation, measured on the output mesh.
 
-mod common;
-
+use crate::common::measure::{bulge, cross_section_rotation, dist, extents, positions, tips};
 use burgeon_engine::growth::Activation;
 use burgeon_engine::kernel::Kernel;
 use burgeon_engine::material::Material;
@@ -10,7 +9,6 @@ use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::tools::{CurveSpec, PointValues, SplitRule, SpotSpec};
 use burgeon_engine::{SimConfig, Simulation};
 use burgeon_mesh::Mesh;
-use common::measure::{bulge, cross_section_rotation, dist, extents, positions, tips};
 
 /// The solver of these shape tests: L-BFGS. They compare shapes (with and without a twist, a normalisation, …)
 /// in buckling problems, and this bending model has no Gaussian-curvature term, so the saddle (anticlastic)

@@ -1,9 +1,7 @@
 //! Geometry helpers: areas, normals, cotangents, mixed Voronoi areas, curvature normal.
 
-mod common;
-
+use crate::common::Lcg;
 use burgeon_mesh::{DVec3, Mesh, geometry, shapes};
-use common::Lcg;
 
 fn assert_voronoi_sums_to_area(m: &Mesh) {
     let total = geometry::total_area(m);

@@ -1,12 +1,10 @@
 //! Seeded random sequences of hundreds of splits, flips and collapses; `validate()` after every operation,
 //! attribute columns checked after every operation, `compact()` checked periodically.
 
-mod common;
-
+use crate::common::{Lcg, boundary_vertex_count};
 use burgeon_mesh::{
     EdgeAttr, EdgeTransfer, FaceAttr, FaceTransfer, Mesh, MeshError, VertexAttr, VertexTransfer, geometry, shapes,
 };
-use common::{Lcg, boundary_vertex_count};
 
 const STRAIN: f64 = 1.1;
 
@@ -223,7 +221,7 @@ fn run(mut m: Mesh, seed: u64, steps: usize, metric_tol: f64) -> Stats {
         // make the lengths of a triangle an ill-conditioned description of its shape, so no metric rule can
         // stay exact to 1e-12 on them.
         let result = match result {
-            Ok(()) if common::min_angle(&m) < 8f64.to_radians() => {
+            Ok(()) if crate::common::min_angle(&m) < 8f64.to_radians() => {
                 m.validate().expect("valid before undo");
                 m = before.clone();
                 st.undone += 1;

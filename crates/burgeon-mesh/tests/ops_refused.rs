@@ -1,9 +1,7 @@
 //! Illegal operations are refused with `OperationRefused` and leave the mesh bit-identical.
 
-mod common;
-
+use crate::common::Lcg;
 use burgeon_mesh::{DVec3, EdgeId, EdgeTransfer, FaceTransfer, Mesh, MeshError, VertexId, VertexTransfer, shapes};
-use common::Lcg;
 
 /// Adds a few columns with distinctive values so that "bit-identical" covers them too.
 fn decorate(m: &mut Mesh) {
@@ -219,10 +217,10 @@ fn collapse_refusals() {
         .expect("square with three ears");
     decorate(&mut q);
     let e = edge(&q, 1, 4);
-    let nb = common::boundary_vertex_count(&q);
+    let nb = crate::common::boundary_vertex_count(&q);
     q.collapse_edge(e).expect("ear collapse");
     q.validate().expect("valid");
-    assert_eq!(common::boundary_vertex_count(&q), nb - 1);
+    assert_eq!(crate::common::boundary_vertex_count(&q), nb - 1);
 
     // A lone triangle next to a closed tetrahedron: collapsing one of its edges would leave its third
     // vertex on a dangling edge (and its boundary loop with 2 vertices).

@@ -1,9 +1,7 @@
 //! Built-in shapes: validity, counts, Euler characteristic, orientation, edge-length spread, parameter checks.
 
-mod common;
-
+use crate::common::{edge_length_range, min_angle};
 use burgeon_mesh::{DVec3, Mesh, MeshError, geometry, shapes};
-use common::{edge_length_range, min_angle};
 
 fn check_counts(mesh: &Mesh, v: usize, f: usize, chi: i64) {
     mesh.validate().expect("shape must validate");

@@ -1,14 +1,12 @@
 //! Options validation, errors, evaluation counting and workspace reuse.
 
-mod common;
-
 use std::cell::Cell;
 
+use crate::common::{METHODS, Quadratic, rosenbrock, rosenbrock_start};
 use burgeon_solver::{
     LineSearchOptions, Method, Options, Report, SolverError, StopCriteria, StopReason, Workspace, max_block_norm,
     minimize,
 };
-use common::{METHODS, Quadratic, rosenbrock, rosenbrock_start};
 
 #[test]
 fn documented_defaults() {

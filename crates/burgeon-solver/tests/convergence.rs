@@ -1,9 +1,7 @@
 //! Convergence of both methods on standard test problems.
 
-mod common;
-
+use crate::common::{METHODS, Quadratic, gradient_options, rosenbrock, rosenbrock_start};
 use burgeon_solver::{LineSearchOptions, Method, Options, Report, StopReason, Workspace, minimize};
-use common::{METHODS, Quadratic, gradient_options, rosenbrock, rosenbrock_start};
 
 fn max_error_from_one(x: &[f64]) -> f64 {
     x.iter().fold(0.0_f64, |m, v| m.max((v - 1.0).abs()))

@@ -1,15 +1,13 @@
 //! The strong-Wolfe line search, driven directly on 1-D functions and
 //! through `minimize`.
 
-mod common;
-
 use std::cell::Cell;
 
+use crate::common::{METHODS, Quadratic, rosenbrock, rosenbrock_start};
 use burgeon_solver::{
     LineFunction, LineSearchOptions, LineSearchResult, LineSearchStatus, Options, StopReason, Workspace, minimize,
     strong_wolfe,
 };
-use common::{METHODS, Quadratic, rosenbrock, rosenbrock_start};
 
 fn assert_strong_wolfe(r: &LineSearchResult, phi0: f64, dphi0: f64, o: &LineSearchOptions) {
     assert_eq!(r.status, LineSearchStatus::StrongWolfe, "{r:?}");

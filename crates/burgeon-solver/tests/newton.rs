@@ -2,13 +2,11 @@
 //! sparse quadratics, Rosenbrock (indefinite Hessians), singular PSD
 //! problems, symbolic-factorization reuse, pattern construction and misuse.
 
-mod common;
-
+use crate::common::{Lcg, rosenbrock, rosenbrock_start};
 use burgeon_solver::{
     LineSearchOptions, Method, NewtonOptions, NewtonWorkspace, Options, SecondOrderObjective, SolverError,
     SparsePattern, StopReason, Workspace, minimize, minimize_newton,
 };
-use common::{Lcg, rosenbrock, rosenbrock_start};
 
 /// Symmetric sparse matrix given by its lower triangle on a pattern.
 struct Symmetric {

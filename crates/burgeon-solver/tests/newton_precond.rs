@@ -1,13 +1,11 @@
 //! L-BFGS preconditioned by the factorized Hessian
 //! ([`minimize_lbfgs_preconditioned`]).
 
-mod common;
-
+use crate::common::{Lcg, rosenbrock};
 use burgeon_solver::{
     LineSearchOptions, Method, NewtonWorkspace, Options, PreconditionedLbfgsOptions, SecondOrderObjective, SolverError,
     SparsePattern, StopReason, Workspace, minimize, minimize_lbfgs_preconditioned,
 };
-use common::{Lcg, rosenbrock};
 
 /// `E = Σ_edges ½ k_e (x_i − x_j)² + Σ_i (½ μ x_i² + ¼ x_i⁴ − b_i x_i)` on a
 /// 1-D chain with stiffness spread over [1, 1e4]: ill-conditioned, SPD.

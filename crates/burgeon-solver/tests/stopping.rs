@@ -1,10 +1,8 @@
 //! Every stop reason, produced by a problem designed for it, and the
 //! energy-change criterion checked against its definition.
 
-mod common;
-
+use crate::common::{METHODS, rosenbrock, rosenbrock_start};
 use burgeon_solver::{Method, Options, StopReason, Workspace, minimize};
-use common::{METHODS, rosenbrock, rosenbrock_start};
 
 /// Ten "nodes" in 3-D pulled to targets with very different stiffnesses:
 /// E = Σ_i k_i |p_i − c_i|².
