@@ -158,8 +158,8 @@ fn a2_anisotropic_spot_bulge_is_elongated_and_folds_along_the_expanded_direction
 fn a3_twisted_frame_turns_the_branch_cross_section() {
     // The scene, and the same scene without the twist as the control, at full resolution (2,562 vertices at the
     // start): at half resolution a cross-section of the branch has 2 to 10 vertices, too few for its long axis.
-    let mut rotation = Vec::new();
-    for twist in [true, false] {
+    // The two runs grow side by side, each on its own thread.
+    let grow_one = |twist: bool| {
         let (mut scene, file) = full("a3-twisted");
         if !twist {
             scene.spot[0].twist_deg = 0.0;
@@ -175,8 +175,12 @@ fn a3_twisted_frame_turns_the_branch_cross_section() {
         if twist {
             assert_eq!(crossings(&sim), 0, "the twisted branch passes through itself");
         }
-        rotation.push(r);
-    }
+        r
+    };
+    let rotation: Vec<f64> = std::thread::scope(|s| {
+        let runs: Vec<_> = [true, false].map(|t| s.spawn(move || grow_one(t))).into();
+        runs.into_iter().map(|r| r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
     // Measured: 74.3° with the twist, 29.0° without (the branch bends a little as it grows).
     assert!(rotation[0] > 45.0, "the twisted branch turned only {:.1}°", rotation[0]);
     assert!(rotation[1] < 0.6 * rotation[0], "without twist the cross-sections turn {:.1}° too", rotation[1]);

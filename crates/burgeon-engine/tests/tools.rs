@@ -392,9 +392,9 @@ fn circular_hot_curve_grows_a_cap_flatter_with_the_normalisation() {
 fn twisting_hot_spot_frame_twists_the_grown_branch() {
     // A long branch (length several times the spot's radius, so the matter it leaves behind keeps the
     // orientation it grew with), anisotropic D1/D2 = 2, the frame turning 25° per time unit; the same without
-    // twist as the control.
-    let mut rotation = Vec::new();
-    for twist_deg in [25.0, 0.0] {
+    // twist as the control. The two runs (this file's longest) grow side by side, each on its own thread (each is
+    // deterministic whatever the thread count).
+    let grow = |twist_deg: f64| {
         let spot = SpotSpec {
             rate: None,
             d1: Some(4.0),
@@ -425,8 +425,12 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         );
         assert!(top - 1.0 > 1.2, "the branch is too short to measure ({})", top - 1.0);
         assert!(used >= 4, "only {used} elongated cross-sections");
-        rotation.push(r);
-    }
+        r
+    };
+    let rotation: Vec<f64> = std::thread::scope(|s| {
+        let runs: Vec<_> = [25.0, 0.0].map(|t| s.spawn(move || grow(t))).into();
+        runs.into_iter().map(|r| r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
     assert!(rotation[0] > 45.0, "the twisted branch turned only {:.1}°", rotation[0]);
     assert!(rotation[1] < 40.0, "without twist the cross-sections already turn {:.1}°", rotation[1]);
 }
