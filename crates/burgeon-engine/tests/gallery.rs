@@ -177,10 +177,7 @@ fn a3_twisted_frame_turns_the_branch_cross_section() {
         }
         r
     };
-    let rotation: Vec<f64> = std::thread::scope(|s| {
-        let runs: Vec<_> = [true, false].map(|t| s.spawn(move || grow_one(t))).into();
-        runs.into_iter().map(|r| r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
-    });
+    let rotation = crate::common::side_by_side([true, false], grow_one);
     // Measured: 74.3° with the twist, 29.0° without (the branch bends a little as it grows).
     assert!(rotation[0] > 45.0, "the twisted branch turned only {:.1}°", rotation[0]);
     assert!(rotation[1] < 0.6 * rotation[0], "without twist the cross-sections turn {:.1}° too", rotation[1]);
@@ -293,10 +290,7 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         assert!(size > 1.4 * stem_width, "{name}: the cap ({size}) does not overhang the stem ({stem_width})");
         w
     };
-    let results: Vec<f64> = std::thread::scope(|s| {
-        let runs: Vec<_> = ["b1-mushroom", "b2-mushroom-normalized"].map(|name| s.spawn(move || cap(name))).into();
-        runs.into_iter().map(|r| r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
-    });
+    let results = crate::common::side_by_side(["b1-mushroom", "b2-mushroom-normalized"], cap);
     // Measured: waviness 0.0599 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0405 with the normalisation
     // (0.68×): the normalised brim is the smoother.
     assert!(results[1] < 0.85 * results[0], "normalised cap not smoother: {results:?}");
@@ -668,10 +662,7 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
         }
         births
     };
-    let runs: Vec<Vec<f64>> = std::thread::scope(|s| {
-        let handles: Vec<_> = [None, Some(5)].map(|seed| s.spawn(move || run(seed))).into();
-        handles.into_iter().map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
-    });
+    let runs = crate::common::side_by_side([None, Some(5)], run);
     // Measured: seed 3, 4 apexes (born at 5.12, 5.12, 5.23, 5.23) and 4 tips, reaching 1.30–1.58 beyond the
     // sphere's top; seed 5, 4 apexes (4.85, 4.85, 5.05, 5.05) and 4 tips (1.35–1.55), the two highest 0.41
     // apart. Every maximum was a branch's tip (none merged). The earlier splits (time 1.0, interval 0.8, end 4.5)

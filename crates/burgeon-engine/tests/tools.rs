@@ -427,10 +427,7 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         assert!(used >= 4, "only {used} elongated cross-sections");
         r
     };
-    let rotation: Vec<f64> = std::thread::scope(|s| {
-        let runs: Vec<_> = [25.0, 0.0].map(|t| s.spawn(move || grow(t))).into();
-        runs.into_iter().map(|r| r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
-    });
+    let rotation = crate::common::side_by_side([25.0, 0.0], grow);
     assert!(rotation[0] > 45.0, "the twisted branch turned only {:.1}°", rotation[0]);
     assert!(rotation[1] < 40.0, "without twist the cross-sections already turn {:.1}°", rotation[1]);
 }

@@ -137,3 +137,14 @@ pub fn with_rigidity(mut m: EnergyModel, seed: u64) -> EnergyModel {
 }
 
 pub mod measure;
+
+/// `f` applied to each of `inputs`, each on its own thread, results in input order; a panic in one run is
+/// re-raised with its own message. For the long tests whose runs are independent (each run is deterministic
+/// whatever the thread count), so they grow side by side instead of one after the other.
+pub fn side_by_side<T: Send + Copy, R: Send, const N: usize>(inputs: [T; N], f: impl Fn(T) -> R + Sync) -> Vec<R> {
+    std::thread::scope(|s| {
+        let f = &f;
+        let runs: Vec<_> = inputs.map(|i| s.spawn(move || f(i))).into();
+        runs.into_iter().map(|r| r.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    })
+}
