@@ -13,9 +13,9 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
-/// A stressed icosphere of 2,562 vertices (5,120 faces) with non-uniform rigidity and face stiffness.
+/// A stressed icosphere of 10,242 vertices (20,480 faces) with non-uniform rigidity and face stiffness.
 fn model() -> (EnergyModel, Vec<f64>) {
-    let mesh = burgeon_mesh::shapes::icosphere(1.0, 4).expect("icosphere");
+    let mesh = burgeon_mesh::shapes::icosphere(1.0, 5).expect("icosphere");
     let mut x: Vec<f64> = mesh.positions()[..mesh.vertex_count()].iter().flat_map(|p| p.to_array()).collect();
     jitter(&mut x, 0.003, 31);
     let topo = Topology::from_mesh(&mesh);

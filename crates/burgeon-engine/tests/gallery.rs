@@ -299,8 +299,8 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
 #[test]
 fn b3_leaf_blade_widens_flat_across_the_apex() {
     // At full resolution, like the mushrooms; the same scene without its hot curve (the bare stem) is the control.
-    let mut shapes = Vec::new();
-    for leaf in [true, false] {
+    // The two runs grow side by side, each on its own thread.
+    let shape = |leaf: bool| {
         let (mut scene, file) = full("b3-leaf");
         if !leaf {
             scene.curve.clear();
@@ -331,8 +331,9 @@ fn b3_leaf_blade_widens_flat_across_the_apex() {
         );
         assert!(top > 0.5, "no stem grew ({top})");
         assert_eq!(crossings(&sim), 0, "the stem or its tip passes through itself (leaf {leaf})");
-        shapes.push((e[2], e[1] / e[2], e[0] / e[2]));
-    }
+        (e[2], e[1] / e[2], e[0] / e[2])
+    };
+    let shapes = crate::common::side_by_side([true, false], shape);
     // The leaf's tip widens along one direction (its two largest extents part: a blade), and is thinner for its
     // width than the bare tip, which stays round. Measured: extents 0.260 / 0.180 / 0.096 with the leaf curve,
     // 0.168 / 0.166 / 0.080 without (widest 1.55×; second/widest 0.69 against 0.99; thinnest/widest 0.37

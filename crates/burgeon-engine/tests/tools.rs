@@ -410,7 +410,9 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
             spots: vec![spot],
             remesh: Some(remesh_for(&mesh)),
             max_growth_per_substep: 0.05,
-            solver: solver(),
+            // The factorization-preconditioned L-BFGS (the scenes' default): with plain L-BFGS this was the
+            // suite's longest test.
+            solver: SolverSpec { method: SolverName::Plbfgs, ..SolverSpec::default() },
             ..SimConfig::default()
         };
         let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");

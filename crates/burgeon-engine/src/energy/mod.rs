@@ -713,9 +713,13 @@ pub const FACE_CHUNK: usize = 1024;
 pub const VERTEX_CHUNK: usize = 2048;
 
 /// Meshes with at least this many faces run the chunks of [`EnergyModel::evaluate`] and of the Hessian
-/// assembly on rayon's pool; smaller ones run them in order, where spawning costs more than it saves. A size,
-/// independent of the thread count; both give the same bits.
-pub const PARALLEL_MIN_FACES: usize = 4096;
+/// assembly on rayon's pool; smaller ones run them in order, where waking the pool costs more than it saves. A
+/// size, independent of the thread count; both give the same bits.
+///
+/// Measured on 2 cores (whole growth runs, `plbfgs`, where the sequential preconditioner solves take half the
+/// time): a 5,120-face sphere grew in 25.5 s on one thread against 29.9 s on two, the 20,480-face
+/// `examples/bench/hotspot-10k.toml` in 23.1 s on two against 25.7 s on one.
+pub const PARALLEL_MIN_FACES: usize = 16_384;
 
 /// The slot buffers of the chunked face passes ([`FaceChunks`]), kept in [`Scratch`] between evaluations.
 #[derive(Clone, Debug, Default)]
