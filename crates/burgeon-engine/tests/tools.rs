@@ -410,9 +410,9 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
             spots: vec![spot],
             remesh: Some(remesh_for(&mesh)),
             max_growth_per_substep: 0.05,
-            // The factorization-preconditioned L-BFGS (the scenes' default): with plain L-BFGS this was the
-            // suite's longest test.
-            solver: SolverSpec { method: SolverName::Plbfgs, ..SolverSpec::default() },
+            // The scenes' default solver (plbfgs), not this file's plain L-BFGS: with that this was the suite's
+            // longest test.
+            solver: SolverSpec::default(),
             ..SimConfig::default()
         };
         let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
