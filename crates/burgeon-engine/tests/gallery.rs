@@ -161,6 +161,7 @@ fn a3_twisted_frame_turns_the_branch_cross_section() {
     // The two runs grow side by side, each on its own thread.
     let grow_one = |twist: bool| {
         let (mut scene, file) = full("a3-twisted");
+        let rate = scene.spot[0].twist_deg;
         if !twist {
             scene.spot[0].twist_deg = 0.0;
         }
@@ -175,12 +176,14 @@ fn a3_twisted_frame_turns_the_branch_cross_section() {
         if twist {
             assert_eq!(crossings(&sim), 0, "the twisted branch passes through itself");
         }
-        r
+        // Positive: turned the way the frame turns (the measure's positive sense is a negative rate's).
+        -rate.signum() * r
     };
     let rotation = crate::common::side_by_side([true, false], grow_one);
-    // Measured: 74.3° with the twist, 29.0° without (the branch bends a little as it grows).
-    assert!(rotation[0] > 45.0, "the twisted branch turned only {:.1}°", rotation[0]);
-    assert!(rotation[1] < 0.6 * rotation[0], "without twist the cross-sections turn {:.1}° too", rotation[1]);
+    // Measured: 146° the frame's way with the twist, 61° (the same way) without; the scene's header says why
+    // the shell is 0.04 thick (with 0.02 the control's turn changed from 29° to 129° under a 1e-6 change of E).
+    assert!(rotation[0] > 90.0, "the twisted branch turned only {:.1}° the frame's way", rotation[0]);
+    assert!(rotation[1].abs() < 0.6 * rotation[0], "without twist the cross-sections turn {:.1}° too", rotation[1]);
 }
 
 #[test]

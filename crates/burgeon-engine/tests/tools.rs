@@ -391,9 +391,11 @@ fn circular_hot_curve_grows_a_cap_flatter_with_the_normalisation() {
 #[test]
 fn twisting_hot_spot_frame_twists_the_grown_branch() {
     // A long branch (length several times the spot's radius, so the matter it leaves behind keeps the
-    // orientation it grew with), anisotropic D1/D2 = 2, the frame turning 25° per time unit; the same without
-    // twist as the control. The two runs (this file's longest) grow side by side, each on its own thread (each is
-    // deterministic whatever the thread count).
+    // orientation it grew with), anisotropic D1/D2 = 2, the frame turning 50° per time unit one way, and the
+    // other: the branch's cross-sections must turn the frame's way each time (the gallery's a3 test has the
+    // untwisted control). A 0.04 shell, as in a3: at 0.02 the branch twisted by itself either way (the a3
+    // scene's header has the measurements). The two runs (this file's longest) grow side by side, each on its own
+    // thread (each is deterministic whatever the thread count).
     let grow = |twist_deg: f64| {
         let spot = SpotSpec {
             rate: None,
@@ -406,7 +408,7 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         };
         let mesh = burgeon_mesh::shapes::icosphere(1.0, 4).expect("icosphere");
         let config = SimConfig {
-            material: material(),
+            material: Material { thickness: 0.04, ..material() },
             spots: vec![spot],
             remesh: Some(remesh_for(&mesh)),
             max_growth_per_substep: 0.05,
@@ -419,7 +421,9 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         run(&mut sim, 7.0, 0.25);
         let p = positions(&sim);
         let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
+        // Positive: the frame's way (the measure's positive sense is a negative rate's).
         let (r, used) = cross_section_rotation(&p, 9, 0.3);
+        let r = -twist_deg.signum() * r;
         println!(
             "twist {twist_deg}°/t: branch height {:.3}, {} vertices, rotation {r:.1}° over {used} slabs",
             top - 1.0,
@@ -429,7 +433,9 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         assert!(used >= 4, "only {used} elongated cross-sections");
         r
     };
-    let rotation = crate::common::side_by_side([25.0, 0.0], grow);
-    assert!(rotation[0] > 45.0, "the twisted branch turned only {:.1}°", rotation[0]);
-    assert!(rotation[1] < 40.0, "without twist the cross-sections already turn {:.1}°", rotation[1]);
+    let rotation = crate::common::side_by_side([50.0, -50.0], grow);
+    // Measured: 170° and 146°, each the frame's way.
+    for (rate, r) in [50.0, -50.0].iter().zip(rotation) {
+        assert!(r > 90.0, "with the frame turning {rate}°/t the branch turned {r:.1}° its way");
+    }
 }

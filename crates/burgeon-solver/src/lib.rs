@@ -63,6 +63,7 @@ mod options;
 mod precond;
 mod report;
 mod sparse;
+mod trisolve;
 mod vector;
 mod workspace;
 

@@ -21,6 +21,7 @@ use crate::common::{
     SecondOrderCounts, check_pattern, check_start, initial_stop, is_descent, progress_stop, refresh_factor,
     second_order_search, steepest_descent,
 };
+use crate::trisolve::SupernodalSolve;
 use crate::vector::{dot, norm2};
 use crate::{LineSearchOptions, Method, Options, SolverError, SparsePattern, StopCriteria, StopReason};
 
@@ -212,6 +213,8 @@ pub(crate) struct Factor {
     symbolic: SymbolicCholesky<usize>,
     /// Numeric `L` values, `symbolic.len_val()` entries.
     l_values: Vec<f64>,
+    /// Burgeon's own triangular solves when faer chose a supernodal factorization (see [`crate::trisolve`]).
+    supernodal: Option<SupernodalSolve>,
     /// The factor in `l_values` is a successful factorization.
     pub(crate) valid: bool,
 }
@@ -266,7 +269,13 @@ impl Factor {
         )
         .ok()
         .filter(|s| s.len_val() == self.l_values.len())?;
-        Some(Self { pattern: self.pattern.clone(), symbolic, l_values: self.l_values.clone(), valid: self.valid })
+        Some(Self {
+            pattern: self.pattern.clone(),
+            supernodal: SupernodalSolve::new(&symbolic),
+            symbolic,
+            l_values: self.l_values.clone(),
+            valid: self.valid,
+        })
     }
 }
 
@@ -336,7 +345,8 @@ impl NewtonWorkspace {
                 .map_err(|e| SolverError::InvalidOptions(format!("symbolic Cholesky factorization failed: {e:?}")))?;
                 self.symbolic_factorizations += 1;
                 let l_values = vec![0.0; symbolic.len_val()];
-                Factor { pattern: pattern.clone(), symbolic, l_values, valid: false }
+                let supernodal = SupernodalSolve::new(&symbolic);
+                Factor { pattern: pattern.clone(), symbolic, l_values, supernodal, valid: false }
             }
         };
         let factor = self.factor.insert(factor);
@@ -410,15 +420,20 @@ pub(crate) fn factorize(
 }
 
 /// `d ← −(H + τ s I)⁻¹ g` with the factor in `factor` (which must be valid).
-fn newton_direction(factor: &Factor, g: &[f64], d: &mut [f64], stack: &mut MemStack, par: Par) {
+fn newton_direction(factor: &mut Factor, g: &[f64], d: &mut [f64], stack: &mut MemStack, par: Par) {
     for (di, gi) in d.iter_mut().zip(g) {
         *di = -gi;
     }
     solve_in_place(factor, d, stack, par);
 }
 
-/// `v ← (H + τ s I)⁻¹ v` with the factor in `factor` (which must be valid).
-pub(crate) fn solve_in_place(factor: &Factor, v: &mut [f64], stack: &mut MemStack, par: Par) {
+/// `v ← (H + τ s I)⁻¹ v` with the factor in `factor` (which must be valid): Burgeon's supernodal sweeps
+/// ([`crate::trisolve`]) when faer chose a supernodal factor, faer's simplicial solve otherwise.
+pub(crate) fn solve_in_place(factor: &mut Factor, v: &mut [f64], stack: &mut MemStack, par: Par) {
+    if let Some(supernodal) = &mut factor.supernodal {
+        supernodal.solve_in_place(&factor.l_values, v);
+        return;
+    }
     let n = v.len();
     let rhs = MatMut::from_column_major_slice_mut(v, n, 1);
     LltRef::new(&factor.symbolic, &factor.l_values).solve_in_place_with_conj(Conj::No, rhs, par, stack);

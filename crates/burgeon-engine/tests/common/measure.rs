@@ -147,7 +147,9 @@ pub fn branch_tips(sim: &Simulation, min_reach: f64, merge: f64) -> Vec<([f64; 3
 /// sphere (`y > 1.1`, the junction excluded) and below the active zone at the tip (`r_zone`) is cut into
 /// `slices` slabs across y; each slab's long axis is the principal axis of its vertices' (x, z) covariance.
 /// Slabs that are nearly round (axis ratio < 1.1, where the axis means nothing) are skipped; the angles are
-/// unwrapped with period π. Returns the largest cumulative rotation in degrees and the number of slabs used.
+/// unwrapped with period π. Returns the cumulative rotation of largest magnitude in degrees, signed (positive
+/// turns from +x toward +z going up: clockwise about +y seen from above, the sense of a negative `twist_deg`),
+/// and the number of slabs used.
 pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f64, usize) {
     let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
     let (lo, hi) = (1.1, top - r_zone);
@@ -178,7 +180,7 @@ pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f6
         }
     }
     let mut total: f64 = 0.0;
-    let mut max_turn: f64 = 0.0;
+    let mut peak: f64 = 0.0;
     for w in angles.windows(2) {
         let mut d = w[1] - w[0];
         while d > std::f64::consts::FRAC_PI_2 {
@@ -188,9 +190,11 @@ pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f6
             d += std::f64::consts::PI;
         }
         total += d;
-        max_turn = max_turn.max(total.abs());
+        if total.abs() > peak.abs() {
+            peak = total;
+        }
     }
-    (max_turn.to_degrees(), angles.len())
+    (peak.to_degrees(), angles.len())
 }
 
 /// Number of local maxima of a periodic sampled signal `(angle, value)` (sorted by angle inside), after a circular

@@ -1,0 +1,301 @@
+//! `L Lᵀ x = b` through faer's supernodal Cholesky factor, with loops written for the small supernodes of mesh
+//! Hessians.
+//!
+//! faer's own solve walks the supernodes with a dense triangular solve and a dense product per supernode. A mesh
+//! Hessian's supernodes are narrow (a vertex's three coordinates share one pattern, and relaxation merges a few
+//! vertices), so that per-supernode dispatch dominated: a profile of the gallery's mushroom (b1) put 37 % of its
+//! samples in these solves, at about 2.7 GB/s through a factor that fits in the last-level cache. This module reads
+//! faer's symbolic structure once per factorization ([`SupernodalSolve::new`]) and then solves with two plain
+//! sweeps over the values, in the same fixed order every time, so the result does not depend on the thread count.
+//!
+//! Layout (faer's): supernode `s` holds columns `start..start + w` of `L`; its values are a column-major
+//! `(w + m) × w` block, the dense lower triangle of the diagonal block on top and the `m` rows of its off-diagonal
+//! pattern `p_0 … p_{m−1}` below. The rows and columns are those of the fill-reducing permutation `P`:
+//! `A = Pᵀ L Lᵀ P`, with `(P b)_i = b[fwd[i]]`.
+
+use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
+
+/// One supernode: its first column, width `w`, off-diagonal rows `pattern[rows]` and the offset of its values.
+#[derive(Clone, Debug)]
+struct Node {
+    start: usize,
+    width: usize,
+    rows: std::ops::Range<usize>,
+    values: usize,
+}
+
+/// The supernodal structure of one symbolic factorization, copied out of faer, plus the scratch of a solve.
+#[derive(Clone, Debug)]
+pub(crate) struct SupernodalSolve {
+    nodes: Vec<Node>,
+    /// Off-diagonal row indices of every supernode, concatenated (`u32`: half the index traffic of `usize`).
+    pattern: Vec<u32>,
+    /// `fwd[i]`: the original index of permuted row `i`; empty without a permutation.
+    fwd: Vec<usize>,
+    /// Length of the values array the structure describes (`symbolic.len_val()`).
+    len_val: usize,
+    /// The permuted right-hand side.
+    x: Vec<f64>,
+    /// A supernode's off-diagonal rows, gathered (back substitution) or accumulated (forward substitution).
+    tmp: Vec<f64>,
+}
+
+impl SupernodalSolve {
+    /// The structure of `symbolic`, or `None` when faer chose its simplicial factorization (small or very sparse
+    /// problems, where faer's own solve has no per-supernode overhead) or the dimension does not fit `u32`.
+    pub(crate) fn new(symbolic: &SymbolicCholesky<usize>) -> Option<Self> {
+        let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
+            return None;
+        };
+        let n = sn.nrows();
+        u32::try_from(n).ok()?;
+        let begin = sn.supernode_begin();
+        let end = sn.supernode_end();
+        let vals = sn.col_ptr_for_val();
+        let mut nodes = Vec::with_capacity(sn.n_supernodes());
+        let mut pattern = Vec::new();
+        let mut widest = 0;
+        for s in 0..sn.n_supernodes() {
+            let rows = sn.supernode(s).pattern();
+            let first = pattern.len();
+            pattern.extend(rows.iter().map(|&r| r as u32));
+            widest = widest.max(rows.len());
+            nodes.push(Node { start: begin[s], width: end[s] - begin[s], rows: first..pattern.len(), values: vals[s] });
+        }
+        let fwd = symbolic.perm().map_or_else(Vec::new, |p| p.arrays().0.to_vec());
+        Some(Self { nodes, pattern, fwd, len_val: sn.len_val(), x: vec![0.0; n], tmp: vec![0.0; widest] })
+    }
+
+    /// `v ← A⁻¹ v` for `A = Pᵀ L Lᵀ P`, `l` being the numeric values of `L` in faer's supernodal layout.
+    ///
+    /// # Panics
+    /// If `v` or `l` do not have the sizes of the structure (a caller's bug, not an input error).
+    pub(crate) fn solve_in_place(&mut self, l: &[f64], v: &mut [f64]) {
+        assert!(v.len() == self.x.len() && l.len() == self.len_val, "solve sizes do not match the factor");
+        let x = &mut self.x;
+        if self.fwd.is_empty() {
+            x.copy_from_slice(v);
+        } else {
+            for (xi, &f) in x.iter_mut().zip(&self.fwd) {
+                *xi = v[f];
+            }
+        }
+        forward(&self.nodes, &self.pattern, l, x, &mut self.tmp);
+        backward(&self.nodes, &self.pattern, l, x, &mut self.tmp);
+        if self.fwd.is_empty() {
+            v.copy_from_slice(x);
+        } else {
+            for (xi, &f) in x.iter().zip(&self.fwd) {
+                v[f] = *xi;
+            }
+        }
+    }
+}
+
+/// `x ← L⁻¹ x`, supernode by supernode in order: the diagonal block by columns, the rows below accumulated in
+/// `tmp` (contiguous, so the update vectorises) and scattered once.
+fn forward(nodes: &[Node], pattern: &[u32], l: &[f64], x: &mut [f64], tmp: &mut [f64]) {
+    for node in nodes {
+        let (w, rows) = (node.width, &pattern[node.rows.clone()]);
+        let m = rows.len();
+        let ld = w + m;
+        let block = &l[node.values..node.values + ld * w];
+        let tmp = &mut tmp[..m];
+        tmp.fill(0.0);
+        let xs = &mut x[node.start..node.start + w];
+        for (j, col) in block.chunks_exact(ld).enumerate() {
+            let xj = xs[j] / col[j];
+            xs[j] = xj;
+            for (xi, c) in xs[j + 1..].iter_mut().zip(&col[j + 1..w]) {
+                *xi -= c * xj;
+            }
+            for (t, c) in tmp.iter_mut().zip(&col[w..]) {
+                *t += c * xj;
+            }
+        }
+        for (&r, t) in rows.iter().zip(tmp.iter()) {
+            x[r as usize] -= t;
+        }
+    }
+}
+
+/// `x ← L⁻ᵀ x`, supernode by supernode in reverse: the rows below gathered into `tmp` once, then each column a
+/// contiguous dot product with them.
+fn backward(nodes: &[Node], pattern: &[u32], l: &[f64], x: &mut [f64], tmp: &mut [f64]) {
+    for node in nodes.iter().rev() {
+        let (w, rows) = (node.width, &pattern[node.rows.clone()]);
+        let m = rows.len();
+        let ld = w + m;
+        let block = &l[node.values..node.values + ld * w];
+        let tmp = &mut tmp[..m];
+        for (t, &r) in tmp.iter_mut().zip(rows) {
+            *t = x[r as usize];
+        }
+        let xs = &mut x[node.start..node.start + w];
+        for (j, col) in block.chunks_exact(ld).enumerate().rev() {
+            let mut acc = xs[j] - dot4(&col[w..], tmp);
+            for (xi, c) in xs[j + 1..].iter().zip(&col[j + 1..w]) {
+                acc -= c * xi;
+            }
+            xs[j] = acc / col[j];
+        }
+    }
+}
+
+/// `a · b` with four partial sums in a fixed order (the same bits on every run), so the loop vectorises.
+fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0; 4];
+    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ar, br) = (a4.remainder(), b4.remainder());
+    for (a, b) in a4.zip(b4) {
+        for k in 0..4 {
+            s[k] += a[k] * b[k];
+        }
+    }
+    let mut tail = 0.0;
+    for (a, b) in ar.iter().zip(br) {
+        tail += a * b;
+    }
+    (s[0] + s[2]) + (s[1] + s[3]) + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::cholesky::llt::factor::LltRegularization;
+    use faer::sparse::linalg::SupernodalThreshold;
+    use faer::sparse::linalg::cholesky::{
+        CholeskySymbolicParams, LltRef, SymmetricOrdering, factorize_symbolic_cholesky,
+    };
+    use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+    use faer::{Conj, MatMut, Par, Side};
+
+    /// Lower triangle (CSC) of an SPD matrix on a `k × k` grid with 3 unknowns per node and a 9-point stencil:
+    /// the block structure of a mesh Hessian, diagonally dominant.
+    fn grid_matrix(k: usize) -> (usize, Vec<usize>, Vec<usize>, Vec<f64>) {
+        let n = 3 * k * k;
+        let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+        let node = |a: usize, b: usize| a * k + b;
+        for a in 0..k {
+            for b in 0..k {
+                let u = node(a, b);
+                for (da, db) in [(0, 0), (0, 1), (1, -1), (1, 0), (1, 1)] {
+                    let (a2, b2) = (a as i64 + da, b as i64 + db);
+                    if a2 < 0 || b2 < 0 || a2 >= k as i64 || b2 >= k as i64 {
+                        continue;
+                    }
+                    let v = node(a2 as usize, b2 as usize);
+                    for p in 0..3 {
+                        for q in 0..3 {
+                            let (i, j) = (3 * v + q, 3 * u + p);
+                            if i < j {
+                                continue;
+                            }
+                            let value = if i == j {
+                                30.0 + (i % 7) as f64
+                            } else {
+                                -0.5 - 0.1 * ((i * 31 + j * 17) % 5) as f64
+                            };
+                            cols[j].push((i, value));
+                        }
+                    }
+                }
+            }
+        }
+        let mut col_ptr = vec![0];
+        let (mut row_idx, mut values) = (Vec::new(), Vec::new());
+        for mut c in cols {
+            c.sort_by_key(|e| e.0);
+            for (i, v) in c {
+                row_idx.push(i);
+                values.push(v);
+            }
+            col_ptr.push(row_idx.len());
+        }
+        (n, col_ptr, row_idx, values)
+    }
+
+    #[test]
+    fn supernodal_solve_matches_faer_and_solves_the_system() {
+        for (k, threshold) in [(6, SupernodalThreshold::FORCE_SUPERNODAL), (24, SupernodalThreshold::FORCE_SUPERNODAL)]
+        {
+            let (n, col_ptr, row_idx, values) = grid_matrix(k);
+            let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+            let params = CholeskySymbolicParams { supernodal_flop_ratio_threshold: threshold, ..Default::default() };
+            let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).unwrap();
+            let mut l = vec![0.0; symbolic.len_val()];
+            let req = symbolic
+                .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+                .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
+            let mut buffer = MemBuffer::new(req);
+            let stack = MemStack::new(&mut buffer);
+            let matrix = SparseColMatRef::new(pattern, &values);
+            symbolic
+                .factorize_numeric_llt::<f64>(
+                    &mut l,
+                    matrix,
+                    Side::Lower,
+                    LltRegularization::default(),
+                    Par::Seq,
+                    stack,
+                    Default::default(),
+                )
+                .unwrap();
+            let mut ours = SupernodalSolve::new(&symbolic).expect("a supernodal factorization");
+            assert!(ours.nodes.iter().any(|node| node.width > 1), "no wide supernode to exercise");
+            let b: Vec<f64> = (0..n).map(|i| ((i * 37 % 11) as f64 - 5.0) / 3.0).collect();
+            let mut x = b.clone();
+            ours.solve_in_place(&l, &mut x);
+            let mut theirs = b.clone();
+            LltRef::new(&symbolic, &l).solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut theirs, n, 1),
+                Par::Seq,
+                stack,
+            );
+            let scale = theirs.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (a, t) in x.iter().zip(&theirs) {
+                assert!((a - t).abs() <= 1e-12 * scale, "{a} vs faer's {t}");
+            }
+            // A x = b, with A applied from its lower triangle.
+            let mut ax = vec![0.0; n];
+            for j in 0..n {
+                for p in col_ptr[j]..col_ptr[j + 1] {
+                    let i = row_idx[p];
+                    ax[i] += values[p] * x[j];
+                    if i != j {
+                        ax[j] += values[p] * x[i];
+                    }
+                }
+            }
+            for (r, bi) in ax.iter().zip(&b) {
+                assert!((r - bi).abs() < 1e-12 * 40.0 * scale, "residual {r} vs {bi}");
+            }
+            // Solving again from the same input gives the same bits (no state carried between solves).
+            let mut again = b.clone();
+            ours.solve_in_place(&l, &mut again);
+            assert_eq!(x, again);
+        }
+    }
+
+    #[test]
+    fn simplicial_factorizations_are_left_to_faer() {
+        let (n, col_ptr, row_idx, _) = grid_matrix(3);
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+            ..Default::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).unwrap();
+        assert!(SupernodalSolve::new(&symbolic).is_none());
+    }
+
+    #[test]
+    fn dot4_sums_every_entry() {
+        let a: Vec<f64> = (0..11).map(f64::from).collect();
+        let b = vec![2.0; 11];
+        assert_eq!(dot4(&a, &b), 110.0);
+        assert_eq!(dot4(&[], &[]), 0.0);
+    }
+}
