@@ -176,8 +176,8 @@ fn a3_twisted_frame_turns_the_branch_cross_section() {
         if twist {
             assert_eq!(crossings(&sim), 0, "the twisted branch passes through itself");
         }
-        // Positive: turned the way the frame turns (the measure's positive sense is a negative rate's).
-        -rate.signum() * r
+        // Positive: turned the way the frame turns.
+        rate.signum() * r
     };
     let rotation = crate::common::side_by_side([true, false], grow_one);
     // Measured: 146° the frame's way with the twist, 61° (the same way) without; the scene's header says why

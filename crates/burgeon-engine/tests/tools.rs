@@ -421,9 +421,9 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         run(&mut sim, 7.0, 0.25);
         let p = positions(&sim);
         let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
-        // Positive: the frame's way (the measure's positive sense is a negative rate's).
         let (r, used) = cross_section_rotation(&p, 9, 0.3);
-        let r = -twist_deg.signum() * r;
+        // Positive: the frame's way.
+        let r = twist_deg.signum() * r;
         println!(
             "twist {twist_deg}°/t: branch height {:.3}, {} vertices, rotation {r:.1}° over {used} slabs",
             top - 1.0,

@@ -30,7 +30,7 @@ pub(crate) struct SupernodalSolve {
     nodes: Vec<Node>,
     /// Off-diagonal row indices of every supernode, concatenated (`u32`: half the index traffic of `usize`).
     pattern: Vec<u32>,
-    /// `fwd[i]`: the original index of permuted row `i`; empty without a permutation.
+    /// `fwd[i]`: the original index of permuted row `i` (the identity when faer used no permutation).
     fwd: Vec<usize>,
     /// Length of the values array the structure describes (`symbolic.len_val()`).
     len_val: usize,
@@ -62,7 +62,7 @@ impl SupernodalSolve {
             widest = widest.max(rows.len());
             nodes.push(Node { start: begin[s], width: end[s] - begin[s], rows: first..pattern.len(), values: vals[s] });
         }
-        let fwd = symbolic.perm().map_or_else(Vec::new, |p| p.arrays().0.to_vec());
+        let fwd = symbolic.perm().map_or_else(|| (0..n).collect(), |p| p.arrays().0.to_vec());
         Some(Self { nodes, pattern, fwd, len_val: sn.len_val(), x: vec![0.0; n], tmp: vec![0.0; widest] })
     }
 
@@ -73,21 +73,13 @@ impl SupernodalSolve {
     pub(crate) fn solve_in_place(&mut self, l: &[f64], v: &mut [f64]) {
         assert!(v.len() == self.x.len() && l.len() == self.len_val, "solve sizes do not match the factor");
         let x = &mut self.x;
-        if self.fwd.is_empty() {
-            x.copy_from_slice(v);
-        } else {
-            for (xi, &f) in x.iter_mut().zip(&self.fwd) {
-                *xi = v[f];
-            }
+        for (xi, &f) in x.iter_mut().zip(&self.fwd) {
+            *xi = v[f];
         }
         forward(&self.nodes, &self.pattern, l, x, &mut self.tmp);
         backward(&self.nodes, &self.pattern, l, x, &mut self.tmp);
-        if self.fwd.is_empty() {
-            v.copy_from_slice(x);
-        } else {
-            for (xi, &f) in x.iter().zip(&self.fwd) {
-                v[f] = *xi;
-            }
+        for (xi, &f) in x.iter().zip(&self.fwd) {
+            v[f] = *xi;
         }
     }
 }

@@ -147,9 +147,8 @@ pub fn branch_tips(sim: &Simulation, min_reach: f64, merge: f64) -> Vec<([f64; 3
 /// sphere (`y > 1.1`, the junction excluded) and below the active zone at the tip (`r_zone`) is cut into
 /// `slices` slabs across y; each slab's long axis is the principal axis of its vertices' (x, z) covariance.
 /// Slabs that are nearly round (axis ratio < 1.1, where the axis means nothing) are skipped; the angles are
-/// unwrapped with period π. Returns the cumulative rotation of largest magnitude in degrees, signed (positive
-/// turns from +x toward +z going up: clockwise about +y seen from above, the sense of a negative `twist_deg`),
-/// and the number of slabs used.
+/// unwrapped with period π. Returns the cumulative rotation of largest magnitude in degrees, signed as a spot's
+/// `twist_deg` (positive: counterclockwise about +y seen from above, going up), and the number of slabs used.
 pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f64, usize) {
     let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
     let (lo, hi) = (1.1, top - r_zone);
@@ -169,6 +168,7 @@ pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f6
         }
         let disc = (0.25 * (cxx - czz) * (cxx - czz) + cxz * cxz).sqrt();
         let ratio = ((0.5 * (cxx + czz) + disc) / (0.5 * (cxx + czz) - disc).max(1e-30)).sqrt();
+        // From +x toward +z: a clockwise angle about +y.
         let angle = 0.5 * (2.0 * cxz).atan2(cxx - czz);
         println!(
             "  slab y = {y:.2}: {} vertices, long axis {:.0}°, axis ratio {ratio:.2}",
@@ -194,7 +194,7 @@ pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f6
             peak = total;
         }
     }
-    (peak.to_degrees(), angles.len())
+    (-peak.to_degrees(), angles.len())
 }
 
 /// Number of local maxima of a periodic sampled signal `(angle, value)` (sorted by angle inside), after a circular
