@@ -127,11 +127,15 @@ fn cmd_validate(path: &Path) -> Result<()> {
     let scene = load_scene(path, None)?;
     let sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
     println!(
-        "{}: ok ({} vertices, {} faces, {} growth source(s), t = {} .. {})",
+        "{}: ok ({} vertices, {} faces; {} growth region(s), {} hot spot(s), {} hot curve(s), {} paint stroke(s); \
+         t = {} .. {})",
         path.display(),
         sim.mesh().vertex_count(),
         sim.mesh().face_count(),
         scene.growth.len(),
+        scene.spot.len(),
+        scene.curve.len(),
+        scene.paint.len(),
         scene.time.start,
         scene.time.end
     );

@@ -281,6 +281,17 @@ fn validate_accepts_the_bundled_example() {
 }
 
 #[test]
+fn validate_counts_every_kind_of_growth_tool() {
+    // It used to count only `[[growth]]` regions: a hot-spot scene read "0 growth source(s)".
+    let o = run(&["validate", root().join("examples/gallery/a3-twisted.toml").to_str().expect("utf8")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("0 growth region(s), 1 hot spot(s), 0 hot curve(s), 0 paint stroke(s)"), "{s}");
+    let o = run(&["validate", root().join("examples/gallery/b3-leaf.toml").to_str().expect("utf8")]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("1 hot spot(s), 1 hot curve(s)"), "{}", stderr(&o));
+}
+
+#[test]
 fn info_reports_counts_and_properties() {
     let o = run(&["info", root().join("tests/assets/growth_disk.ply").to_str().expect("utf8")]);
     assert!(o.status.success(), "{}", stderr(&o));
