@@ -32,6 +32,16 @@ impl OffscreenRenderer {
     /// [`RenderError::NoAdapter`] when neither exists (the message lists the adapters the system reports);
     /// [`RenderError::Device`] when the adapter refuses a device.
     pub fn new() -> Result<Self, RenderError> {
+        Self::with_msaa(true)
+    }
+
+    /// As [`OffscreenRenderer::new`], with 4× MSAA where the adapter supports it (`msaa`) or none. The studio's
+    /// live view on a software rasteriser draws without it: four samples a pixel cost llvmpipe about that much
+    /// more per frame, and a view redrawn while the user orbits matters more than its edges.
+    ///
+    /// # Errors
+    /// As [`OffscreenRenderer::new`].
+    pub fn with_msaa(msaa: bool) -> Result<Self, RenderError> {
         let desc = wgpu::InstanceDescriptor {
             backends: wgpu::Backends::PRIMARY | wgpu::Backends::GL,
             ..wgpu::InstanceDescriptor::new_without_display_handle()
@@ -79,7 +89,7 @@ impl OffscreenRenderer {
             adapter: format!("{} ({:?})", info.name, info.backend),
             message: e.to_string(),
         })?;
-        let samples = MeshPipeline::supported_sample_count(&adapter, OFFSCREEN_FORMAT);
+        let samples = if msaa { MeshPipeline::supported_sample_count(&adapter, OFFSCREEN_FORMAT) } else { 1 };
         let pipeline = MeshPipeline::new(&device, OFFSCREEN_FORMAT, samples);
         Ok(Self { adapter, device, queue, pipeline, readback: None, last: None })
     }

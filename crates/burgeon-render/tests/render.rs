@@ -91,6 +91,25 @@ fn icosphere_at_origin_lands_where_the_projection_predicts() {
 }
 
 #[test]
+fn without_msaa_one_sample_draws_the_same_silhouette() {
+    let mut plain = OffscreenRenderer::with_msaa(false).expect("a graphics adapter (e.g. Mesa llvmpipe)");
+    assert_eq!(plain.sample_count(), 1);
+    let mut msaa = renderer();
+    let mesh = icosphere(1.0, DVec3::ZERO);
+    let opts = RenderOptions {
+        width: 200,
+        height: 150,
+        camera: Some(front_camera(4.0)),
+        background: BG,
+        ..Default::default()
+    };
+    let a = object_bbox(&plain.render(&mesh, &opts).expect("render"), BG).expect("visible");
+    let b = object_bbox(&msaa.render(&mesh, &opts).expect("render"), BG).expect("visible");
+    let d = [a.0.abs_diff(b.0), a.1.abs_diff(b.1), a.2.abs_diff(b.2), a.3.abs_diff(b.3)];
+    assert!(d.iter().all(|&x| x <= 1), "silhouettes {a:?} (1 sample) and {b:?} ({} samples)", msaa.sample_count());
+}
+
+#[test]
 fn offset_sphere_matches_the_projected_vertices_bounding_box() {
     let mut r = renderer();
     let center = DVec3::new(0.8, 0.4, -0.5);

@@ -22,6 +22,7 @@ use glam::DVec3;
 
 use crate::camera::OrbitCamera;
 use crate::gpu::ViewportCallback;
+use crate::image_view::ImageViewport;
 use crate::worker::{PROPERTIES, Request, Update, View, Worker};
 
 /// Keyboard bindings, as shown in the help window and the README.
@@ -181,6 +182,45 @@ pub struct Options {
     /// thread sends a new state (the default, which leaves the CPU to the solver). For measuring the frame time
     /// the UI would have while the user drags (`--continuous`).
     pub continuous: bool,
+    /// Turn the camera about the vertical axis at this many degrees per second (a turntable, `--turntable`):
+    /// a demonstration, and a measure of the frame time while the view changes every frame (implies
+    /// `continuous`).
+    pub turntable: Option<f64>,
+}
+
+/// How the 3D view is drawn: chosen at start-up from the window's renderer ([`crate::Renderer`]).
+pub enum View3d {
+    /// An `egui_wgpu` paint callback on the window's wgpu device ([`crate::gpu`]); the adapter's name.
+    Callback(String),
+    /// An image drawn by a render thread on its own headless device, shown as a texture ([`ImageViewport`]):
+    /// the glow window, on a software rasteriser.
+    Image(Box<ImageViewport>),
+    /// No renderer could be opened (the message says why); the tools still work on the mesh.
+    Unavailable(String),
+}
+
+impl View3d {
+    /// What draws the view, for the status bar: "wgpu (ADAPTER)", "glow, view drawn by ADAPTER" or "no 3D view".
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Callback(a) => format!("wgpu ({a})"),
+            Self::Image(iv) => format!("glow, view drawn by {}", iv.adapter),
+            Self::Unavailable(_) => "no 3D view".into(),
+        }
+    }
+
+    /// The view for a window made by eframe: the paint callback when the window draws with wgpu, an image view
+    /// on a headless device (without MSAA) when it draws with glow; `repaint` is called when an image is ready.
+    pub fn for_window(cc: &eframe::CreationContext<'_>, repaint: impl Fn() + Send + 'static) -> Self {
+        if crate::gpu::install(cc.wgpu_render_state.as_ref()) {
+            let name = cc.wgpu_render_state.as_ref().map(|rs| rs.adapter.get_info().name).unwrap_or_default();
+            return Self::Callback(name);
+        }
+        match ImageViewport::spawn(|| burgeon_render::OffscreenRenderer::with_msaa(false), repaint) {
+            Ok(iv) => Self::Image(Box::new(iv)),
+            Err(e) => Self::Unavailable(format!("no 3D renderer: {e}")),
+        }
+    }
 }
 
 /// The application.
@@ -230,7 +270,7 @@ pub struct StudioApp {
     closing: bool,
     /// Frames drawn while growing and their total time (seconds), for the frame-time report.
     growing_frames: (usize, f64),
-    gpu: bool,
+    view3d: View3d,
     viewport_rect: Rect,
 }
 
@@ -245,8 +285,8 @@ fn to_pos(p: (f64, f64), rect: Rect) -> Pos2 {
 }
 
 impl StudioApp {
-    /// The app on a running simulation thread; `gpu` says whether the viewport's GPU state is installed.
-    pub fn new(worker: Worker, gpu: bool, options: Options) -> Self {
+    /// The app on a running simulation thread, drawing its 3D view as `view3d` says.
+    pub fn new(worker: Worker, view3d: View3d, options: Options) -> Self {
         let mut worker = worker;
         if let Some(a) = &options.autosave {
             worker.send(Request::Autosave(Some((a.clone(), Duration::from_secs(5)))));
@@ -303,21 +343,33 @@ impl StudioApp {
             help: false,
             closing: false,
             growing_frames: (0, 0.0),
-            gpu,
+            view3d,
             viewport_rect: Rect::NOTHING,
         }
     }
 
-    /// The app as eframe creates it: installs the viewport's GPU state and starts the simulation thread.
+    /// The app as eframe creates it: sets up the 3D view for the window's renderer ([`View3d::for_window`])
+    /// and starts the simulation thread.
+    ///
+    /// Panels are left unfilled and the window is cleared with their colour instead ([`StudioApp::clear_color`]
+    /// below): the same picture, but a software rasteriser no longer shades every panel pixel through egui's
+    /// shader (about a third of a frame's rasterisation on llvmpipe).
     pub fn create(
         cc: &eframe::CreationContext<'_>,
         session: burgeon_engine::session::Session,
         options: Options,
     ) -> Self {
-        let gpu = crate::gpu::install(cc.wgpu_render_state.as_ref());
+        cc.egui_ctx.all_styles_mut(|s| s.visuals.panel_fill = Color32::TRANSPARENT);
+        let ctx = cc.egui_ctx.clone();
+        let view3d = View3d::for_window(cc, move || ctx.request_repaint());
         let ctx = cc.egui_ctx.clone();
         let worker = Worker::spawn(session, move || ctx.request_repaint());
-        Self::new(worker, gpu, options)
+        Self::new(worker, view3d, options)
+    }
+
+    /// How the 3D view is drawn.
+    pub fn view3d(&self) -> &View3d {
+        &self.view3d
     }
 
     /// Sends a request to the simulation thread.
@@ -616,20 +668,37 @@ impl StudioApp {
             wireframe: self.display.wireframe,
         };
         let version = self.mesh.as_ref().map_or(0, |(v, _)| *v);
-        if self.gpu {
-            ui.painter().add(egui_wgpu::Callback::new_paint_callback(
-                rect,
-                ViewportCallback { mesh: mesh.clone(), version, options },
-            ));
-        } else {
+        let placeholder = |text: &str, color: Color32| {
             ui.painter().rect_filled(rect, 0.0, Color32::from_gray(235));
             ui.painter().text(
                 rect.center(),
                 egui::Align2::CENTER_CENTER,
-                "no GPU renderer (wgpu) available",
+                text,
                 egui::FontId::proportional(16.0),
-                Color32::DARK_RED,
+                color,
             );
+        };
+        match &mut self.view3d {
+            View3d::Callback(_) => {
+                ui.painter().add(egui_wgpu::Callback::new_paint_callback(
+                    rect,
+                    ViewportCallback { mesh: mesh.clone(), version, options },
+                ));
+            }
+            View3d::Image(iv) => {
+                iv.poll(ui.ctx());
+                iv.request(ui.ctx(), (version, options), &mesh);
+                match (iv.texture(), &iv.error) {
+                    (_, Some(e)) => placeholder(&format!("the 3D view could not be drawn: {e}"), Color32::DARK_RED),
+                    (Some(t), None) => {
+                        // Until the image of a resized view is back, the last one is stretched over it.
+                        let uv = Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
+                        ui.painter().image(t.id(), rect, uv, Color32::WHITE);
+                    }
+                    (None, None) => placeholder("drawing...", Color32::DARK_GRAY),
+                }
+            }
+            View3d::Unavailable(why) => placeholder(why, Color32::DARK_RED),
         }
         self.overlay(ui, rect, &mesh);
     }
@@ -1207,6 +1276,8 @@ impl StudioApp {
             ui.label(format!("energy {:.4e}", last.map_or(0.0, |s| s.energy)));
             ui.separator();
             ui.label(format!("UI {:.0} fps ({:.1} ms)", fps.0, fps.1));
+            ui.separator();
+            ui.label(self.view3d.describe());
         });
         let (rect, _) = ui.allocate_exact_size(Vec2::new(ui.available_width(), 70.0), Sense::hover());
         let painter = ui.painter_at(rect);
@@ -1267,6 +1338,9 @@ impl StudioApp {
         let now = Instant::now();
         if let Some(last) = self.last_frame {
             let dt = (now - last).as_secs_f64();
+            if let Some(rate) = self.options.turntable {
+                self.camera.azimuth = (self.camera.azimuth + rate * dt).rem_euclid(360.0);
+            }
             self.frame_times.push_back((now, dt));
             if self.view.as_ref().is_some_and(|v| v.playing) {
                 self.growing_frames.0 += 1;
@@ -1290,15 +1364,24 @@ impl StudioApp {
                         let (fps, ms) = self.fps();
                         let (n, total) = self.growing_frames;
                         let grow_ms = if n > 0 { total / n as f64 * 1000.0 } else { 0.0 };
-                        let redraw = if self.options.continuous { "continuous" } else { "reactive" };
+                        let redraw = match self.options.turntable {
+                            Some(r) => format!("turntable {r}°/s"),
+                            None if self.options.continuous => "continuous".into(),
+                            None => "reactive".into(),
+                        };
+                        let images = match &self.view3d {
+                            View3d::Image(iv) => format!("; 3D view images drawn: {}", iv.drawn),
+                            _ => String::new(),
+                        };
                         eprintln!(
                             "burgeon-studio: quitting after {:.1} s at t = {}, {} vertices, {} steps; UI ({redraw} \
-                             redraw) while growing: {n} frames, {grow_ms:.1} ms per frame; last 2 s: {fps:.1} fps \
-                             ({ms:.1} ms per frame)",
+                             redraw, {}) while growing: {n} frames, {grow_ms:.1} ms per frame; last 2 s: {fps:.1} \
+                             fps ({ms:.1} ms per frame){images}",
                             self.started.elapsed().as_secs_f64(),
                             v.time,
                             v.positions.len(),
-                            v.samples.len()
+                            v.samples.len(),
+                            self.view3d.describe(),
                         );
                     }
                     ctx.send_viewport_cmd(egui::ViewportCommand::Close);
@@ -1308,7 +1391,7 @@ impl StudioApp {
         // Reactive by default: the simulation thread wakes the UI when it sends a state, and input repaints by
         // itself, so a growing session draws a frame per converged step rather than spinning the renderer (on a
         // software rasteriser that took both cores from the solver).
-        if self.options.continuous {
+        if self.options.continuous || self.options.turntable.is_some() {
             ctx.request_repaint();
         } else if let Some(q) = self.options.quit_after {
             let left = (q - self.started.elapsed().as_secs_f64()).max(0.0);
@@ -1351,6 +1434,12 @@ impl StudioApp {
 }
 
 impl eframe::App for StudioApp {
+    /// The panels' colour (they are drawn unfilled, see [`StudioApp::create`]).
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        let theme = if visuals.dark_mode { egui::Visuals::dark() } else { egui::Visuals::light() };
+        theme.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.frame(ui);
     }

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use burgeon_engine::session::Session;
-use burgeon_studio::{Options, StudioApp};
+use burgeon_studio::{Options, Renderer, StudioApp};
 use clap::Parser;
 
 /// Grow a surface while you paint it: hot spots, hot curves, growth brushes (Combaz & Neyret 2006, §4).
@@ -30,6 +30,16 @@ struct Args {
     /// frame time, which --quit-after prints.
     #[arg(long)]
     continuous: bool,
+    /// Turn the camera about the vertical axis at this many degrees per second (a turntable; redraws
+    /// continuously): for showing a growing shape from all sides, and for measuring the frame time while the
+    /// view changes every frame.
+    #[arg(long, value_name = "DEG_PER_S")]
+    turntable: Option<f64>,
+    /// The window's renderer: wgpu (the 3D view drawn in the window's pass), glow (the 3D view drawn by a render
+    /// thread and shown as an image: faster on a software rasteriser such as Mesa's llvmpipe), or auto (glow when
+    /// the adapter is a software rasteriser, wgpu otherwise).
+    #[arg(long, default_value = "auto")]
+    renderer: Renderer,
     /// Autosave file for crash recovery (default: burgeon-studio-autosave.toml in the temporary directory);
     /// "none" turns autosave off.
     #[arg(long)]
@@ -74,6 +84,11 @@ fn main() -> Result<()> {
     {
         bail!("--quit-after must be a number of seconds ≥ 0, got {q}");
     }
+    if let Some(r) = args.turntable
+        && !r.is_finite()
+    {
+        bail!("--turntable must be a finite number of degrees per second, got {r}");
+    }
     let session = session(&args)?;
     let autosave = match &args.autosave {
         Some(p) if p.as_os_str() == "none" => None,
@@ -93,9 +108,18 @@ fn main() -> Result<()> {
         autosave: autosave.clone(),
         recover,
         continuous: args.continuous,
+        turntable: args.turntable,
     };
+    let (renderer, why) = args.renderer.resolve();
+    if args.renderer == Renderer::Auto {
+        eprintln!("burgeon-studio: drawing with {renderer}: {why}");
+    }
     let native = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default().with_inner_size([1280.0, 800.0]).with_title("Burgeon Studio"),
+        renderer: match renderer {
+            Renderer::Glow => eframe::Renderer::Glow,
+            _ => eframe::Renderer::Wgpu,
+        },
         ..Default::default()
     };
     eframe::run_native(

@@ -306,3 +306,55 @@ fn snapshots_of_the_main_views() {
     settle(&mut h);
     snapshot_viewport(&mut h, "growth_rate");
 }
+
+/// The image 3D view (the glow window's): polls `iv` until nothing is drawn or waiting (30 s at most).
+fn wait_for_images(iv: &mut burgeon_studio::image_view::ImageViewport, ctx: &egui::Context) {
+    let end = Instant::now() + Duration::from_secs(30);
+    iv.poll(ctx);
+    while iv.busy() {
+        assert!(Instant::now() < end, "the render thread drew nothing for 30 s");
+        std::thread::sleep(Duration::from_millis(5));
+        iv.poll(ctx);
+    }
+}
+
+#[test]
+fn image_view_draws_the_newest_request_and_never_a_stale_one() {
+    use burgeon_render::{OffscreenRenderer, RenderMesh, RenderOptions};
+    use burgeon_studio::image_view::ImageViewport;
+    use std::sync::Arc;
+
+    let ctx = egui::Context::default();
+    let mut iv = ImageViewport::spawn(|| OffscreenRenderer::with_msaa(false), || {})
+        .unwrap_or_else(|e| panic!("the image view needs a graphics adapter (Mesa llvmpipe is enough): {e}"));
+    let sphere = burgeon_mesh::shapes::icosphere(1.0, 2).expect("icosphere");
+    let positions: Vec<DVec3> = sphere.vertices().map(|v| sphere.position(v)).collect();
+    let mesh = Arc::new(RenderMesh::from_triangles(&positions, &sphere.triangles(), None).expect("render mesh"));
+    let bg = [240, 240, 238, 255];
+    let opts = |w: u32| RenderOptions { width: w, height: 48, background: bg, ..RenderOptions::default() };
+
+    // The first request is drawn at once; of the two made while it is drawn, only the newer one is.
+    iv.request(&ctx, (1, opts(64)), &mesh);
+    iv.request(&ctx, (1, opts(80)), &mesh);
+    iv.request(&ctx, (1, opts(96)), &mesh);
+    wait_for_images(&mut iv, &ctx);
+    assert_eq!(iv.error, None);
+    assert_eq!(iv.drawn, 2, "the 80-pixel request was superseded before it was drawn");
+    assert_eq!(iv.shown().map(|k| k.1.width), Some(96));
+    assert_eq!(iv.texture().map(|t| t.size()), Some([96, 48]));
+
+    // The image is the sphere, framed in the middle, on the background.
+    let img = iv.image().expect("image").clone();
+    let center = img.pixels[24 * 96 + 48];
+    let corner = img.pixels[0];
+    assert_eq!(corner, egui::Color32::from_rgba_unmultiplied(bg[0], bg[1], bg[2], bg[3]));
+    assert_ne!(center, corner, "the sphere covers the middle of the view");
+
+    // The image shown is not drawn again; a new mesh version is.
+    iv.request(&ctx, (1, opts(96)), &mesh);
+    assert!(!iv.busy());
+    iv.request(&ctx, (2, opts(96)), &mesh);
+    wait_for_images(&mut iv, &ctx);
+    assert_eq!(iv.drawn, 3);
+    assert_eq!(iv.shown().map(|k| k.0), Some(2));
+}
