@@ -5,6 +5,11 @@
 //! simulation thread grows the scene and sends a new state after every step (a fresh session is opened, untimed,
 //! when the growth has ended).
 //!
+//! `studio_view_image_10k`: the glow window's 3D view ([`ImageViewport`]): one image of a 10,242-vertex sphere
+//! at the viewport's size in a 1280 × 800 window (990 × 636 pixels), from the request to the texture, drawn by the
+//! render thread on its own headless device: `new_state` a new mesh version under a still camera (full
+//! resolution), `orbiting` a camera that moves every image (half resolution).
+//!
 //! `cargo bench -p burgeon-studio --bench frame`. The window's own figure comes from
 //! `burgeon-studio --scene examples/bench/hotspot-10k.toml --play --continuous --quit-after 45`.
 
@@ -12,6 +17,10 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use std::sync::Arc;
+
+use burgeon_render::{Camera, OffscreenRenderer, RenderMesh, RenderOptions};
+use burgeon_studio::image_view::ImageViewport;
 use burgeon_studio::worker::Request;
 use burgeon_studio::{Options, StudioApp};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -71,5 +80,53 @@ fn studio_frame(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, studio_frame);
+/// Requests `key` and waits for its image.
+fn image(iv: &mut ImageViewport, ctx: &egui::Context, key: (u64, RenderOptions), mesh: &Arc<RenderMesh>) {
+    iv.request(ctx, key, mesh);
+    while iv.busy() {
+        std::thread::sleep(Duration::from_micros(200));
+        iv.poll(ctx);
+    }
+    assert!(iv.error.is_none(), "{:?}", iv.error);
+}
+
+fn view_image(c: &mut Criterion) {
+    let ctx = egui::Context::default();
+    let mut iv = ImageViewport::spawn(|| OffscreenRenderer::with_msaa(false), || {}).expect("a graphics adapter");
+    let sphere = burgeon_mesh::shapes::icosphere(1.0, 5).expect("icosphere");
+    let positions: Vec<glam::DVec3> = sphere.vertices().map(|v| sphere.position(v)).collect();
+    let mesh = Arc::new(RenderMesh::from_triangles(&positions, &sphere.triangles(), None).expect("render mesh"));
+    let camera = |az: f64| Camera {
+        eye: 4.0 * burgeon_render::view_direction(az, 20.0),
+        target: glam::DVec3::ZERO,
+        up: glam::DVec3::Y,
+        fov_y_deg: 40.0,
+    };
+    let opts = |az: f64| RenderOptions {
+        width: 990,
+        height: 636,
+        camera: Some(camera(az)),
+        background: [240, 240, 238, 255],
+        ..RenderOptions::default()
+    };
+    let mut g = c.benchmark_group("studio_view_image_10k");
+    g.sample_size(20);
+    let mut version = 0;
+    g.bench_function("new_state", |b| {
+        b.iter(|| {
+            version += 1;
+            image(&mut iv, &ctx, (version, opts(30.0)), &mesh);
+        })
+    });
+    let mut az = 0.0;
+    g.bench_function("orbiting", |b| {
+        b.iter(|| {
+            az += 1.0;
+            image(&mut iv, &ctx, (version, opts(az)), &mesh);
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, studio_frame, view_image);
 criterion_main!(benches);
