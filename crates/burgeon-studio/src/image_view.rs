@@ -54,8 +54,8 @@ pub struct ImageViewport {
     pub error: Option<String>,
     /// Images drawn so far.
     pub drawn: u64,
-    /// The camera of the last request and when it last changed.
-    camera: Option<(burgeon_render::Camera, Instant)>,
+    /// The camera of the last request and when it last changed (`None`: not since the first request).
+    camera: Option<(burgeon_render::Camera, Option<Instant>)>,
     /// The name of the renderer's adapter (e.g. "llvmpipe (LLVM 15.0.7, 256 bits)").
     pub adapter: String,
 }
@@ -141,15 +141,18 @@ impl ImageViewport {
         let now = Instant::now();
         let mut key = key;
         if let Some(cam) = key.1.camera {
-            let moved = match self.camera {
-                Some((c, at)) if c == cam => now.duration_since(at) < Self::SETTLE,
-                Some(_) => true,
-                None => false,
+            let moving = match self.camera {
+                None => {
+                    self.camera = Some((cam, None));
+                    false
+                }
+                Some((c, _)) if c != cam => {
+                    self.camera = Some((cam, Some(now)));
+                    true
+                }
+                Some((_, at)) => at.is_some_and(|at| now.duration_since(at) < Self::SETTLE),
             };
-            if self.camera.is_none_or(|(c, _)| c != cam) {
-                self.camera = Some((cam, now));
-            }
-            if moved {
+            if moving {
                 key.1.width = key.1.width.div_ceil(2);
                 key.1.height = key.1.height.div_ceil(2);
                 ctx.request_repaint_after(Self::SETTLE);

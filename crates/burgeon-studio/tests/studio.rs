@@ -358,3 +358,40 @@ fn image_view_draws_the_newest_request_and_never_a_stale_one() {
     assert_eq!(iv.drawn, 3);
     assert_eq!(iv.shown().map(|k| k.0), Some(2));
 }
+
+#[test]
+fn image_view_draws_at_half_size_while_the_camera_moves_and_full_size_once_still() {
+    use burgeon_render::{Camera, OffscreenRenderer, RenderMesh, RenderOptions};
+    use burgeon_studio::image_view::ImageViewport;
+    use std::sync::Arc;
+
+    let ctx = egui::Context::default();
+    let mut iv = ImageViewport::spawn(|| OffscreenRenderer::with_msaa(false), || {})
+        .unwrap_or_else(|e| panic!("the image view needs a graphics adapter (Mesa llvmpipe is enough): {e}"));
+    let sphere = burgeon_mesh::shapes::icosphere(1.0, 1).expect("icosphere");
+    let positions: Vec<DVec3> = sphere.vertices().map(|v| sphere.position(v)).collect();
+    let mesh = Arc::new(RenderMesh::from_triangles(&positions, &sphere.triangles(), None).expect("render mesh"));
+    let opts = |z: f64| RenderOptions {
+        width: 64,
+        height: 48,
+        camera: Some(Camera { eye: DVec3::new(0.0, 0.0, z), target: DVec3::ZERO, up: DVec3::Y, fov_y_deg: 40.0 }),
+        ..RenderOptions::default()
+    };
+    let size = |iv: &ImageViewport| iv.texture().map(|t| t.size());
+    // The first view, and a new mesh under the same camera, are drawn at full size.
+    iv.request(&ctx, (1, opts(4.0)), &mesh);
+    wait_for_images(&mut iv, &ctx);
+    assert_eq!(size(&iv), Some([64, 48]));
+    iv.request(&ctx, (2, opts(4.0)), &mesh);
+    wait_for_images(&mut iv, &ctx);
+    assert_eq!(size(&iv), Some([64, 48]));
+    // The camera moves: half size, until it has been still for SETTLE.
+    iv.request(&ctx, (2, opts(5.0)), &mesh);
+    wait_for_images(&mut iv, &ctx);
+    assert_eq!(size(&iv), Some([32, 24]));
+    std::thread::sleep(ImageViewport::SETTLE + Duration::from_millis(20));
+    iv.request(&ctx, (2, opts(5.0)), &mesh);
+    wait_for_images(&mut iv, &ctx);
+    assert_eq!(size(&iv), Some([64, 48]));
+    assert_eq!(iv.drawn, 4);
+}
