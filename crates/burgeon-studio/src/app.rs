@@ -353,7 +353,8 @@ impl StudioApp {
     ///
     /// Panels are left unfilled and the window is cleared with their colour instead ([`StudioApp::clear_color`]
     /// below): the same picture, but a software rasteriser no longer shades every panel pixel through egui's
-    /// shader (about a third of a frame's rasterisation on llvmpipe).
+    /// shader (on llvmpipe the idle 10k frame went from 88 to 51 ms through wgpu, from 25.5 to 21.1 ms through
+    /// glow).
     pub fn create(
         cc: &eframe::CreationContext<'_>,
         session: burgeon_engine::session::Session,
