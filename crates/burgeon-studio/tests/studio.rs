@@ -318,18 +318,25 @@ fn wait_for_images(iv: &mut burgeon_studio::image_view::ImageViewport, ctx: &egu
     }
 }
 
+/// An image view on a headless renderer without MSAA, and a unit icosphere with `subdivisions`.
+fn image_view_and_sphere(
+    subdivisions: u32,
+) -> (burgeon_studio::image_view::ImageViewport, std::sync::Arc<burgeon_render::RenderMesh>) {
+    let iv =
+        burgeon_studio::image_view::ImageViewport::spawn(|| burgeon_render::OffscreenRenderer::with_msaa(false), || {})
+            .unwrap_or_else(|e| panic!("the image view needs a graphics adapter (Mesa llvmpipe is enough): {e}"));
+    let sphere = burgeon_mesh::shapes::icosphere(1.0, subdivisions).expect("icosphere");
+    let positions: Vec<DVec3> = sphere.vertices().map(|v| sphere.position(v)).collect();
+    let mesh = burgeon_render::RenderMesh::from_triangles(&positions, &sphere.triangles(), None).expect("render mesh");
+    (iv, std::sync::Arc::new(mesh))
+}
+
 #[test]
 fn image_view_draws_the_newest_request_and_never_a_stale_one() {
-    use burgeon_render::{OffscreenRenderer, RenderMesh, RenderOptions};
-    use burgeon_studio::image_view::ImageViewport;
-    use std::sync::Arc;
+    use burgeon_render::RenderOptions;
 
     let ctx = egui::Context::default();
-    let mut iv = ImageViewport::spawn(|| OffscreenRenderer::with_msaa(false), || {})
-        .unwrap_or_else(|e| panic!("the image view needs a graphics adapter (Mesa llvmpipe is enough): {e}"));
-    let sphere = burgeon_mesh::shapes::icosphere(1.0, 2).expect("icosphere");
-    let positions: Vec<DVec3> = sphere.vertices().map(|v| sphere.position(v)).collect();
-    let mesh = Arc::new(RenderMesh::from_triangles(&positions, &sphere.triangles(), None).expect("render mesh"));
+    let (mut iv, mesh) = image_view_and_sphere(2);
     let bg = [240, 240, 238, 255];
     let opts = |w: u32| RenderOptions { width: w, height: 48, background: bg, ..RenderOptions::default() };
 
@@ -361,16 +368,11 @@ fn image_view_draws_the_newest_request_and_never_a_stale_one() {
 
 #[test]
 fn image_view_draws_at_half_size_while_the_camera_moves_and_full_size_once_still() {
-    use burgeon_render::{Camera, OffscreenRenderer, RenderMesh, RenderOptions};
+    use burgeon_render::{Camera, RenderOptions};
     use burgeon_studio::image_view::ImageViewport;
-    use std::sync::Arc;
 
     let ctx = egui::Context::default();
-    let mut iv = ImageViewport::spawn(|| OffscreenRenderer::with_msaa(false), || {})
-        .unwrap_or_else(|e| panic!("the image view needs a graphics adapter (Mesa llvmpipe is enough): {e}"));
-    let sphere = burgeon_mesh::shapes::icosphere(1.0, 1).expect("icosphere");
-    let positions: Vec<DVec3> = sphere.vertices().map(|v| sphere.position(v)).collect();
-    let mesh = Arc::new(RenderMesh::from_triangles(&positions, &sphere.triangles(), None).expect("render mesh"));
+    let (mut iv, mesh) = image_view_and_sphere(1);
     let opts = |z: f64| RenderOptions {
         width: 64,
         height: 48,
