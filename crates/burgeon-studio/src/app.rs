@@ -200,6 +200,18 @@ pub enum View3d {
 }
 
 impl View3d {
+    /// The camera the tool overlay is drawn with: that of the picture on screen. The image view's picture lags
+    /// the orbiting camera `current` by the frames its render thread needs, and spots and curves drawn with the
+    /// newer camera would lead the surface they sit on; the paint callback draws with `current` itself.
+    pub fn overlay_camera(&self, current: OrbitCamera) -> OrbitCamera {
+        match self {
+            View3d::Image(iv) => {
+                iv.shown().and_then(|(_, o)| o.camera).map_or(current, |c| OrbitCamera::from_camera(&c))
+            }
+            View3d::Callback(_) | View3d::Unavailable(_) => current,
+        }
+    }
+
     /// What draws the view, for the status bar: "wgpu (ADAPTER)", "glow, view drawn by ADAPTER" or "no 3D view".
     pub fn describe(&self) -> String {
         match self {
@@ -701,7 +713,8 @@ impl StudioApp {
             }
             View3d::Unavailable(why) => placeholder(why, Color32::DARK_RED),
         }
-        self.overlay(ui, rect, &mesh);
+        let cam = self.view3d.overlay_camera(self.camera);
+        self.overlay(ui, rect, &mesh, &cam);
     }
 
     fn interact(&mut self, ui: &egui::Ui, response: &egui::Response) {
@@ -791,11 +804,11 @@ impl StudioApp {
         }
     }
 
-    fn overlay(&self, ui: &egui::Ui, rect: Rect, mesh: &RenderMesh) {
+    /// Spots, curves, the curve being drawn and the brush, projected with `cam`.
+    fn overlay(&self, ui: &egui::Ui, rect: Rect, mesh: &RenderMesh, cam: &OrbitCamera) {
         let painter = ui.painter_at(rect);
         let Some(v) = &self.view else { return };
         let (w, h) = (f64::from(rect.width()), f64::from(rect.height()));
-        let cam = &self.camera;
         let eye = cam.eye();
         let proj = |p: [f64; 3]| cam.project(DVec3::from_array(p), w, h).map(|q| to_pos(q, rect));
         // A point is drawn when it faces the camera (no surface between: the ray cast's first hit is there).

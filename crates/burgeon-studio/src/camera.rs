@@ -51,6 +51,22 @@ impl OrbitCamera {
         Camera { eye: self.eye(), target: self.target, up: DVec3::Y, fov_y_deg: self.fov_y_deg }
     }
 
+    /// The orbit whose [`OrbitCamera::camera`] is `c` (up +Y): the inverse of `camera`, to rounding. The overlay
+    /// of the image view projects with it the camera an image was drawn with.
+    pub fn from_camera(c: &Camera) -> Self {
+        let offset = c.eye - c.target;
+        let distance = offset.length().max(1e-4);
+        let dir = offset / distance;
+        Self {
+            target: c.target,
+            distance,
+            // view_direction(az, el) = (cos el sin az, sin el, cos el cos az).
+            azimuth: dir.x.atan2(dir.z).to_degrees().rem_euclid(360.0),
+            elevation: dir.y.clamp(-1.0, 1.0).asin().to_degrees().clamp(-Self::MAX_ELEVATION, Self::MAX_ELEVATION),
+            fov_y_deg: c.fov_y_deg,
+        }
+    }
+
     /// Orbits by a drag of `(dx, dy)` pixels: right turns the view to the right around the target, down tilts
     /// it to look from higher up.
     pub fn orbit(&mut self, dx: f64, dy: f64) {
@@ -135,6 +151,20 @@ mod tests {
 
     fn close(a: DVec3, b: DVec3, tol: f64) -> bool {
         (a - b).length() < tol
+    }
+
+    #[test]
+    fn from_camera_inverts_camera() {
+        for (azimuth, elevation) in [(0.0, 0.0), (35.0, 20.0), (200.0, -60.0), (359.0, 89.0)] {
+            let c =
+                OrbitCamera { target: DVec3::new(0.3, -1.0, 2.0), distance: 3.5, azimuth, elevation, fov_y_deg: 40.0 };
+            let back = OrbitCamera::from_camera(&c.camera());
+            assert!(close(back.eye(), c.eye(), 1e-12) && back.target == c.target, "{c:?} -> {back:?}");
+            assert!((back.distance - c.distance).abs() < 1e-12 && back.fov_y_deg == c.fov_y_deg, "{back:?}");
+            let p = DVec3::new(1.0, 0.5, -0.25);
+            let (a, b) = (c.project(p, 800.0, 600.0).unwrap(), back.project(p, 800.0, 600.0).unwrap());
+            assert!((a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9, "{a:?} against {b:?}");
+        }
     }
 
     #[test]

@@ -397,3 +397,26 @@ fn image_view_draws_at_half_size_while_the_camera_moves_and_full_size_once_still
     assert_eq!(size(&iv), Some([64, 48]));
     assert_eq!(iv.drawn, 4);
 }
+
+#[test]
+fn overlay_is_drawn_with_the_camera_of_the_image_on_screen() {
+    use burgeon_render::RenderOptions;
+    use burgeon_studio::app::View3d;
+    use burgeon_studio::camera::OrbitCamera;
+
+    let ctx = egui::Context::default();
+    let (mut iv, mesh) = image_view_and_sphere(1);
+    let drawn = OrbitCamera { azimuth: 30.0, elevation: 15.0, ..OrbitCamera::default() };
+    let opts = RenderOptions { width: 64, height: 48, camera: Some(drawn.camera()), ..RenderOptions::default() };
+    iv.request(&ctx, (1, opts), &mesh);
+    wait_for_images(&mut iv, &ctx);
+    assert_eq!(iv.error, None);
+    // The camera has orbited on since; the image on screen is still the one drawn with `drawn`.
+    let current = OrbitCamera { azimuth: 50.0, ..drawn };
+    let view = View3d::Image(Box::new(iv));
+    let cam = view.overlay_camera(current);
+    assert!((cam.azimuth - drawn.azimuth).abs() < 1e-9 && (cam.elevation - drawn.elevation).abs() < 1e-9, "{cam:?}");
+    assert!((cam.eye() - drawn.eye()).length() < 1e-12, "{cam:?}");
+    // The paint callback draws with the current camera.
+    assert_eq!(View3d::Callback("test".into()).overlay_camera(current), current);
+}
