@@ -1443,7 +1443,7 @@ impl SecondOrderObjective for NewtonObjective<'_> {
     }
 
     fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
-        hessian::assemble_mode(self.model, x, self.mode, self.pattern, values);
+        hessian::assemble_mode_cached(self.model, x, self.mode, self.pattern, values, &mut self.scratch.contact);
     }
 
     fn max_step(&mut self, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {

@@ -519,3 +519,46 @@ fn checked_line_search(
     }
     (last, active)
 }
+
+#[test]
+fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
+    // The solvers' Hessian takes the self-contact pairs from the list the energy evaluations share: along a line
+    // search's ray (the list not rebuilt) and after a rebuild alike, the Gauss–Newton blocks must be those of a
+    // broad phase over the whole surface, and their time must count as contact time.
+    for model in [sheet_model(0.04), plain_sheet_model(0.04)] {
+        let (faces, edges, x) = two_sheets(12, 0.035, 3);
+        let half = x.len() / 2;
+        let d: Vec<f64> =
+            (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.01 * (i % 7) as f64 }).collect();
+        let mut cache = Cache::default();
+        let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, &mut cache);
+        assert!(alpha > 0.0);
+        let mut nonzero = 0;
+        for k in 0..=4 {
+            let a = alpha * k as f64 / 4.0;
+            let at: Vec<f64> = x.iter().zip(&d).map(|(xi, di)| xi + a * di).collect();
+            let seconds = cache.seconds;
+            let cached = contact::diagonal_blocks_cached(&model, &faces, &edges, &at, &mut cache);
+            assert!(cache.seconds > seconds, "the cached blocks' time is contact time");
+            let fresh = contact::diagonal_blocks(&model, &faces, &edges, &at);
+            let largest = fresh.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (p, q) in cached.iter().flatten().zip(fresh.iter().flatten()) {
+                assert_relative_eq!(*p, *q, epsilon = 1e-12 * largest, max_relative = 1e-10);
+            }
+            nonzero += fresh.iter().filter(|b| b.iter().any(|v| *v != 0.0)).count();
+        }
+        assert!(nonzero > 0, "the sheets must be inside the band");
+        // Far off the ray, beyond the list's room: the list is rebuilt there first.
+        let moved: Vec<f64> =
+            x.iter().enumerate().map(|(i, v)| if i >= half { v + [0.1, -0.01, 0.0][i % 3] } else { *v }).collect();
+        let rebuilds = cache.rebuilds;
+        let cached = contact::diagonal_blocks_cached(&model, &faces, &edges, &moved, &mut cache);
+        let fresh = contact::diagonal_blocks(&model, &faces, &edges, &moved);
+        let largest = fresh.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(largest > 0.0);
+        for (p, q) in cached.iter().flatten().zip(fresh.iter().flatten()) {
+            assert_relative_eq!(*p, *q, epsilon = 1e-12 * largest, max_relative = 1e-10);
+        }
+        assert!(cache.rebuilds > rebuilds, "a pose the list cannot vouch for rebuilds it");
+    }
+}

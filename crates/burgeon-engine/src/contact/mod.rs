@@ -45,7 +45,8 @@
 //! (the solver evaluated the gradient there), and its closing speeds are those of the motion relative to each
 //! pair's mean (a fold carried along as a whole closes slowly). The narrow phase runs in parallel over fixed chunks whose sums are added in list order, so results do
 //! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal
-//! vertex blocks only (a PSD approximation on the fixed sparsity pattern).
+//! vertex blocks only (a PSD approximation on the fixed sparsity pattern), its pairs taken from the same list
+//! ([`diagonal_blocks_cached`]), and its time counted with the rest of the contact's.
 
 pub mod broad;
 pub mod geometry;
@@ -565,8 +566,9 @@ fn energy_inner(
     if model.self_contact {
         refresh(cache, faces, edges, x, reach, margin_of(model), model.affine_validity, false);
         let want = grad.is_some();
-        // On the line search's ray, a pair that cannot have closed to the reach is skipped at once; otherwise the
-        // bounding-sphere test skips most of the list before the closest points.
+        // On the line search's ray, a pair that cannot have closed to the reach is skipped at once, and the others
+        // go straight to the closest points (the bounding spheres of a pair the ray's bound did not clear nearly
+        // always overlap); off the ray, the bounding-sphere test skips most of the list before the closest points.
         let along = on_ray(cache, x).zip(cache.ray.as_ref());
         // `Err(bound)`: the pair is surely beyond the reach, at least `bound` apart.
         let far = |bounds: fn(&Ray) -> &[[f64; 2]], k: usize| {
@@ -584,6 +586,9 @@ fn energy_inner(
                 if let Some(bound) = far(|r| &r.pt, k) {
                     return Err(bound);
                 }
+                if along.is_some() {
+                    return Ok(pt_pair(x, faces, v, f));
+                }
                 let bound = pt_distance_lower_bound(x, faces, v, f);
                 if bound >= reach { Err(bound) } else { Ok(pt_pair(x, faces, v, f)) }
             },
@@ -595,6 +600,9 @@ fn energy_inner(
             |k, &[a, b]| {
                 if let Some(bound) = far(|r| &r.ee, k) {
                     return Err(bound);
+                }
+                if along.is_some() {
+                    return Ok(ee_pair(x, edges, a, b));
                 }
                 let bound = ee_distance_lower_bound(x, edges, a, b);
                 if bound >= reach { Err(bound) } else { Ok(ee_pair(x, edges, a, b)) }
@@ -863,6 +871,9 @@ fn refresh(
     true
 }
 
+/// The share of its gap a pair keeps under the continuous collision check (conservative advancement stops there).
+const CCD_SCALE: f64 = 0.1;
+
 /// A line search's ray `x0 + α d`, `0 ≤ α ≤ cap`, along which the candidate list stays valid (so its trial
 /// points need no validity check), with, per list pair, its distance `d₀` at `x0` and the speed `v` at which it
 /// can close ([`closing_speed`]): at `α` the pair is at least `d₀ − α v` apart, so the energy evaluations of the
@@ -897,12 +908,29 @@ fn closing_speed(dx: &[f64], ids: [u32; 4], split: usize) -> f64 {
 }
 
 /// The ray `x + α dx`, `α ≤ cap`, with the distance and closing speed of every list pair (in parallel, in list
-/// order).
-fn ray(cache: &Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], dx: &[f64], cap: f64) -> Ray {
+/// order). `xi` is the thickness `ξ` and `reach` `ξ + ŝ`.
+///
+/// The speed is the absolute bound (the two primitives' fastest points, from per-vertex speeds computed once)
+/// when that already keeps the pair beyond the reach and clear of the collision check along the whole ray, which
+/// is all the speed is used for; otherwise the tighter [`closing_speed`]. So the pairs far along the ray (most of
+/// the list, when the folds touch) cost four loads, not four square roots.
+#[allow(clippy::too_many_arguments)]
+fn ray(
+    cache: &Cache,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    dx: &[f64],
+    cap: f64,
+    xi: f64,
+    reach: f64,
+) -> Ray {
     // The distances start from the last energy evaluation's bounds when it was at `x` (it usually was: the
     // solver evaluated the gradient there), else from the closest points.
     let seen = &cache.seen;
     let seen = (seen.valid && seen.x == x).then_some(seen);
+    let speed: Vec<f64> = dx.par_chunks_exact(3).map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).collect();
+    let loose_enough = |d0: f64, v: f64| cap * v <= (d0 - reach).min((1.0 - CCD_SCALE) * (d0 - xi));
     let pt = cache
         .pt
         .par_iter()
@@ -910,7 +938,13 @@ fn ray(cache: &Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], dx: &[f
         .map(|(k, &[v, f])| {
             let face = faces[f as usize];
             let d0 = seen.map_or_else(|| pt_pair(x, faces, v, f).delta.length(), |s| s.pt[k]);
-            [d0, closing_speed(dx, [v, face[0], face[1], face[2]], 1)]
+            let fastest =
+                speed[v as usize] + speed[face[0] as usize].max(speed[face[1] as usize]).max(speed[face[2] as usize]);
+            if loose_enough(d0, fastest) {
+                [d0, fastest]
+            } else {
+                [d0, closing_speed(dx, [v, face[0], face[1], face[2]], 1)]
+            }
         })
         .collect();
     let ee = cache
@@ -920,7 +954,13 @@ fn ray(cache: &Cache, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], dx: &[f
         .map(|(k, &[a, b])| {
             let (ea, eb) = (edges[a as usize], edges[b as usize]);
             let d0 = seen.map_or_else(|| ee_pair(x, edges, a, b).delta.length(), |s| s.ee[k]);
-            [d0, closing_speed(dx, [ea[0], ea[1], eb[0], eb[1]], 2)]
+            let fastest =
+                speed[ea[0] as usize].max(speed[ea[1] as usize]) + speed[eb[0] as usize].max(speed[eb[1] as usize]);
+            if loose_enough(d0, fastest) {
+                [d0, fastest]
+            } else {
+                [d0, closing_speed(dx, [ea[0], ea[1], eb[0], eb[1]], 2)]
+            }
         })
         .collect();
     let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, a| m.max(a.abs()));
@@ -989,28 +1029,13 @@ fn ball_cap(cache: &Cache, x: &[f64], dx: &[f64], radius: f64, alpha: f64) -> f6
 }
 
 /// The Gauss–Newton blocks `κ b''(s) c_i² n nᵀ` of every active pair at `x`, per vertex (`[xx, xy, xz, yy, yz,
-/// zz]`), to add to the Hessian's diagonal blocks.
+/// zz]`), to add to the Hessian's diagonal blocks. Self-contact pairs come from a broad phase over the whole
+/// surface; [`diagonal_blocks_cached`] takes them from a candidate list instead.
 pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) -> Vec<[f64; 6]> {
-    let n = x.len() / 3;
-    let mut blocks = vec![[0.0; 6]; n];
-    let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
-    let reach = xi + band;
-    let mut put = |v: u32, c: f64, h: f64, nn: DVec3| {
-        let k = h * c * c;
-        let b = &mut blocks[v as usize];
-        b[0] += k * nn.x * nn.x;
-        b[1] += k * nn.x * nn.y;
-        b[2] += k * nn.x * nn.z;
-        b[3] += k * nn.y * nn.y;
-        b[4] += k * nn.y * nn.z;
-        b[5] += k * nn.z * nn.z;
-    };
-    for (v, d, normal) in obstacle_pairs(model, x, reach) {
-        if let Some((_, _, h)) = barrier(d - xi, band) {
-            put(v, 1.0, kappa * h, normal);
-        }
-    }
+    let mut blocks = vec![[0.0; 6]; x.len() / 3];
+    obstacle_blocks(model, x, &mut blocks);
     if model.self_contact {
+        let reach = model.thickness + model.band;
         let near = Near::new(faces, edges, x, reach);
         let (pt, ee) = candidates(
             faces,
@@ -1021,18 +1046,109 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
             |v, f| near.pt(x, faces, v, f),
             |a, b| near.ee(x, edges, a, b),
         );
-        let pairs = pt.iter().map(|&[v, f]| pt_pair(x, faces, v, f));
-        for pair in pairs.chain(ee.iter().map(|&[ea, eb]| ee_pair(x, edges, ea, eb))) {
-            let d = pair.delta.length();
-            if let Some((_, _, h)) = barrier(d - xi, band).filter(|_| d < reach) {
-                let nn = pair.delta / d;
-                for (v, c) in pair.ids.iter().zip(pair.coef) {
-                    put(*v, c, kappa * h, nn);
-                }
-            }
-        }
+        self_blocks(model, faces, edges, x, &pt, &ee, &mut blocks);
     }
     blocks
+}
+
+/// [`diagonal_blocks`] with the self-contact pairs taken from `cache`'s candidate list (brought up to date at `x`
+/// first, as an energy evaluation would): the same pairs, without a broad phase over the whole surface, summed in
+/// list order. `cache.seconds` gains the time spent (it is part of the contact's share of a step).
+pub fn diagonal_blocks_cached(
+    model: &ContactModel,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    cache: &mut Cache,
+) -> Vec<[f64; 6]> {
+    timed(cache, |cache| {
+        let mut blocks = vec![[0.0; 6]; x.len() / 3];
+        obstacle_blocks(model, x, &mut blocks);
+        if model.self_contact {
+            refresh(
+                cache,
+                faces,
+                edges,
+                x,
+                model.thickness + model.band,
+                margin_of(model),
+                model.affine_validity,
+                false,
+            );
+            self_blocks(model, faces, edges, x, &cache.pt, &cache.ee, &mut blocks);
+        }
+        blocks
+    })
+}
+
+/// Adds `k c² n nᵀ` to `blocks[v]` (packed `[xx, xy, xz, yy, yz, zz]`).
+fn put_block(blocks: &mut [[f64; 6]], v: u32, k: f64, n: DVec3) {
+    let b = &mut blocks[v as usize];
+    b[0] += k * n.x * n.x;
+    b[1] += k * n.x * n.y;
+    b[2] += k * n.x * n.z;
+    b[3] += k * n.y * n.y;
+    b[4] += k * n.y * n.z;
+    b[5] += k * n.z * n.z;
+}
+
+/// The obstacles' Gauss–Newton blocks of [`diagonal_blocks`], added to `blocks`.
+fn obstacle_blocks(model: &ContactModel, x: &[f64], blocks: &mut [[f64; 6]]) {
+    let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
+    for (v, d, normal) in obstacle_pairs(model, x, xi + band) {
+        if let Some((_, _, h)) = barrier(d - xi, band) {
+            put_block(blocks, v, kappa * h, normal);
+        }
+    }
+}
+
+/// The self-contact Gauss–Newton blocks of [`diagonal_blocks`] over the pairs `pt` and `ee` (those within the
+/// reach count), added to `blocks`: the pairs' closest points in parallel over fixed chunks, the blocks added in
+/// list order (the same bits whatever the thread count).
+#[allow(clippy::too_many_arguments)]
+fn self_blocks(
+    model: &ContactModel,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    pt: &[[u32; 2]],
+    ee: &[[u32; 2]],
+    blocks: &mut [[f64; 6]],
+) {
+    const CHUNK: usize = 2048;
+    let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
+    let reach = xi + band;
+    // Per active pair: its geometry and `κ b''(s)`.
+    let active = |pair: PairGeometry| {
+        let d = pair.delta.length();
+        barrier(d - xi, band).filter(|_| d < reach).map(|(_, _, h)| (pair, kappa * h))
+    };
+    let pt_parts: Vec<Vec<(PairGeometry, f64)>> = pt
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            chunk
+                .iter()
+                .filter(|&&[v, f]| pt_distance_lower_bound(x, faces, v, f) < reach)
+                .filter_map(|&[v, f]| active(pt_pair(x, faces, v, f)))
+                .collect()
+        })
+        .collect();
+    let ee_parts: Vec<Vec<(PairGeometry, f64)>> = ee
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            chunk
+                .iter()
+                .filter(|&&[a, b]| ee_distance_lower_bound(x, edges, a, b) < reach)
+                .filter_map(|&[a, b]| active(ee_pair(x, edges, a, b)))
+                .collect()
+        })
+        .collect();
+    for (pair, h) in pt_parts.into_iter().chain(ee_parts).flatten() {
+        let n = pair.delta / pair.delta.length();
+        for (v, c) in pair.ids.iter().zip(pair.coef) {
+            put_block(blocks, *v, h * c * c, n);
+        }
+    }
 }
 
 /// The continuous collision check: the largest `α ≤ alpha_max` such that moving along `dx` from `x` by any step
@@ -1066,7 +1182,6 @@ fn max_step_inner(
     alpha_max: f64,
     cache: &mut Cache,
 ) -> f64 {
-    const SCALE: f64 = 0.1;
     let xi = model.thickness;
     let n = x.len() / 3;
     let mut alpha = alpha_max;
@@ -1099,7 +1214,7 @@ fn max_step_inner(
             capped = cap(cache).0;
         }
         alpha = capped;
-        cache.ray = Some(ray(cache, faces, edges, x, dx, alpha));
+        cache.ray = Some(ray(cache, faces, edges, x, dx, alpha, xi, reach));
     }
     for o in model.obstacles.iter() {
         for v in 0..n as u32 {
@@ -1111,15 +1226,15 @@ fn max_step_inner(
             let dist = |q: &[DVec3; 4]| o.signed_distance(q[0]).0;
             let pts = [p, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
             let dxs = [d, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
-            alpha = alpha.min(geometry::accd(pts, dxs, 1, xi, SCALE, alpha, dist));
+            alpha = alpha.min(geometry::accd(pts, dxs, 1, xi, CCD_SCALE, alpha, dist));
         }
     }
     if let (true, Some(ray)) = (model.self_contact, cache.ray.as_ref()) {
         // The minimum is exact in any order, so the pairs run in parallel with a deterministic result.
         let t_max = alpha;
-        // A pair that closes at most at speed `v` keeps `SCALE` of its gap when `(1 − SCALE)(d₀ − ξ) ≥ t_max v`:
-        // no CCD needed.
-        let safe = |[d0, v]: [f64; 2]| (1.0 - SCALE) * (d0 - xi) >= t_max * v;
+        // A pair that closes at most at speed `v` keeps `CCD_SCALE` of its gap when `(1 − CCD_SCALE)(d₀ − ξ) ≥
+        // t_max v`: no CCD needed.
+        let safe = |[d0, v]: [f64; 2]| (1.0 - CCD_SCALE) * (d0 - xi) >= t_max * v;
         let pt = cache
             .pt
             .par_iter()
@@ -1131,7 +1246,7 @@ fn max_step_inner(
                 let face = faces[f as usize];
                 let ids = [v, face[0], face[1], face[2]];
                 let dist = |q: &[DVec3; 4]| geometry::point_triangle_distance(q[0], q[1], q[2], q[3]);
-                geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 1, xi, SCALE, t_max, dist)
+                geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 1, xi, CCD_SCALE, t_max, dist)
             })
             .reduce(|| t_max, f64::min);
         let ee = cache
@@ -1145,7 +1260,7 @@ fn max_step_inner(
                 let (a, b) = (edges[ea as usize], edges[eb as usize]);
                 let ids = [a[0], a[1], b[0], b[1]];
                 let dist = |q: &[DVec3; 4]| geometry::segment_segment_distance(q[0], q[1], q[2], q[3]);
-                geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 2, xi, SCALE, t_max, dist)
+                geometry::accd(ids.map(|i| pos(x, i)), ids.map(|i| pos(dx, i)), 2, xi, CCD_SCALE, t_max, dist)
             })
             .reduce(|| t_max, f64::min);
         alpha = pt.min(ee);

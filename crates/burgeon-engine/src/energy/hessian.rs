@@ -388,12 +388,43 @@ pub fn assemble_mode(
     pattern: &HessianPattern,
     values: &mut [f64],
 ) -> usize {
+    assemble_with(model, x, mode, pattern, values, None)
+}
+
+/// [`assemble_mode`] with the self-contact pairs taken from the candidate list `cache` that the energy
+/// evaluations share ([`crate::contact::diagonal_blocks_cached`]) instead of a broad phase of its own; the
+/// contact part's time goes to `cache.seconds`. The solvers call this.
+///
+/// # Panics
+/// As [`assemble`].
+pub fn assemble_mode_cached(
+    model: &EnergyModel,
+    x: &[f64],
+    mode: HessianMode,
+    pattern: &HessianPattern,
+    values: &mut [f64],
+    cache: &mut crate::contact::Cache,
+) -> usize {
+    assemble_with(model, x, mode, pattern, values, Some(cache))
+}
+
+fn assemble_with(
+    model: &EnergyModel,
+    x: &[f64],
+    mode: HessianMode,
+    pattern: &HessianPattern,
+    values: &mut [f64],
+    cache: Option<&mut crate::contact::Cache>,
+) -> usize {
     assert_eq!(values.len(), pattern.nnz(), "hessian::assemble: values length differs from the pattern's nnz");
     values.fill(0.0);
     let clamped = assemble_elements(model, x, mode, pattern, values);
     if let Some(c) = model.contact.as_ref().filter(|c| c.is_active()) {
         let t = &model.topology;
-        let blocks = crate::contact::diagonal_blocks(c, &t.faces, &t.edges, x);
+        let blocks = match cache {
+            Some(cache) => crate::contact::diagonal_blocks_cached(c, &t.faces, &t.edges, x, cache),
+            None => crate::contact::diagonal_blocks(c, &t.faces, &t.edges, x),
+        };
         for (v, b) in blocks.iter().enumerate() {
             add_diagonal_block(pattern, values, v, b);
         }
