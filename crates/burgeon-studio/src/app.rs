@@ -488,11 +488,19 @@ impl StudioApp {
         }
     }
 
-    /// The ray cast of the pixel `p` (window coordinates) of the viewport against the current mesh.
+    /// The camera of the picture on screen ([`View3d::overlay_camera`]): what a click or a stroke on the viewport
+    /// is aimed at. The image view's picture lags the orbiting camera by the frames its render thread needs.
+    pub fn shown_camera(&self) -> OrbitCamera {
+        self.view3d.overlay_camera(self.camera)
+    }
+
+    /// The ray cast of the pixel `p` (window coordinates) of the viewport against the current mesh, through the
+    /// camera of the picture on screen ([`Self::shown_camera`]), so a click lands on the surface point under the
+    /// pointer even while the image view's picture lags a turning camera.
     pub fn pick(&self, p: Pos2) -> Option<Hit> {
         let v = self.view.as_ref()?;
         let r = self.viewport_rect;
-        let (o, d) = self.camera.ray(
+        let (o, d) = self.shown_camera().ray(
             f64::from(p.x - r.min.x),
             f64::from(p.y - r.min.y),
             f64::from(r.width()),
@@ -584,11 +592,11 @@ impl StudioApp {
     fn spot_near(&self, p: Pos2) -> Option<SpotId> {
         let v = self.view.as_ref()?;
         let r = self.viewport_rect;
+        let cam = self.shown_camera();
         v.spots
             .iter()
             .filter_map(|s| {
-                let q =
-                    self.camera.project(DVec3::from_array(s.position), f64::from(r.width()), f64::from(r.height()))?;
+                let q = cam.project(DVec3::from_array(s.position), f64::from(r.width()), f64::from(r.height()))?;
                 let d = to_pos(q, r).distance(p);
                 (d < 10.0).then_some((d, s.id))
             })
@@ -627,7 +635,7 @@ impl StudioApp {
             Tool::Obstacle => {
                 if let (Some(h), Some(v)) = (hit, self.view.clone()) {
                     let n = hit_normal(&v, &h);
-                    let (o, _) = self.camera.ray(0.0, 0.0, 1.0, 1.0);
+                    let (o, _) = self.shown_camera().ray(0.0, 0.0, 1.0, 1.0);
                     // The side facing the camera.
                     let n = if n.dot(o - DVec3::from_array(h.point)) < 0.0 { -n } else { n };
                     let r = self.obstacle_radius;
@@ -713,7 +721,7 @@ impl StudioApp {
             }
             View3d::Unavailable(why) => placeholder(why, Color32::DARK_RED),
         }
-        let cam = self.view3d.overlay_camera(self.camera);
+        let cam = self.shown_camera();
         self.overlay(ui, rect, &mesh, &cam);
     }
 

@@ -420,3 +420,58 @@ fn overlay_is_drawn_with_the_camera_of_the_image_on_screen() {
     // The paint callback draws with the current camera.
     assert_eq!(View3d::Callback("test".into()).overlay_camera(current), current);
 }
+
+#[test]
+fn a_click_picks_through_the_camera_of_the_image_on_screen() {
+    // The glow window's image view: its picture lags a turning camera by the frames the render thread needs. A
+    // click aims at the surface under the pointer in that picture, not at what the newer camera would show.
+    use burgeon_engine::session::Session;
+    use burgeon_studio::{View3d, Worker};
+
+    let file = Path::new("studio-test.toml");
+    let session = Session::new(Scene::parse(SCENE, file).expect("parse"), file, Default::default()).expect("session");
+    let mut h = Harness::builder().with_size(Vec2::new(960.0, 640.0)).wgpu().build_eframe(|cc| {
+        let ctx = cc.egui_ctx.clone();
+        let worker = Worker::spawn(session, move || ctx.request_repaint());
+        let iv = burgeon_studio::image_view::ImageViewport::spawn(
+            || burgeon_render::OffscreenRenderer::with_msaa(false),
+            || {},
+        )
+        .unwrap_or_else(|e| panic!("the image view needs a graphics adapter (Mesa llvmpipe is enough): {e}"));
+        StudioApp::new(worker, View3d::Image(Box::new(iv)), Options::default())
+    });
+    settle(&mut h);
+    assert!(matches!(h.state().view3d(), View3d::Image(_)));
+    // Until an image of the current camera is on screen (before the first one, the overlay camera is the current
+    // one too).
+    let shows_current = |h: &Harness<'static, StudioApp>| match h.state().view3d() {
+        View3d::Image(iv) => iv.shown().and_then(|(_, o)| o.camera).is_some_and(|c| {
+            (burgeon_studio::OrbitCamera::from_camera(&c).eye() - h.state().camera.eye()).length() < 1e-9
+        }),
+        _ => false,
+    };
+    let end = Instant::now() + Duration::from_secs(60);
+    while !shows_current(&h) {
+        assert!(Instant::now() < end, "the image of the current camera was never shown");
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    let shown = h.state().camera;
+    // The camera turns on; no frame has run since, so the picture on screen is still the one drawn with `shown`.
+    h.state_mut().camera.azimuth += 25.0;
+    let app = h.state();
+    assert!((app.shown_camera().eye() - shown.eye()).length() < 1e-9);
+    let r = app.viewport_rect();
+    let c = r.center() + Vec2::new(25.0, -40.0);
+    let cast = |cam: &burgeon_studio::OrbitCamera| {
+        let (o, d) =
+            cam.ray(f64::from(c.x - r.min.x), f64::from(c.y - r.min.y), f64::from(r.width()), f64::from(r.height()));
+        let v = view(&h);
+        DVec3::from_array(
+            raycast::cast(o.to_array(), d.to_array(), &v.positions, &v.triangles).expect("on the surface").point,
+        )
+    };
+    let picked = DVec3::from_array(app.pick(c).expect("the click is on the surface").point);
+    assert!(picked.distance(cast(&shown)) < 1e-9, "picked {picked}, under the pointer on screen {}", cast(&shown));
+    assert!(cast(&app.camera).distance(cast(&shown)) > 0.05, "the two cameras must aim at different points");
+}
