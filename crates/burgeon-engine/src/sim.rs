@@ -161,8 +161,8 @@ pub struct Stats {
     pub collapses: usize,
     /// Flips.
     pub flips: usize,
-    /// Seconds of the solves spent in contact (barrier energies and the continuous collision checks), part of
-    /// `solve_s`.
+    /// Seconds of the solves spent in contact (barrier energies, the continuous collision checks, and the
+    /// contact blocks of the second-order solvers' Hessian), part of `solve_s`.
     pub contact_s: f64,
     /// Remeshing passes undone because they would have closed a contact gap or made the surface intersect itself.
     pub remesh_rejected: usize,

@@ -49,6 +49,7 @@ impl Aabb {
 }
 
 /// A binned box in the grid's sorted order: its index and (inline, for a cache-friendly scan) itself.
+#[derive(Clone, Copy)]
 struct Entry {
     b: Aabb,
     j: u32,
@@ -174,24 +175,27 @@ impl Grid {
             return None;
         }
         let index = |k: &[i64; 3]| (((k[0] - lo[0]) * size[1] + (k[1] - lo[1])) * size[2] + (k[2] - lo[2])) as usize;
+        let cell: Vec<u32> = keyed.iter().map(|(k, _)| index(k) as u32).collect();
         // Count per cell, then prefix sums: `start[c]` = the entries in cells before `c`.
         let mut start = vec![0u32; cells as usize + 1];
-        for (k, _) in keyed {
-            start[index(k) + 1] += 1;
+        for &c in &cell {
+            start[c as usize + 1] += 1;
         }
         for c in 1..start.len() {
             start[c] += start[c - 1];
         }
-        // Scattered in index order, so each cell's entries stay in index order.
-        let mut next = start.clone();
-        let mut slots: Vec<Option<Entry>> = Vec::new();
-        slots.resize_with(keyed.len(), || None);
-        for (k, e) in keyed {
-            let c = index(k);
-            slots[next[c] as usize] = Some(Entry { b: e.b, j: e.j });
-            next[c] += 1;
+        // Scattered in index order, so each cell's entries stay in index order. `start[c]` advances past each
+        // entry placed in cell `c`, ending at the next cell's start; shifting the table by one cell restores it
+        // (no second table: these are a few megabytes, and fresh pages cost more than the scatter).
+        let mut entries = vec![Entry { b: Aabb { min: [0.0; 3], max: [0.0; 3] }, j: 0 }; keyed.len()];
+        for ((_, e), &c) in keyed.iter().zip(&cell) {
+            let slot = &mut start[c as usize];
+            entries[*slot as usize] = *e;
+            *slot += 1;
         }
-        let entries = slots.into_iter().flatten().collect();
+        let last = start.len() - 2;
+        start.copy_within(0..last, 1);
+        start[0] = 0;
         Some((entries, Lookup::Dense { start, origin: lo, size }))
     }
 

@@ -507,18 +507,25 @@ fn candidates(
     let eboxes: Vec<Aabb> = edges.par_iter().map(|e| boxed(e)).collect();
     // The grid spacing follows the boxes' mean extent; this only bounds it below for degenerate boxes.
     let cell = if mean_edge > 0.0 { (0.25 * mean_edge).max(pad) } else { 1.0 };
-    // Queried by face, binned by vertex: pairs come out as (face, vertex); stored as (vertex, face).
-    let pt = overlapping_pairs_par(&fboxes, &vboxes, cell, |f, v| {
-        let v = v as u32;
-        !faces[f].contains(&v) && keep_pt(v, f as u32)
-    })
-    .into_iter()
-    .map(|[f, v]| [v, f])
-    .collect();
-    let ee = self_overlapping_pairs_par(&eboxes, cell, |a, b| {
-        let (ea, eb) = (edges[a], edges[b]);
-        ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] && keep_ee(a as u32, b as u32)
-    });
+    // The two searches side by side (each parallel inside): one's sequential grid build overlaps the other's
+    // queries. Queried by face, binned by vertex: pairs come out as (face, vertex); stored as (vertex, face).
+    let (pt, ee) = rayon::join(
+        || {
+            overlapping_pairs_par(&fboxes, &vboxes, cell, |f, v| {
+                let v = v as u32;
+                !faces[f].contains(&v) && keep_pt(v, f as u32)
+            })
+            .into_iter()
+            .map(|[f, v]| [v, f])
+            .collect()
+        },
+        || {
+            self_overlapping_pairs_par(&eboxes, cell, |a, b| {
+                let (ea, eb) = (edges[a], edges[b]);
+                ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] && keep_ee(a as u32, b as u32)
+            })
+        },
+    );
     (pt, ee)
 }
 
@@ -849,15 +856,30 @@ fn refresh(
     // keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none).
     let limit = reach + margin;
     let edge = mean_edge_length(edges, x);
-    let near = Near::new(faces, edges, x, limit);
-    let (pt, ee) =
-        candidates(faces, edges, x, edge, 0.5 * limit, |v, f| near.pt(x, faces, v, f), |a, b| near.ee(x, edges, a, b));
-    cache.patches = if affine && edge > 0.0 {
-        let horizon = (HORIZON_EDGES * edge).max(limit);
-        patches::Patches::new(faces, edges, x, PATCH_EDGES * edge, horizon, limit, reach)
-    } else {
-        patches::Patches::default()
-    };
+    // The patches (mostly sequential) are cut while the pair search runs.
+    let ((pt, ee), patches) = rayon::join(
+        || {
+            let near = Near::new(faces, edges, x, limit);
+            candidates(
+                faces,
+                edges,
+                x,
+                edge,
+                0.5 * limit,
+                |v, f| near.pt(x, faces, v, f),
+                |a, b| near.ee(x, edges, a, b),
+            )
+        },
+        || {
+            if affine && edge > 0.0 {
+                let horizon = (HORIZON_EDGES * edge).max(limit);
+                patches::Patches::new(faces, edges, x, PATCH_EDGES * edge, horizon, limit, reach)
+            } else {
+                patches::Patches::default()
+            }
+        },
+    );
+    cache.patches = patches;
     cache.pt = pt;
     cache.ee = ee;
     cache.ray = None;
