@@ -459,6 +459,13 @@ fn line_searches_through_a_sheet(model: &ContactModel) {
     assert!(cache.rebuilds > 1, "the list must have been rebuilt on the way down");
 }
 
+/// A direction for the positions `x` of [`two_sheets`] that presses the top sheet down onto the bottom one while
+/// shifting it a little sideways.
+fn pressing_down(x: &[f64]) -> Vec<f64> {
+    let half = x.len() / 2;
+    (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.01 * (i % 7) as f64 }).collect()
+}
+
 #[test]
 fn energy_along_a_checked_line_search_equals_the_energy_from_scratch() {
     // Trial points of a line search reuse what `max_step` learnt about its ray (pairs that cannot have come
@@ -467,9 +474,7 @@ fn energy_along_a_checked_line_search_equals_the_energy_from_scratch() {
     // list's margin leaves the first search room for the second.)
     for model in [sheet_model(0.04), plain_sheet_model(0.04)] {
         let (faces, edges, x) = two_sheets(12, 0.035, 3);
-        let half = x.len() / 2;
-        let d: Vec<f64> =
-            (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.01 * (i % 7) as f64 }).collect();
+        let (d, half) = (pressing_down(&x), x.len() / 2);
         let mut cache = Cache::default();
         let (x1, active) = checked_line_search(&model, &faces, &edges, &x, &d, &mut cache);
         assert!(active > 0);
@@ -520,6 +525,16 @@ fn checked_line_search(
     (last, active)
 }
 
+/// The two block lists agree entry by entry to 1e-12 of their largest entry (they sum the same pairs in other
+/// orders).
+fn assert_same_blocks(cached: &[[f64; 6]], fresh: &[[f64; 6]]) {
+    assert_eq!(cached.len(), fresh.len());
+    let largest = fresh.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (p, q) in cached.iter().flatten().zip(fresh.iter().flatten()) {
+        assert_relative_eq!(*p, *q, epsilon = 1e-12 * largest, max_relative = 1e-10);
+    }
+}
+
 #[test]
 fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
     // The solvers' Hessian takes the self-contact pairs from the list the energy evaluations share: along a line
@@ -527,9 +542,7 @@ fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
     // broad phase over the whole surface, and their time must count as contact time.
     for model in [sheet_model(0.04), plain_sheet_model(0.04)] {
         let (faces, edges, x) = two_sheets(12, 0.035, 3);
-        let half = x.len() / 2;
-        let d: Vec<f64> =
-            (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.01 * (i % 7) as f64 }).collect();
+        let (d, half) = (pressing_down(&x), x.len() / 2);
         let mut cache = Cache::default();
         let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, &mut cache);
         assert!(alpha > 0.0);
@@ -541,10 +554,7 @@ fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
             let cached = contact::diagonal_blocks_cached(&model, &faces, &edges, &at, &mut cache);
             assert!(cache.seconds > seconds, "the cached blocks' time is contact time");
             let fresh = contact::diagonal_blocks(&model, &faces, &edges, &at);
-            let largest = fresh.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-            for (p, q) in cached.iter().flatten().zip(fresh.iter().flatten()) {
-                assert_relative_eq!(*p, *q, epsilon = 1e-12 * largest, max_relative = 1e-10);
-            }
+            assert_same_blocks(&cached, &fresh);
             nonzero += fresh.iter().filter(|b| b.iter().any(|v| *v != 0.0)).count();
         }
         assert!(nonzero > 0, "the sheets must be inside the band");
@@ -554,11 +564,8 @@ fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
         let rebuilds = cache.rebuilds;
         let cached = contact::diagonal_blocks_cached(&model, &faces, &edges, &moved, &mut cache);
         let fresh = contact::diagonal_blocks(&model, &faces, &edges, &moved);
-        let largest = fresh.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        assert!(largest > 0.0);
-        for (p, q) in cached.iter().flatten().zip(fresh.iter().flatten()) {
-            assert_relative_eq!(*p, *q, epsilon = 1e-12 * largest, max_relative = 1e-10);
-        }
+        assert!(fresh.iter().flatten().any(|v| *v != 0.0), "the moved sheets must still be inside the band");
+        assert_same_blocks(&cached, &fresh);
         assert!(cache.rebuilds > rebuilds, "a pose the list cannot vouch for rebuilds it");
     }
 }

@@ -1138,33 +1138,38 @@ fn self_blocks(
     blocks: &mut [[f64; 6]],
 ) {
     const CHUNK: usize = 2048;
-    let (xi, band, kappa) = (model.thickness, model.band, model.kappa);
-    let reach = xi + band;
-    // Per active pair: its geometry and `κ b''(s)`.
-    let active = |pair: PairGeometry| {
-        let d = pair.delta.length();
-        barrier(d - xi, band).filter(|_| d < reach).map(|(_, _, h)| (pair, kappa * h))
-    };
-    let pt_parts: Vec<Vec<(PairGeometry, f64)>> = pt
-        .par_chunks(CHUNK)
-        .map(|chunk| {
-            chunk
-                .iter()
-                .filter(|&&[v, f]| pt_distance_lower_bound(x, faces, v, f) < reach)
-                .filter_map(|&[v, f]| active(pt_pair(x, faces, v, f)))
-                .collect()
-        })
-        .collect();
-    let ee_parts: Vec<Vec<(PairGeometry, f64)>> = ee
-        .par_chunks(CHUNK)
-        .map(|chunk| {
-            chunk
-                .iter()
-                .filter(|&&[a, b]| ee_distance_lower_bound(x, edges, a, b) < reach)
-                .filter_map(|&[a, b]| active(ee_pair(x, edges, a, b)))
-                .collect()
-        })
-        .collect();
+    // Per chunk of a list, its active pairs with `κ b''(s)`; `near` is the pair's geometry unless its bounding
+    // spheres are beyond the reach.
+    fn active<T: Sync>(
+        list: &[T],
+        near: impl Fn(&T) -> Option<PairGeometry> + Sync,
+        (xi, band, kappa): (f64, f64, f64),
+    ) -> Vec<Vec<(PairGeometry, f64)>> {
+        list.par_chunks(CHUNK)
+            .map(|chunk| {
+                chunk
+                    .iter()
+                    .filter_map(&near)
+                    .filter_map(|pair| {
+                        let d = pair.delta.length();
+                        barrier(d - xi, band).filter(|_| d < xi + band).map(|(_, _, h)| (pair, kappa * h))
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+    let constants = (model.thickness, model.band, model.kappa);
+    let reach = model.thickness + model.band;
+    let pt_parts = active(
+        pt,
+        |&[v, f]| (pt_distance_lower_bound(x, faces, v, f) < reach).then(|| pt_pair(x, faces, v, f)),
+        constants,
+    );
+    let ee_parts = active(
+        ee,
+        |&[a, b]| (ee_distance_lower_bound(x, edges, a, b) < reach).then(|| ee_pair(x, edges, a, b)),
+        constants,
+    );
     for (pair, h) in pt_parts.into_iter().chain(ee_parts).flatten() {
         let n = pair.delta / pair.delta.length();
         for (v, c) in pair.ids.iter().zip(pair.coef) {
