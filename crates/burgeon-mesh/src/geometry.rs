@@ -190,7 +190,11 @@ pub fn layout_apex(l_ab: f64, l_ac: f64, l_bc: f64) -> Option<[f64; 2]> {
 /// formula for flat triangles.
 ///
 /// `t = 0` and `t = 1` return `l_ac` and `l_bc` exactly. Lengths violating the triangle inequality are laid
-/// out flat (`y_c = 0`); a non-positive `l_ab` falls back to Stewart's formula clamped at 0.
+/// out flat (`y_c = 0`), and the result is capped at `(1 − t) l_ac + t l_bc`, the bound the triangle inequality
+/// gives in any real triangle (so never active for consistent lengths): without it a short `l_ab` between two
+/// unequal sides put the apex far off, and a split handed its new edge a rest length hundreds of times the
+/// triangle's (`an_inconsistent_triangle_has_a_bounded_cevian`). A non-positive `l_ab` falls back to Stewart's
+/// formula clamped at 0.
 pub fn cevian_length(l_ab: f64, l_ac: f64, l_bc: f64, t: f64) -> f64 {
     if t == 0.0 {
         return l_ac;
@@ -201,7 +205,7 @@ pub fn cevian_length(l_ab: f64, l_ac: f64, l_bc: f64, t: f64) -> f64 {
     if l_ab > 0.0 && l_ab.is_finite() {
         let dx = (l_ac - l_bc) * (l_ac + l_bc) / (2.0 * l_ab) + (0.5 - t) * l_ab;
         let y = 2.0 * triangle_area_from_lengths(l_ab, l_ac, l_bc) / l_ab;
-        return dx.hypot(y);
+        return dx.hypot(y).min((1.0 - t) * l_ac + t * l_bc);
     }
     let r = (1.0 - t) * l_ac * l_ac + t * l_bc * l_bc - t * (1.0 - t) * l_ab * l_ab;
     r.max(0.0).sqrt()
@@ -226,6 +230,21 @@ mod tests {
     fn heron_kahan_matches_right_triangle() {
         assert!((triangle_area_from_lengths(3.0, 4.0, 5.0) - 6.0).abs() < 1e-14);
         assert_eq!(triangle_area_from_lengths(1.0, 1.0, 3.0), 0.0);
+    }
+
+    #[test]
+    fn an_inconsistent_triangle_has_a_bounded_cevian() {
+        // |l_ac − l_bc| > l_ab: the split edge is far shorter than the other two differ.
+        for (l_ab, l_ac, l_bc) in [(1e-4, 0.17, 0.04), (0.1, 3.0, 1.0), (1.0, 1.0, 5.0)] {
+            for t in [0.25, 0.5, 0.75] {
+                let c = cevian_length(l_ab, l_ac, l_bc, t);
+                assert!(c.is_finite() && c <= (1.0 - t) * l_ac + t * l_bc, "{l_ab} {l_ac} {l_bc} at {t}: {c}");
+            }
+        }
+        // Consistent lengths keep the exact cevian: the 3-4-5 triangle's median, a flat triple's midpoint.
+        assert!((cevian_length(4.0, 3.0, 5.0, 0.5) - 13f64.sqrt()).abs() < 1e-14);
+        assert!((cevian_length(2.0, 1.0, 1.0, 0.5)).abs() < 1e-14);
+        assert!((cevian_length(1.0, 1.0, 2.0, 0.5) - 1.5).abs() < 1e-14);
     }
 
     #[test]

@@ -201,6 +201,10 @@ pub struct RestState {
     pub rest_curv: Vec<f64>,
 }
 
+/// `φ_min`: the smallest supplement of a rest triangle's largest angle ([`RestTriangle::admissible_lengths`]),
+/// 1°. A mesh triangle that flat is a remeshing failure or a growth field too sharp for the mesh, never a shape.
+pub const MIN_REST_ANGLE: f64 = std::f64::consts::PI / 180.0;
+
 /// Rest metric of one triangle laid out from its three rest lengths.
 ///
 /// With corners 0, 1, 2 and rest lengths `l̄01, l̄02, l̄12`: `ā11 = l̄01²`, `ā22 = l̄02²`,
@@ -215,12 +219,13 @@ pub struct RestTriangle {
 }
 
 impl RestTriangle {
-    /// Lays out a triangle from rest lengths `l[i]` of the edges opposite corners `i`.
+    /// Lays out a triangle from rest lengths `l[i]` of the edges opposite corners `i`, after
+    /// [`admissible_lengths`](Self::admissible_lengths).
     ///
-    /// A triple that violates the triangle inequality (possible after strongly anisotropic growth) is given a
-    /// tiny positive area rather than a NaN, so the energy stays finite and pushes the shape back.
+    /// A triple that is still degenerate (a zero length) is given a tiny positive area rather than a NaN, so the
+    /// energy stays finite.
     pub fn from_lengths(l: [f64; 3]) -> Self {
-        let (l12, l02, l01) = (l[0], l[1], l[2]);
+        let [l12, l02, l01] = Self::admissible_lengths(l);
         let a11 = l01 * l01;
         let a22 = l02 * l02;
         let a12 = 0.5 * (a11 + a22 - l12 * l12);
@@ -228,6 +233,37 @@ impl RestTriangle {
         let floor = 1e-12 * (a11 + a22) * (a11 + a22);
         let det = det_raw.max(floor).max(f64::MIN_POSITIVE);
         Self { metric_inv: [a22 / det, -a12 / det, a11 / det], area: 0.5 * det.sqrt() }
+    }
+
+    /// The rest lengths the triangle is laid out from: `l` itself unless its largest angle would exceed
+    /// `π − φ_min` ([`MIN_REST_ANGLE`]), or the triple violates the triangle inequality, which strongly
+    /// anisotropic growth that varies across a triangle can cause (each edge grows by its own stretch, §3.1).
+    /// Then the longest length `L` is shortened to the one giving that angle against the other two `p, q`:
+    /// `L² = p² + q² + 2 p q cos φ_min`.
+    ///
+    /// Without this, a violated triple was laid out with an area floored at `10⁻⁶` of its size, and its membrane
+    /// stiffness (∝ `ā⁻¹`) grew by some `10¹²`: one such triangle made the solve fail and could fling a vertex
+    /// across the scene (pinned by `an_inconsistent_rest_triangle_has_a_bounded_stiffness`). Every triangle of a
+    /// valid metric with angles below `π − φ_min` is laid out exactly as before. Only the layout changes: the
+    /// edges keep their rest lengths, so growth goes on accumulating in them.
+    pub fn admissible_lengths(l: [f64; 3]) -> [f64; 3] {
+        let i = if l[0] >= l[1] && l[0] >= l[2] {
+            0
+        } else if l[1] >= l[2] {
+            1
+        } else {
+            2
+        };
+        let (p, q) = (l[(i + 1) % 3], l[(i + 2) % 3]);
+        if !(p > 0.0 && q > 0.0) {
+            return l;
+        }
+        let longest = (p * p + q * q + 2.0 * p * q * MIN_REST_ANGLE.cos()).sqrt();
+        let mut out = l;
+        if !(l[i] <= longest) {
+            out[i] = longest;
+        }
+        out
     }
 
     /// Rest-state cotangents of the three corners for the rest lengths `l` it was laid out from,
@@ -364,7 +400,7 @@ impl EnergyModel {
         for (f, fe) in t.faces.iter().zip(&t.face_edges) {
             let l = fe.map(|e| rest.rest_len[e as usize]);
             let rt = RestTriangle::from_lengths(l);
-            let a = rt.mixed_areas(l);
+            let a = rt.mixed_areas(RestTriangle::admissible_lengths(l));
             for i in 0..3 {
                 self.rest_vertex_area[f[i] as usize] += a[i];
             }
@@ -922,5 +958,52 @@ mod tests {
         for (i, (a, b)) in g.iter().zip(&g_sep).enumerate() {
             assert!((a - b).abs() <= 1e-12 * scale, "gradient {i}: fused {a} vs terms {b} (scale {scale})");
         }
+    }
+
+    /// The largest angle of the triangle laid out from `l` (law of cosines, clamped).
+    fn largest_angle(l: [f64; 3]) -> f64 {
+        (0..3)
+            .map(|i| {
+                let (a, b, c) = (l[i], l[(i + 1) % 3], l[(i + 2) % 3]);
+                ((b * b + c * c - a * a) / (2.0 * b * c)).clamp(-1.0, 1.0).acos()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn an_inconsistent_rest_triangle_has_a_bounded_stiffness() {
+        // Edge 0 longer than the other two together (each edge grew by its own stretch), in every position.
+        for l in [[2.5, 1.0, 1.0], [1.0, 2.5, 1.0], [1.0, 1.0, 2.5], [0.3, 1.0, 0.6], [2.0, 1.0, 1.0]] {
+            let fixed = RestTriangle::admissible_lengths(l);
+            let angle = largest_angle(fixed);
+            assert!((angle - (std::f64::consts::PI - MIN_REST_ANGLE)).abs() < 1e-9, "{l:?} → {fixed:?}: {angle}");
+            // Only the longest length changes.
+            let i = (0..3).max_by(|&a, &b| l[a].total_cmp(&l[b])).unwrap_or(0);
+            assert!((0..3).all(|k| k == i || fixed[k] == l[k]) && fixed[i] < l[i], "{l:?} → {fixed:?}");
+            // The stiffness `ā⁻¹` of the layout, in units of the shortest edge, stays within a few `1/sin²(φ_min/2)`
+            // (its two small angles share `φ_min`); the floored layout made it some 10¹².
+            let rt = RestTriangle::from_lengths(l);
+            let shortest = l.iter().fold(f64::INFINITY, |m, &v| m.min(v));
+            let stiff = rt.metric_inv.iter().fold(0.0f64, |m, v| m.max(v.abs())) * shortest * shortest;
+            let bound = 10.0 / (0.5 * MIN_REST_ANGLE).sin().powi(2);
+            assert!(stiff.is_finite() && stiff < bound, "{l:?}: ā⁻¹ scaled {stiff} (bound {bound})");
+            assert!(rt.area > 0.0 && rt.cot(fixed).iter().all(|c| c.is_finite()));
+        }
+    }
+
+    #[test]
+    fn a_valid_rest_triangle_is_laid_out_as_before() {
+        // Acute, right, obtuse up to 178°, and slivers: the admissible lengths are the lengths, bit for bit.
+        let mut l = vec![[3.0, 4.0, 5.0], [1.0, 1.0, 1.0], [1e-3, 1.0, 1.0]];
+        for deg in [100.0f64, 150.0, 170.0, 178.0] {
+            let g = deg.to_radians();
+            l.push([(1.0 + 0.25 - g.cos()).sqrt(), 1.0, 0.5]);
+        }
+        for l in l {
+            assert!(largest_angle(l) < std::f64::consts::PI - MIN_REST_ANGLE);
+            assert_eq!(RestTriangle::admissible_lengths(l), l);
+        }
+        // The 3-4-5 triangle's layout: area 6.
+        assert!((RestTriangle::from_lengths([3.0, 4.0, 5.0]).area - 6.0).abs() < 1e-12);
     }
 }
