@@ -193,7 +193,7 @@ pub fn layout_apex(l_ab: f64, l_ac: f64, l_bc: f64) -> Option<[f64; 2]> {
 /// out flat (`y_c = 0`), and the result is capped at `(1 − t) l_ac + t l_bc`, the bound the triangle inequality
 /// gives in any real triangle (so never active for consistent lengths): without it a short `l_ab` between two
 /// unequal sides put the apex far off, and a split handed its new edge a rest length hundreds of times the
-/// triangle's (`an_inconsistent_triangle_has_a_bounded_cevian`). A non-positive `l_ab` falls back to Stewart's
+/// triangle's (`an_inconsistent_triangle_has_a_bounded_cevian_and_flip_diagonal`). A non-positive `l_ab` falls back to Stewart's
 /// formula clamped at 0.
 pub fn cevian_length(l_ab: f64, l_ac: f64, l_bc: f64, t: f64) -> f64 {
     if t == 0.0 {
@@ -214,12 +214,16 @@ pub fn cevian_length(l_ab: f64, l_ac: f64, l_bc: f64, t: f64) -> f64 {
 /// Length of the other diagonal `cd` of the flat quad made of triangles `(a, b, c)` and `(b, a, d)` laid out
 /// on either side of their shared edge `ab`, from the five side lengths.
 ///
+/// Capped at `min(l_ca + l_ad, l_bc + l_db)`, the triangle inequality's bound in any real quad (so never active
+/// for consistent lengths): lengths that violate it lay an apex out far off the edge, and a flip would hand the new
+/// edge a rest length many times the quad's.
+///
 /// Returns `None` if `l_ab` is not positive.
 pub fn flip_diagonal_from_lengths(l_ab: f64, l_bc: f64, l_ca: f64, l_ad: f64, l_db: f64) -> Option<f64> {
     let [xc, yc] = layout_apex(l_ab, l_ca, l_bc)?;
     let [xd, yd] = layout_apex(l_ab, l_ad, l_db)?;
     // d lies below the axis: (xd, -yd).
-    Some(((xc - xd).powi(2) + (yc + yd).powi(2)).sqrt())
+    Some(((xc - xd).powi(2) + (yc + yd).powi(2)).sqrt().min(l_ca + l_ad).min(l_bc + l_db))
 }
 
 #[cfg(test)]
@@ -233,7 +237,7 @@ mod tests {
     }
 
     #[test]
-    fn an_inconsistent_triangle_has_a_bounded_cevian() {
+    fn an_inconsistent_triangle_has_a_bounded_cevian_and_flip_diagonal() {
         // |l_ac − l_bc| > l_ab: the split edge is far shorter than the other two differ.
         for (l_ab, l_ac, l_bc) in [(1e-4, 0.17, 0.04), (0.1, 3.0, 1.0), (1.0, 1.0, 5.0)] {
             for t in [0.25, 0.5, 0.75] {
@@ -241,6 +245,9 @@ mod tests {
                 assert!(c.is_finite() && c <= (1.0 - t) * l_ac + t * l_bc, "{l_ab} {l_ac} {l_bc} at {t}: {c}");
             }
         }
+        // The flipped diagonal likewise: |cd| ≤ |ca| + |ad| and ≤ |cb| + |bd|.
+        let d = flip_diagonal_from_lengths(1e-4, 0.04, 0.17, 0.04, 0.17).unwrap_or(f64::NAN);
+        assert!(d.is_finite() && d <= 0.17 + 0.04, "flip diagonal {d}");
         // Consistent lengths keep the exact cevian: the 3-4-5 triangle's median, a flat triple's midpoint.
         assert!((cevian_length(4.0, 3.0, 5.0, 0.5) - 13f64.sqrt()).abs() < 1e-14);
         assert!((cevian_length(2.0, 1.0, 1.0, 0.5)).abs() < 1e-14);
