@@ -193,8 +193,8 @@ pub fn layout_apex(l_ab: f64, l_ac: f64, l_bc: f64) -> Option<[f64; 2]> {
 /// out flat (`y_c = 0`), and the result is capped at `(1 − t) l_ac + t l_bc`, the bound the triangle inequality
 /// gives in any real triangle (so never active for consistent lengths): without it a short `l_ab` between two
 /// unequal sides put the apex far off, and a split handed its new edge a rest length hundreds of times the
-/// triangle's (`an_inconsistent_triangle_has_a_bounded_cevian_and_flip_diagonal`). A non-positive `l_ab` falls back to Stewart's
-/// formula clamped at 0.
+/// triangle's (test `an_inconsistent_triangle_has_a_bounded_cevian_and_flip_diagonal`). A non-positive `l_ab`
+/// falls back to Stewart's formula clamped at 0.
 pub fn cevian_length(l_ab: f64, l_ac: f64, l_bc: f64, t: f64) -> f64 {
     if t == 0.0 {
         return l_ac;
