@@ -225,7 +225,11 @@ impl RestTriangle {
     /// A triple that is still degenerate (a zero length) is given a tiny positive area rather than a NaN, so the
     /// energy stays finite.
     pub fn from_lengths(l: [f64; 3]) -> Self {
-        let [l12, l02, l01] = Self::admissible_lengths(l);
+        Self::layout(Self::admissible_lengths(l))
+    }
+
+    /// The layout of lengths already [admissible](Self::admissible_lengths).
+    fn layout([l12, l02, l01]: [f64; 3]) -> Self {
         let a11 = l01 * l01;
         let a22 = l02 * l02;
         let a12 = 0.5 * (a11 + a22 - l12 * l12);
@@ -398,9 +402,10 @@ impl EnergyModel {
         self.rest_vertex_area.clear();
         self.rest_vertex_area.resize(t.vertex_count, 0.0);
         for (f, fe) in t.faces.iter().zip(&t.face_edges) {
-            let l = fe.map(|e| rest.rest_len[e as usize]);
-            let rt = RestTriangle::from_lengths(l);
-            let a = rt.mixed_areas(RestTriangle::admissible_lengths(l));
+            // The cotangents of the mixed areas are those of the lengths the triangle is laid out from.
+            let l = RestTriangle::admissible_lengths(fe.map(|e| rest.rest_len[e as usize]));
+            let rt = RestTriangle::layout(l);
+            let a = rt.mixed_areas(l);
             for i in 0..3 {
                 self.rest_vertex_area[f[i] as usize] += a[i];
             }
