@@ -546,6 +546,12 @@ pub struct SolverSpec {
     /// Which positive semi-definite Hessian the Newton method factorizes (default `gauss_newton`, which measured
     /// fastest at equal final energy).
     pub newton_hessian: NewtonHessian,
+    /// `plbfgs` only: solve through the preconditioner's factor rounded to `f32` (the factorization and every
+    /// sum stay `f64`; see `PreconditionedLbfgsOptions::single_precision_solves`). Default `true`: 18 % less
+    /// solve time on `examples/bench/hotspot-10k.toml`, at the same iterations and final energy. It changes the
+    /// rounding of the path to an equilibrium, so a scene whose shape hangs on a bifurcation (the gallery's
+    /// twisted branch, a3) can settle differently with it on or off.
+    pub single_precision: bool,
 }
 
 /// The PSD Hessian used by [`SolverName::Newton`] and [`SolverName::Plbfgs`].
@@ -567,6 +573,7 @@ impl Default for SolverSpec {
             rel_energy_change: 1e-10,
             max_stress: 1e-6,
             newton_hessian: NewtonHessian::GaussNewton,
+            single_precision: true,
         }
     }
 }

@@ -1253,6 +1253,8 @@ impl Simulation {
                 newton: NewtonOptions { reuse_factorization_every: PLBFGS_REFRESH_EVERY, ..newton },
                 lbfgs_memory: PLBFGS_MEMORY,
                 keep_factor: true,
+                single_precision_solves: self.config.solver.single_precision,
+                ..PreconditionedLbfgsOptions::default()
             };
             minimize_lbfgs_preconditioned(x, &mut objective, hp.sparse(), &o, &mut self.newton_workspace)
         } else {

@@ -291,6 +291,11 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         // with the normalisation (a trial run of the CLI with D_T = 1 and no normalisation, not repeated here, grew
         // no cap: the band only lengthened the stem).
         assert!(size > 1.4 * stem_width, "{name}: the cap ({size}) does not overhang the stem ({stem_width})");
+        // b1's ruffles fold onto themselves: its self-contact keeps them from passing through (308 crossing
+        // triangle pairs without it, measured with the CLI); b2's smooth cap does not need it.
+        let crossed = crossings(&sim);
+        println!("{name}: {crossed} crossing triangle pairs");
+        assert_eq!(crossed, 0, "{name}: the grown surface passes through itself");
         w
     };
     let results = crate::common::side_by_side(["b1-mushroom", "b2-mushroom-normalized"], cap);

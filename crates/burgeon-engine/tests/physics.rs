@@ -277,6 +277,7 @@ fn every_solver_reaches_the_same_equilibrium() {
                 rel_energy_change: 0.0,
                 max_stress: 1e-10,
                 newton_hessian,
+                ..SolverSpec::default()
             };
             let material = Material { young: 1.0, poisson: 0.3, thickness: 0.3, bending_scale: 1.0 };
             let mut sim = Simulation::new(mesh, Vec::new(), SimConfig { material, solver, ..SimConfig::default() })

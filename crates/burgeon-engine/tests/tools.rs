@@ -413,8 +413,8 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
             remesh: Some(remesh_for(&mesh)),
             max_growth_per_substep: 0.05,
             // The scenes' default solver (plbfgs), not this file's plain L-BFGS: with that this was the suite's
-            // longest test.
-            solver: SolverSpec::default(),
+            // longest test. In full precision, as the a3 scene (whose header says why).
+            solver: SolverSpec { single_precision: false, ..SolverSpec::default() },
             ..SimConfig::default()
         };
         let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");

@@ -214,9 +214,14 @@ pub(crate) struct Factor {
     /// Numeric `L` values, `symbolic.len_val()` entries.
     l_values: Vec<f64>,
     /// Burgeon's own triangular solves when faer chose a supernodal factorization (see [`crate::trisolve`]).
-    supernodal: Option<SupernodalSolve>,
+    pub(crate) supernodal: Option<SupernodalSolve>,
     /// The factor in `l_values` is a successful factorization.
     pub(crate) valid: bool,
+    /// `l_values` rounded to `f32`, which the solves then read instead, when `single` is set and the factor is
+    /// supernodal and valid (empty otherwise).
+    pub(crate) l32: Vec<f32>,
+    /// Solve through the factor rounded to `f32` (see [`Factor::set_single`]).
+    single: bool,
 }
 
 /// Reusable state of [`minimize_newton`]: the symbolic Cholesky
@@ -256,6 +261,24 @@ pub struct NewtonWorkspace {
 }
 
 impl Factor {
+    /// Whether the solves read the factor rounded to `f32` (the factorization itself stays `f64`, and every sum
+    /// of a solve is done in `f64`): half the memory a solve streams through, for a preconditioner, which only
+    /// needs to approximate the Hessian's inverse. Rounds the current factor when it is switched on.
+    pub(crate) fn set_single(&mut self, single: bool) {
+        if single != self.single {
+            self.single = single;
+            self.round();
+        }
+    }
+
+    /// Refreshes `l32` from `l_values` (or empties it) after a change of the factor or of `single`.
+    fn round(&mut self) {
+        self.l32.clear();
+        if self.single && self.valid && self.supernodal.is_some() {
+            self.l32.extend(self.l_values.iter().map(|&v| v as f32));
+        }
+    }
+
     /// A copy: the symbolic factorization is recomputed from the pattern (AMD and the elimination tree are
     /// deterministic, so it is the same structure) and the numeric values are copied, so a solve through the copy
     /// gives the same bits as through the original. `None` if the symbolic step fails (it succeeded on this
@@ -275,6 +298,8 @@ impl Factor {
             symbolic,
             l_values: self.l_values.clone(),
             valid: self.valid,
+            l32: self.l32.clone(),
+            single: self.single,
         })
     }
 }
@@ -346,7 +371,15 @@ impl NewtonWorkspace {
                 self.symbolic_factorizations += 1;
                 let l_values = vec![0.0; symbolic.len_val()];
                 let supernodal = SupernodalSolve::new(&symbolic);
-                Factor { pattern: pattern.clone(), symbolic, l_values, supernodal, valid: false }
+                Factor {
+                    pattern: pattern.clone(),
+                    symbolic,
+                    l_values,
+                    supernodal,
+                    valid: false,
+                    l32: Vec::new(),
+                    single: false,
+                }
             }
         };
         let factor = self.factor.insert(factor);
@@ -413,6 +446,7 @@ pub(crate) fn factorize(
         );
         if result.is_ok() {
             factor.valid = true;
+            factor.round();
             return Factorized { shift: Some(tau), attempts };
         }
     }
@@ -428,10 +462,15 @@ fn newton_direction(factor: &mut Factor, g: &[f64], d: &mut [f64], stack: &mut M
 }
 
 /// `v ← (H + τ s I)⁻¹ v` with the factor in `factor` (which must be valid): Burgeon's supernodal sweeps
-/// ([`crate::trisolve`]) when faer chose a supernodal factor, faer's simplicial solve otherwise.
+/// ([`crate::trisolve`]) when faer chose a supernodal factor (through its `f32` copy when the factor keeps one,
+/// see [`Factor::set_single`]), faer's simplicial solve otherwise.
 pub(crate) fn solve_in_place(factor: &mut Factor, v: &mut [f64], stack: &mut MemStack, par: Par) {
     if let Some(supernodal) = &mut factor.supernodal {
-        supernodal.solve_in_place(&factor.l_values, v);
+        if factor.l32.is_empty() {
+            supernodal.solve_in_place(&factor.l_values, v);
+        } else {
+            supernodal.solve_in_place(&factor.l32, v);
+        }
         return;
     }
     let n = v.len();
@@ -526,6 +565,8 @@ pub fn minimize_newton<O: SecondOrderObjective + ?Sized>(
     let (Some(factor), Some((buffer, _))) = (factor.as_mut(), stack.as_mut()) else {
         unreachable!("prepare sets the factor and the stack");
     };
+    // Newton's step is the solve itself: in full precision.
+    factor.set_single(false);
     let stack = MemStack::new(buffer);
     let stop = &options.stop;
     let ls = &options.line_search;

@@ -31,6 +31,13 @@ pub struct PreconditionedLbfgsOptions {
     /// every solve since it was computed, and it is refreshed when that age reaches `reuse_factorization_every`
     /// or when a step along its direction finds no decrease. Default `false`.
     pub keep_factor: bool,
+    /// Solve through the factor rounded to `f32`: the factorization is computed in `f64` and every sum of a solve
+    /// is done in `f64`, but the solves stream half the memory (the factor of a 10k-vertex mesh's Hessian is
+    /// 5.3 million values, 42 MB in `f64`, more than the last-level cache of the machines Burgeon is measured
+    /// on). The rounding perturbs `M` by a relative `2⁻²⁴` per entry, which changes a preconditioner's effect
+    /// far less than the Hessian's change between refreshes does. Applies to supernodal factors (faer's
+    /// simplicial ones, for small problems, are solved by faer in `f64`). Default `true`.
+    pub single_precision_solves: bool,
 }
 
 impl Default for PreconditionedLbfgsOptions {
@@ -39,6 +46,7 @@ impl Default for PreconditionedLbfgsOptions {
             newton: NewtonOptions { reuse_factorization_every: 10, ..NewtonOptions::default() },
             lbfgs_memory: 8,
             keep_factor: false,
+            single_precision_solves: true,
         }
     }
 }
@@ -124,6 +132,7 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
     let (Some(factor), Some((buffer, _))) = (factor.as_mut(), stack.as_mut()) else {
         unreachable!("prepare sets the factor and the stack");
     };
+    factor.set_single(options.single_precision_solves);
     let stack = MemStack::new(buffer);
     let newton = &options.newton;
     let stop = &newton.stop;
@@ -204,4 +213,109 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
     };
 
     Ok(counts.report(reason, initial_energy, energy, g, gnorm, stop))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `E = ½ xᵀ A x + ¼ Σ x_i⁴ − bᵀ x` over three unknowns per node of a `k × k` grid, `A` the 9-point Laplacian
+    /// (plus `10⁻³ I`) acting on each of the three alike, on the pattern of a mesh Hessian (a full 3 × 3 block
+    /// per pair of neighbours, zero off the block diagonals): strictly convex, ill-conditioned enough to need the
+    /// preconditioner, and with the dense blocks that make faer choose its supernodal factorization (the one
+    /// whose solves may read an `f32` copy).
+    struct Grid {
+        k: usize,
+        b: Vec<f64>,
+        pattern: SparsePattern,
+    }
+
+    impl Grid {
+        fn new(k: usize) -> Self {
+            let n = 3 * k * k;
+            let mut grid = Self { k, b: Vec::new(), pattern: SparsePattern::default() };
+            let mut entries = Vec::new();
+            for v in 0..k * k {
+                for u in grid.neighbours(v).chain([v]) {
+                    for (p, q) in (0..3).flat_map(|p| (0..3).map(move |q| (p, q))) {
+                        entries.push((3 * u + p, 3 * v + q));
+                    }
+                }
+            }
+            grid.b = (0..n).map(|i| ((i * 7919 % 13) as f64 - 6.0) / 6.0).collect();
+            grid.pattern = SparsePattern::from_entries(n, entries).expect("grid pattern");
+            grid
+        }
+
+        fn neighbours(&self, v: usize) -> impl Iterator<Item = usize> + use<> {
+            let (k, i, j) = (self.k as i64, (v / self.k) as i64, (v % self.k) as i64);
+            [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)].into_iter().filter_map(
+                move |(di, dj)| {
+                    let (a, b) = (i + di, j + dj);
+                    (a >= 0 && b >= 0 && a < k && b < k).then_some((a * k + b) as usize)
+                },
+            )
+        }
+    }
+
+    impl SecondOrderObjective for Grid {
+        fn energy_gradient(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+            let mut e = 0.0;
+            for i in 0..x.len() {
+                let (v, c) = (i / 3, i % 3);
+                let mut ax = 1e-3 * x[i];
+                for u in self.neighbours(v) {
+                    ax += x[i] - x[3 * u + c];
+                }
+                g[i] = ax + x[i].powi(3) - self.b[i];
+                e += 0.5 * x[i] * ax + 0.25 * x[i].powi(4) - self.b[i] * x[i];
+            }
+            e
+        }
+
+        fn hessian(&mut self, x: &[f64], values: &mut [f64]) {
+            values.fill(0.0);
+            for i in 0..x.len() {
+                let (v, c) = (i / 3, i % 3);
+                let mut diag = 1e-3 + 3.0 * x[i] * x[i];
+                for u in self.neighbours(v) {
+                    diag += 1.0;
+                    if u > v {
+                        values[self.pattern.index_of(3 * u + c, i).expect("neighbour entry")] = -1.0;
+                    }
+                }
+                values[self.pattern.diagonal_index(i)] = diag;
+            }
+        }
+    }
+
+    #[test]
+    fn solves_through_an_f32_factor_reach_the_f64_minimum() {
+        let mut grid = Grid::new(40);
+        let pattern = grid.pattern.clone();
+        let mut options = PreconditionedLbfgsOptions::default();
+        options.newton.stop.gradient_norm = 1e-7;
+        options.newton.stop.rel_energy_change = 0.0;
+        options.newton.stop.max_force = 0.0;
+        let mut run = |single: bool| {
+            let opts = PreconditionedLbfgsOptions { single_precision_solves: single, ..options.clone() };
+            let mut ws = NewtonWorkspace::new();
+            let mut x = vec![0.0; pattern.dim()];
+            let r = minimize_lbfgs_preconditioned(&mut x, &mut grid, &pattern, &opts, &mut ws).expect("solve");
+            let factor = ws.factor.as_ref().expect("a factor");
+            assert!(factor.supernodal.is_some(), "the test problem must get a supernodal factor");
+            assert_eq!(factor.l32.is_empty(), !single, "the f32 copy is kept exactly when asked for");
+            (r, x)
+        };
+        let (r64, x64) = run(false);
+        let (r32, x32) = run(true);
+        assert_eq!(r64.reason, StopReason::GradientNorm, "{r64:?}");
+        assert_eq!(r32.reason, StopReason::GradientNorm, "{r32:?}");
+        let far = x64.iter().zip(&x32).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        // Both stop at ‖g‖ ≤ 10⁻⁷, so each is within about that of the minimum (measured: 7e-9 apart).
+        assert!(far < 1e-7, "the f32 solves ended {far} away from the f64 ones");
+        assert!((r32.energy - r64.energy).abs() <= 1e-12 * r64.energy.abs(), "{} vs {}", r32.energy, r64.energy);
+        // The preconditioner is as good: no more than a couple of extra iterations.
+        assert!(r32.iterations <= r64.iterations + 2, "{} against {} iterations", r32.iterations, r64.iterations);
+    }
 }

@@ -15,6 +15,26 @@
 
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 
+/// A stored value of `L`: `f64`, or `f32` for a preconditioner's factor (half the memory traffic of a solve).
+pub(crate) trait Value: Copy {
+    /// The value widened to `f64` (every sum is done in `f64`).
+    fn f64(self) -> f64;
+}
+
+impl Value for f64 {
+    #[inline(always)]
+    fn f64(self) -> f64 {
+        self
+    }
+}
+
+impl Value for f32 {
+    #[inline(always)]
+    fn f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
 /// One supernode: its first column, width `w`, off-diagonal rows `pattern[rows]` and the offset of its values.
 #[derive(Clone, Debug)]
 struct Node {
@@ -70,39 +90,74 @@ impl SupernodalSolve {
     ///
     /// # Panics
     /// If `v` or `l` do not have the sizes of the structure (a caller's bug, not an input error).
-    pub(crate) fn solve_in_place(&mut self, l: &[f64], v: &mut [f64]) {
+    pub(crate) fn solve_in_place<T: Value>(&mut self, l: &[T], v: &mut [f64]) {
         assert!(v.len() == self.x.len() && l.len() == self.len_val, "solve sizes do not match the factor");
         let x = &mut self.x;
         for (xi, &f) in x.iter_mut().zip(&self.fwd) {
             *xi = v[f];
         }
-        forward(&self.nodes, &self.pattern, l, x, &mut self.tmp);
-        backward(&self.nodes, &self.pattern, l, x, &mut self.tmp);
+        // Compiled for the widest vector unit found at run time (AVX2 and wider on x86-64). Rust never fuses a
+        // multiply and an add, and the loops fix every sum's order, so each version gives the same bits.
+        pulp::Arch::new().dispatch(Sweeps { nodes: &self.nodes, pattern: &self.pattern, l, x, tmp: &mut self.tmp });
         for (xi, &f) in x.iter().zip(&self.fwd) {
             v[f] = *xi;
         }
     }
 }
 
-/// `x ← L⁻¹ x`, supernode by supernode in order: the diagonal block by columns, the rows below accumulated in
-/// `tmp` (contiguous, so the update vectorises) and scattered once.
-fn forward(nodes: &[Node], pattern: &[u32], l: &[f64], x: &mut [f64], tmp: &mut [f64]) {
+/// Both sweeps, as one operation for [`pulp`]'s dispatch (which compiles `with_simd` and everything it inlines
+/// once per instruction set).
+struct Sweeps<'a, T> {
+    nodes: &'a [Node],
+    pattern: &'a [u32],
+    l: &'a [T],
+    x: &'a mut [f64],
+    tmp: &'a mut [f64],
+}
+
+impl<T: Value> pulp::WithSimd for Sweeps<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        forward(self.nodes, self.pattern, self.l, self.x, self.tmp);
+        backward(self.nodes, self.pattern, self.l, self.x, self.tmp);
+    }
+}
+
+/// `x ← L⁻¹ x`, supernode by supernode in order: the diagonal block by columns, then the rows below as one
+/// product `t = B x_s` of the off-diagonal block `B` with the supernode's solved unknowns, four columns at a time
+/// (one pass over `t` per four columns, contiguous, so it vectorises), and `t` scattered once.
+#[inline(always)]
+fn forward<T: Value>(nodes: &[Node], pattern: &[u32], l: &[T], x: &mut [f64], tmp: &mut [f64]) {
     for node in nodes {
         let (w, rows) = (node.width, &pattern[node.rows.clone()]);
         let m = rows.len();
         let ld = w + m;
         let block = &l[node.values..node.values + ld * w];
         let tmp = &mut tmp[..m];
-        tmp.fill(0.0);
         let xs = &mut x[node.start..node.start + w];
         for (j, col) in block.chunks_exact(ld).enumerate() {
-            let xj = xs[j] / col[j];
+            let xj = xs[j] / col[j].f64();
             xs[j] = xj;
             for (xi, c) in xs[j + 1..].iter_mut().zip(&col[j + 1..w]) {
-                *xi -= c * xj;
+                *xi -= c.f64() * xj;
             }
-            for (t, c) in tmp.iter_mut().zip(&col[w..]) {
-                *t += c * xj;
+        }
+        tmp.fill(0.0);
+        let mut j = 0;
+        while j + 4 <= w {
+            let c = |k: usize| &block[(j + k) * ld + w..(j + k + 1) * ld];
+            let (c0, c1, c2, c3) = (c(0), c(1), c(2), c(3));
+            let (x0, x1, x2, x3) = (xs[j], xs[j + 1], xs[j + 2], xs[j + 3]);
+            for i in 0..m {
+                tmp[i] += (c0[i].f64() * x0 + c1[i].f64() * x1) + (c2[i].f64() * x2 + c3[i].f64() * x3);
+            }
+            j += 4;
+        }
+        for (j, &xj) in xs.iter().enumerate().skip(j) {
+            for (t, c) in tmp.iter_mut().zip(&block[j * ld + w..(j + 1) * ld]) {
+                *t += c.f64() * xj;
             }
         }
         for (&r, t) in rows.iter().zip(tmp.iter()) {
@@ -111,9 +166,11 @@ fn forward(nodes: &[Node], pattern: &[u32], l: &[f64], x: &mut [f64], tmp: &mut 
     }
 }
 
-/// `x ← L⁻ᵀ x`, supernode by supernode in reverse: the rows below gathered into `tmp` once, then each column a
-/// contiguous dot product with them.
-fn backward(nodes: &[Node], pattern: &[u32], l: &[f64], x: &mut [f64], tmp: &mut [f64]) {
+/// `x ← L⁻ᵀ x`, supernode by supernode in reverse: the rows below gathered into `tmp` once, their products
+/// `Bᵀ t` with the off-diagonal block four columns at a time (one pass over `t` per four dot products), then the
+/// diagonal block's back substitution.
+#[inline(always)]
+fn backward<T: Value>(nodes: &[Node], pattern: &[u32], l: &[T], x: &mut [f64], tmp: &mut [f64]) {
     for node in nodes.iter().rev() {
         let (w, rows) = (node.width, &pattern[node.rows.clone()]);
         let m = rows.len();
@@ -124,29 +181,64 @@ fn backward(nodes: &[Node], pattern: &[u32], l: &[f64], x: &mut [f64], tmp: &mut
             *t = x[r as usize];
         }
         let xs = &mut x[node.start..node.start + w];
-        for (j, col) in block.chunks_exact(ld).enumerate().rev() {
-            let mut acc = xs[j] - dot4(&col[w..], tmp);
-            for (xi, c) in xs[j + 1..].iter().zip(&col[j + 1..w]) {
-                acc -= c * xi;
+        let mut j = 0;
+        while j + 4 <= w {
+            let c = |k: usize| &block[(j + k) * ld + w..(j + k + 1) * ld];
+            let d = dot4x4([c(0), c(1), c(2), c(3)], tmp);
+            for k in 0..4 {
+                xs[j + k] -= d[k];
             }
-            xs[j] = acc / col[j];
+            j += 4;
+        }
+        for j in j..w {
+            xs[j] -= dot4(&block[j * ld + w..(j + 1) * ld], tmp);
+        }
+        for (j, col) in block.chunks_exact(ld).enumerate().rev() {
+            xs[j] = (xs[j] - dot4(&col[j + 1..w], &xs[j + 1..])) / col[j].f64();
         }
     }
 }
 
+/// Four dot products `c_k · b` at once (one load of `b` for four columns), each summed as [`dot4`] sums.
+#[inline(always)]
+fn dot4x4<T: Value>(c: [&[T]; 4], b: &[f64]) -> [f64; 4] {
+    let m = b.len();
+    let mut s = [[0.0; 4]; 4];
+    let body = m - m % 4;
+    let mut i = 0;
+    while i < body {
+        for k in 0..4 {
+            for l in 0..4 {
+                s[k][l] += c[k][i + l].f64() * b[i + l];
+            }
+        }
+        i += 4;
+    }
+    let mut out = [0.0; 4];
+    for k in 0..4 {
+        let mut tail = 0.0;
+        for i in body..m {
+            tail += c[k][i].f64() * b[i];
+        }
+        out[k] = (s[k][0] + s[k][2]) + (s[k][1] + s[k][3]) + tail;
+    }
+    out
+}
+
 /// `a · b` with four partial sums in a fixed order (the same bits on every run), so the loop vectorises.
-fn dot4(a: &[f64], b: &[f64]) -> f64 {
+#[inline(always)]
+fn dot4<T: Value>(a: &[T], b: &[f64]) -> f64 {
     let mut s = [0.0; 4];
     let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
     let (ar, br) = (a4.remainder(), b4.remainder());
     for (a, b) in a4.zip(b4) {
         for k in 0..4 {
-            s[k] += a[k] * b[k];
+            s[k] += a[k].f64() * b[k];
         }
     }
     let mut tail = 0.0;
     for (a, b) in ar.iter().zip(br) {
-        tail += a * b;
+        tail += a.f64() * b;
     }
     (s[0] + s[2]) + (s[1] + s[3]) + tail
 }
@@ -272,6 +364,42 @@ mod tests {
     }
 
     #[test]
+    fn a_factor_rounded_to_f32_solves_to_single_precision() {
+        let (n, col_ptr, row_idx, values) = grid_matrix(24);
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).unwrap();
+        let mut l = vec![0.0; symbolic.len_val()];
+        let mut buffer = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut l,
+                SparseColMatRef::new(pattern, &values),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .unwrap();
+        let l32: Vec<f32> = l.iter().map(|&v| v as f32).collect();
+        let mut ours = SupernodalSolve::new(&symbolic).expect("a supernodal factorization");
+        let b: Vec<f64> = (0..n).map(|i| ((i * 37 % 11) as f64 - 5.0) / 3.0).collect();
+        let (mut x64, mut x32) = (b.clone(), b.clone());
+        ours.solve_in_place(&l, &mut x64);
+        ours.solve_in_place(&l32, &mut x32);
+        let scale = x64.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = x64.iter().zip(&x32).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        // The rounded factor is `L + δL` with |δL| ≤ 2⁻²⁴ |L|: on this well-conditioned matrix the solution moves
+        // by a few units of f32's precision, not more, and it does move (the f32 values were read).
+        assert!(diff <= 1e-6 * scale, "f32 solve off by {diff} (scale {scale})");
+        assert!(diff > 0.0, "the f32 solve gave the f64 bits: were the rounded values read?");
+    }
+
+    #[test]
     fn simplicial_factorizations_are_left_to_faer() {
         let (n, col_ptr, row_idx, _) = grid_matrix(3);
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
@@ -288,6 +416,6 @@ mod tests {
         let a: Vec<f64> = (0..11).map(f64::from).collect();
         let b = vec![2.0; 11];
         assert_eq!(dot4(&a, &b), 110.0);
-        assert_eq!(dot4(&[], &[]), 0.0);
+        assert_eq!(dot4::<f64>(&[], &[]), 0.0);
     }
 }
