@@ -400,6 +400,51 @@ mod tests {
     }
 
     #[test]
+    fn every_instruction_sets_sweeps_give_the_same_bits() {
+        use pulp::WithSimd;
+        let (n, col_ptr, row_idx, values) = grid_matrix(24);
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).unwrap();
+        let mut l = vec![0.0; symbolic.len_val()];
+        let mut buffer = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut l,
+                SparseColMatRef::new(pattern, &values),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .unwrap();
+        let l32: Vec<f32> = l.iter().map(|&v| v as f32).collect();
+        let mut ours = SupernodalSolve::new(&symbolic).expect("a supernodal factorization");
+        let b: Vec<f64> = (0..n).map(|i| ((i * 53 % 17) as f64 - 8.0) / 7.0).collect();
+        fn baseline<T: Value>(s: &mut SupernodalSolve, l: &[T], b: &[f64]) -> Vec<u64> {
+            // The same permutation and sweeps as `solve_in_place`, run through pulp's portable (no SIMD
+            // extension) version instead of the dispatched one.
+            let mut x: Vec<f64> = s.fwd.iter().map(|&f| b[f]).collect();
+            Sweeps { nodes: &s.nodes, pattern: &s.pattern, l, x: &mut x, tmp: &mut s.tmp }
+                .with_simd(pulp::Scalar::new());
+            let mut v = vec![0.0; b.len()];
+            for (xi, &f) in x.iter().zip(&s.fwd) {
+                v[f] = *xi;
+            }
+            v.iter().map(|v| v.to_bits()).collect()
+        }
+        let (mut x64, mut x32) = (b.clone(), b.clone());
+        ours.solve_in_place(&l, &mut x64);
+        ours.solve_in_place(&l32, &mut x32);
+        assert_eq!(x64.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), baseline(&mut ours, &l, &b));
+        assert_eq!(x32.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), baseline(&mut ours, &l32, &b));
+    }
+
+    #[test]
     fn simplicial_factorizations_are_left_to_faer() {
         let (n, col_ptr, row_idx, _) = grid_matrix(3);
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
