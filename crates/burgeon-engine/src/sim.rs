@@ -1254,7 +1254,6 @@ impl Simulation {
                 lbfgs_memory: PLBFGS_MEMORY,
                 keep_factor: true,
                 single_precision_solves: self.config.solver.single_precision,
-                ..PreconditionedLbfgsOptions::default()
             };
             minimize_lbfgs_preconditioned(x, &mut objective, hp.sparse(), &o, &mut self.newton_workspace)
         } else {
