@@ -548,9 +548,9 @@ pub struct SolverSpec {
     pub newton_hessian: NewtonHessian,
     /// `plbfgs` only: solve through the preconditioner's factor rounded to `f32` (the factorization and every
     /// sum stay `f64`; see `PreconditionedLbfgsOptions::single_precision_solves`). Default `true`: 18 % less
-    /// solve time on `examples/bench/hotspot-10k.toml`, at the same iterations and final energy. It changes the
-    /// rounding of the path to an equilibrium, so a scene whose shape hangs on a bifurcation (the gallery's
-    /// twisted branch, a3) can settle differently with it on or off.
+    /// solve time on `examples/bench/hotspot-10k.toml`, in 510 iterations against 519, to the same final energy
+    /// (2e-10 relative). It changes the rounding of the path to an equilibrium, so a scene whose shape hangs on a
+    /// bifurcation (the gallery's twisted branch, a3) can settle differently with it on or off.
     pub single_precision: bool,
 }
 
