@@ -300,6 +300,32 @@ mod tests {
         (n, col_ptr, row_idx, values)
     }
 
+    /// [`grid_matrix`]`(k)` factorized by faer as a supernodal `L Lᵀ`: the dimension, the symbolic structure and
+    /// the values of `L`.
+    fn factored_grid(k: usize) -> (usize, SymbolicCholesky<usize>, Vec<f64>) {
+        let (n, col_ptr, row_idx, values) = grid_matrix(k);
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).unwrap();
+        let mut l = vec![0.0; symbolic.len_val()];
+        let mut buffer = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+        symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut l,
+                SparseColMatRef::new(pattern, &values),
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .unwrap();
+        (n, symbolic, l)
+    }
+
     #[test]
     fn supernodal_solve_matches_faer_and_solves_the_system() {
         for (k, threshold) in [(6, SupernodalThreshold::FORCE_SUPERNODAL), (24, SupernodalThreshold::FORCE_SUPERNODAL)]
@@ -365,26 +391,7 @@ mod tests {
 
     #[test]
     fn a_factor_rounded_to_f32_solves_to_single_precision() {
-        let (n, col_ptr, row_idx, values) = grid_matrix(24);
-        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-            ..Default::default()
-        };
-        let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).unwrap();
-        let mut l = vec![0.0; symbolic.len_val()];
-        let mut buffer = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
-        symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut l,
-                SparseColMatRef::new(pattern, &values),
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut buffer),
-                Default::default(),
-            )
-            .unwrap();
+        let (n, symbolic, l) = factored_grid(24);
         let l32: Vec<f32> = l.iter().map(|&v| v as f32).collect();
         let mut ours = SupernodalSolve::new(&symbolic).expect("a supernodal factorization");
         let b: Vec<f64> = (0..n).map(|i| ((i * 37 % 11) as f64 - 5.0) / 3.0).collect();
@@ -402,26 +409,7 @@ mod tests {
     #[test]
     fn every_instruction_sets_sweeps_give_the_same_bits() {
         use pulp::WithSimd;
-        let (n, col_ptr, row_idx, values) = grid_matrix(24);
-        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let params = CholeskySymbolicParams {
-            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
-            ..Default::default()
-        };
-        let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, params).unwrap();
-        let mut l = vec![0.0; symbolic.len_val()];
-        let mut buffer = MemBuffer::new(symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
-        symbolic
-            .factorize_numeric_llt::<f64>(
-                &mut l,
-                SparseColMatRef::new(pattern, &values),
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                MemStack::new(&mut buffer),
-                Default::default(),
-            )
-            .unwrap();
+        let (n, symbolic, l) = factored_grid(24);
         let l32: Vec<f32> = l.iter().map(|&v| v as f32).collect();
         let mut ours = SupernodalSolve::new(&symbolic).expect("a supernodal factorization");
         let b: Vec<f64> = (0..n).map(|i| ((i * 53 % 17) as f64 - 8.0) / 7.0).collect();
