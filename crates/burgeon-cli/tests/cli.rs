@@ -67,6 +67,7 @@ fn bundled_example_produces_frames_meshes_and_summary() {
         "/solver/iterations_total",
         "/timing/wall_s",
         "/timing/solve_s",
+        "/timing/contact_s",
         "/timing/remesh_s",
     ] {
         assert!(s.pointer(key).is_some(), "summary.json lacks {key}: {s}");

@@ -43,6 +43,16 @@ fn steps(sim: &mut Simulation, ks: std::ops::RangeInclusive<u32>, label: &str) {
         after.iterations_total - before.iterations_total,
         sim.contact_rebuilds(),
     );
+    let (a, b) = (after.contact, before.contact);
+    println!(
+        "    contact time: list rebuilds {:.2} s, barrier energies {:.2} s, list validity and line-search rays {:.2} \
+         s, collision checks {:.2} s, Hessian blocks {:.2} s",
+        a.rebuild_s - b.rebuild_s,
+        a.energy_s - b.energy_s,
+        a.validity_s - b.validity_s,
+        a.ccd_s - b.ccd_s,
+        a.hessian_s - b.hessian_s,
+    );
 }
 
 fn self_contact(c: &mut Criterion) {

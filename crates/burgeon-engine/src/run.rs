@@ -381,6 +381,9 @@ pub struct Timing {
     pub wall_s: f64,
     /// In the solver.
     pub solve_s: f64,
+    /// The part of `solve_s` spent in contact (barrier energies, collision checks, candidate lists; 0 without
+    /// obstacles and self-contact).
+    pub contact_s: f64,
     /// Remeshing.
     pub remesh_s: f64,
     /// Growth and plasticity.
@@ -504,6 +507,7 @@ pub fn run(
         timing: Timing {
             wall_s: wall.elapsed().as_secs_f64(),
             solve_s: st.solve_s,
+            contact_s: st.contact_s,
             remesh_s: st.remesh_s,
             growth_s: st.growth_s,
             output_s,

@@ -18,7 +18,7 @@ use burgeon_solver::{
     StopReason, Workspace, minimize_bounded, minimize_lbfgs_preconditioned, minimize_newton,
 };
 
-use crate::contact::{ContactModel, ContactOptions, Obstacle, ObstacleShape};
+use crate::contact::{ContactModel, ContactOptions, ContactTimes, Obstacle, ObstacleShape};
 use crate::energy::hessian::{self, HessianPattern};
 
 use crate::attachments::{AttachmentSpec, Selection};
@@ -164,6 +164,9 @@ pub struct Stats {
     /// Seconds of the solves spent in contact (barrier energies, the continuous collision checks, and the
     /// contact blocks of the second-order solvers' Hessian), part of `solve_s`.
     pub contact_s: f64,
+    /// Where `contact_s` went: rebuilding the candidate list, the barrier energies, the list's validity along
+    /// line searches, the collision checks and the Hessian's blocks.
+    pub contact: ContactTimes,
     /// Remeshing passes undone because they would have closed a contact gap or made the surface intersect itself.
     pub remesh_rejected: usize,
     /// Seconds in the solver.
@@ -1165,6 +1168,7 @@ impl Simulation {
             .map_err(|source| EngineError::Solver { time: self.time, source })?
         };
         self.stats.contact_s += std::mem::take(&mut self.scratch.contact.seconds);
+        self.stats.contact.add(&std::mem::take(&mut self.scratch.contact.times));
         self.check_finite(&x)?;
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
             *p = DVec3::new(c[0], c[1], c[2]);

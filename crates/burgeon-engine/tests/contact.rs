@@ -44,6 +44,13 @@ fn crumpling_disk_never_passes_through_itself_with_self_contact() {
     eprintln!("self-contact on: {hits_on} intersecting pairs");
     assert!(hits_off > 0, "the test must be able to fail: without self-contact the disk should intersect itself");
     assert_eq!(hits_on, 0);
+    // The contact's time is accounted for, part by part (L-BFGS assembles no Hessian), and none without it.
+    let (st, parts) = (on.stats(), on.stats().contact);
+    assert!(st.contact_s > 0.0 && st.contact_s < st.solve_s, "{st:?}");
+    assert!((parts.total() - st.contact_s).abs() <= 1e-6 * st.contact_s + 1e-6, "{parts:?} against {}", st.contact_s);
+    assert!(parts.rebuild_s > 0.0 && parts.energy_s > 0.0 && parts.validity_s > 0.0 && parts.ccd_s > 0.0, "{parts:?}");
+    assert_eq!(parts.hessian_s, 0.0);
+    assert_eq!(off.stats().contact.total(), 0.0);
 }
 
 fn lcg(seed: &mut u64) -> f64 {

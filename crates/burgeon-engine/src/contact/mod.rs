@@ -421,8 +421,45 @@ pub struct Cache {
     seen: Seen,
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
-    /// Seconds spent in [`energy`] with this cache (broad and narrow phase), for the step-time share.
+    /// Seconds spent in [`energy`], [`max_step`], [`diagonal_blocks_cached`] and [`Cache::rebuild`] with this
+    /// cache, for the step-time share; [`Cache::times`] splits it.
     pub seconds: f64,
+    /// Where [`Cache::seconds`] went (its parts sum to it, to the clock's resolution).
+    pub times: ContactTimes,
+}
+
+/// Where the contact's time goes, in seconds (wall clock): the parts of [`Cache::seconds`], so that a benchmark
+/// can say which part of the contact model to make cheaper.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactTimes {
+    /// Rebuilding the candidate list: the broad phase, the exact distances that keep a pair, and the patches
+    /// of its validity bound.
+    pub rebuild_s: f64,
+    /// The barrier energies and gradients ([`energy`], the narrow phase over the list), rebuilds excluded.
+    pub energy_s: f64,
+    /// The list's validity bound and the line search's ray in [`max_step`] (how far the list lets a step go, and
+    /// every pair's distance and closing speed along it), rebuilds excluded.
+    pub validity_s: f64,
+    /// The continuous collision checks of [`max_step`] (obstacles and list pairs).
+    pub ccd_s: f64,
+    /// The Hessian's contact blocks ([`diagonal_blocks_cached`]), rebuilds excluded.
+    pub hessian_s: f64,
+}
+
+impl ContactTimes {
+    /// The sum of the parts.
+    pub fn total(&self) -> f64 {
+        self.rebuild_s + self.energy_s + self.validity_s + self.ccd_s + self.hessian_s
+    }
+
+    /// Adds `other`'s parts to these.
+    pub fn add(&mut self, other: &ContactTimes) {
+        self.rebuild_s += other.rebuild_s;
+        self.energy_s += other.energy_s;
+        self.validity_s += other.validity_s;
+        self.ccd_s += other.ccd_s;
+        self.hessian_s += other.hessian_s;
+    }
 }
 
 impl Cache {
@@ -439,7 +476,8 @@ impl Cache {
     /// Rebuilds the list at pose `x`: every non-incident pair closer than `ξ + ŝ + m` (`m` the margin), in a
     /// deterministic order. The energy and [`max_step`] do this themselves when needed.
     pub fn rebuild(&mut self, model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) {
-        refresh(self, faces, edges, x, model.thickness + model.band, margin_of(model), model.affine_validity, true);
+        let (reach, margin, affine) = (model.thickness + model.band, margin_of(model), model.affine_validity);
+        timed(self, |t| &mut t.rebuild_s, |cache| refresh(cache, faces, edges, x, reach, margin, affine, true));
     }
 
     /// Whether the list holds no pair.
@@ -539,14 +577,19 @@ pub fn energy(
     grad: Option<&mut [f64]>,
     cache: &mut Cache,
 ) -> f64 {
-    timed(cache, |cache| energy_inner(model, faces, edges, x, grad, cache))
+    timed(cache, |t| &mut t.energy_s, |cache| energy_inner(model, faces, edges, x, grad, cache))
 }
 
-/// Runs `f` on the cache and adds its wall-clock time to `cache.seconds` (the contact share of a step).
-fn timed<T>(cache: &mut Cache, f: impl FnOnce(&mut Cache) -> T) -> T {
+/// Runs `f` on the cache and adds its wall-clock time to `cache.seconds` (the contact share of a step), and to
+/// the part of [`Cache::times`] that `part` picks what `f` did not give to another part itself.
+fn timed<T>(cache: &mut Cache, part: fn(&mut ContactTimes) -> &mut f64, f: impl FnOnce(&mut Cache) -> T) -> T {
     let started = std::time::Instant::now();
+    let before = cache.times.total();
     let out = f(cache);
-    cache.seconds += started.elapsed().as_secs_f64();
+    let spent = started.elapsed().as_secs_f64();
+    let inner = cache.times.total() - before;
+    *part(&mut cache.times) += (spent - inner).max(0.0);
+    cache.seconds += spent;
     out
 }
 
@@ -852,6 +895,7 @@ fn refresh(
     if !stale {
         return false;
     }
+    let started = std::time::Instant::now();
     // Boxes widened by half the limit each overlap when their primitives are within it; the exact distance then
     // keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none).
     let limit = reach + margin;
@@ -890,6 +934,7 @@ fn refresh(
     cache.reach = reach;
     cache.faces_len = faces.len();
     cache.rebuilds += 1;
+    cache.times.rebuild_s += started.elapsed().as_secs_f64();
     true
 }
 
@@ -1075,7 +1120,8 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
 
 /// [`diagonal_blocks`] with the self-contact pairs taken from `cache`'s candidate list (brought up to date at `x`
 /// first, as an energy evaluation would): the same pairs, without a broad phase over the whole surface, summed in
-/// list order. `cache.seconds` gains the time spent (it is part of the contact's share of a step).
+/// list order. `cache.seconds` gains the time spent (it is part of the contact's share of a step), and
+/// `cache.times.hessian_s` all of it but a rebuild's.
 pub fn diagonal_blocks_cached(
     model: &ContactModel,
     faces: &[[u32; 3]],
@@ -1083,24 +1129,28 @@ pub fn diagonal_blocks_cached(
     x: &[f64],
     cache: &mut Cache,
 ) -> Vec<[f64; 6]> {
-    timed(cache, |cache| {
-        let mut blocks = vec![[0.0; 6]; x.len() / 3];
-        obstacle_blocks(model, x, &mut blocks);
-        if model.self_contact {
-            refresh(
-                cache,
-                faces,
-                edges,
-                x,
-                model.thickness + model.band,
-                margin_of(model),
-                model.affine_validity,
-                false,
-            );
-            self_blocks(model, faces, edges, x, &cache.pt, &cache.ee, &mut blocks);
-        }
-        blocks
-    })
+    timed(
+        cache,
+        |t| &mut t.hessian_s,
+        |cache| {
+            let mut blocks = vec![[0.0; 6]; x.len() / 3];
+            obstacle_blocks(model, x, &mut blocks);
+            if model.self_contact {
+                refresh(
+                    cache,
+                    faces,
+                    edges,
+                    x,
+                    model.thickness + model.band,
+                    margin_of(model),
+                    model.affine_validity,
+                    false,
+                );
+                self_blocks(model, faces, edges, x, &cache.pt, &cache.ee, &mut blocks);
+            }
+            blocks
+        },
+    )
 }
 
 /// Adds `k c² n nᵀ` to `blocks[v]` (packed `[xx, xy, xz, yy, yz, zz]`).
@@ -1197,7 +1247,7 @@ pub fn max_step(
     alpha_max: f64,
     cache: &mut Cache,
 ) -> f64 {
-    timed(cache, |cache| max_step_inner(model, faces, edges, x, dx, alpha_max, cache))
+    timed(cache, |t| &mut t.validity_s, |cache| max_step_inner(model, faces, edges, x, dx, alpha_max, cache))
 }
 
 fn max_step_inner(
@@ -1243,6 +1293,7 @@ fn max_step_inner(
         alpha = capped;
         cache.ray = Some(ray(cache, faces, edges, x, dx, alpha, xi, reach));
     }
+    let started = std::time::Instant::now();
     for o in model.obstacles.iter() {
         for v in 0..n as u32 {
             let (p, d) = (pos(x, v), pos(dx, v));
@@ -1292,6 +1343,7 @@ fn max_step_inner(
             .reduce(|| t_max, f64::min);
         alpha = pt.min(ee);
     }
+    cache.times.ccd_s += started.elapsed().as_secs_f64();
     alpha
 }
 
