@@ -1167,8 +1167,9 @@ impl Simulation {
             )
             .map_err(|source| EngineError::Solver { time: self.time, source })?
         };
-        self.stats.contact_s += std::mem::take(&mut self.scratch.contact.seconds);
-        self.stats.contact.add(&std::mem::take(&mut self.scratch.contact.times));
+        let contact = std::mem::take(&mut self.scratch.contact.times);
+        self.stats.contact_s += contact.total();
+        self.stats.contact.add(&contact);
         self.check_finite(&x)?;
         for (p, c) in self.mesh.positions_mut().iter_mut().zip(x.chunks(3)) {
             *p = DVec3::new(c[0], c[1], c[2]);

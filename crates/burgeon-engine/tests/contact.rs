@@ -557,9 +557,9 @@ fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
         for k in 0..=4 {
             let a = alpha * k as f64 / 4.0;
             let at: Vec<f64> = x.iter().zip(&d).map(|(xi, di)| xi + a * di).collect();
-            let seconds = cache.seconds;
+            let seconds = cache.seconds();
             let cached = contact::diagonal_blocks_cached(&model, &faces, &edges, &at, &mut cache);
-            assert!(cache.seconds > seconds, "the cached blocks' time is contact time");
+            assert!(cache.seconds() > seconds, "the cached blocks' time is contact time");
             let fresh = contact::diagonal_blocks(&model, &faces, &edges, &at);
             assert_same_blocks(&cached, &fresh);
             nonzero += fresh.iter().filter(|b| b.iter().any(|v| *v != 0.0)).count();

@@ -422,14 +422,12 @@ pub struct Cache {
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
     /// Seconds spent in [`energy`], [`max_step`], [`diagonal_blocks_cached`] and [`Cache::rebuild`] with this
-    /// cache, for the step-time share; [`Cache::times`] splits it.
-    pub seconds: f64,
-    /// Where [`Cache::seconds`] went (its parts sum to it, to the clock's resolution).
+    /// cache, part by part, for the step-time share ([`Cache::seconds`] is their sum).
     pub times: ContactTimes,
 }
 
-/// Where the contact's time goes, in seconds (wall clock): the parts of [`Cache::seconds`], so that a benchmark
-/// can say which part of the contact model to make cheaper.
+/// Where the contact's time goes, in seconds (wall clock), so that a benchmark can say which part of the contact
+/// model to make cheaper.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactTimes {
     /// Rebuilding the candidate list: the broad phase, the exact distances that keep a pair, and the patches
@@ -478,6 +476,11 @@ impl Cache {
     pub fn rebuild(&mut self, model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) {
         let (reach, margin, affine) = (model.thickness + model.band, margin_of(model), model.affine_validity);
         timed(self, |t| &mut t.rebuild_s, |cache| refresh(cache, faces, edges, x, reach, margin, affine, true));
+    }
+
+    /// Seconds spent with this cache (the sum of [`Cache::times`]).
+    pub fn seconds(&self) -> f64 {
+        self.times.total()
     }
 
     /// Whether the list holds no pair.
@@ -580,8 +583,8 @@ pub fn energy(
     timed(cache, |t| &mut t.energy_s, |cache| energy_inner(model, faces, edges, x, grad, cache))
 }
 
-/// Runs `f` on the cache and adds its wall-clock time to `cache.seconds` (the contact share of a step), and to
-/// the part of [`Cache::times`] that `part` picks what `f` did not give to another part itself.
+/// Runs `f` on the cache and adds its wall-clock time to [`Cache::times`] (the contact share of a step): to the
+/// part that `part` picks, what `f` did not give to another part itself.
 fn timed<T>(cache: &mut Cache, part: fn(&mut ContactTimes) -> &mut f64, f: impl FnOnce(&mut Cache) -> T) -> T {
     let started = std::time::Instant::now();
     let before = cache.times.total();
@@ -589,7 +592,6 @@ fn timed<T>(cache: &mut Cache, part: fn(&mut ContactTimes) -> &mut f64, f: impl 
     let spent = started.elapsed().as_secs_f64();
     let inner = cache.times.total() - before;
     *part(&mut cache.times) += (spent - inner).max(0.0);
-    cache.seconds += spent;
     out
 }
 
@@ -1120,8 +1122,8 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
 
 /// [`diagonal_blocks`] with the self-contact pairs taken from `cache`'s candidate list (brought up to date at `x`
 /// first, as an energy evaluation would): the same pairs, without a broad phase over the whole surface, summed in
-/// list order. `cache.seconds` gains the time spent (it is part of the contact's share of a step), and
-/// `cache.times.hessian_s` all of it but a rebuild's.
+/// list order. `cache.times.hessian_s` gains the time spent (part of the contact's share of a step), but for a
+/// rebuild's.
 pub fn diagonal_blocks_cached(
     model: &ContactModel,
     faces: &[[u32; 3]],
@@ -1236,7 +1238,7 @@ fn self_blocks(
 /// the pose at which the list was built) or, beyond it, within the patch bound of the motion relative to nearby
 /// surface (module `patches`); the list is rebuilt at `x` first when `x` has used more than half of its room. So
 /// only the list's pairs need the CCD, and the energy evaluations of the line search that follows reuse the same
-/// list, skipping the pairs that cannot have closed to the reach by their trial point. `cache.seconds` gains the
+/// list, skipping the pairs that cannot have closed to the reach by their trial point. `cache.times` gains the
 /// time spent.
 pub fn max_step(
     model: &ContactModel,

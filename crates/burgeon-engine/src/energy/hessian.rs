@@ -393,7 +393,7 @@ pub fn assemble_mode(
 
 /// [`assemble_mode`] with the self-contact pairs taken from the candidate list `cache` that the energy
 /// evaluations share ([`crate::contact::diagonal_blocks_cached`]) instead of a broad phase of its own; the
-/// contact part's time goes to `cache.seconds`. The solvers call this.
+/// contact part's time goes to `cache.times`. The solvers call this.
 ///
 /// # Panics
 /// As [`assemble`].
