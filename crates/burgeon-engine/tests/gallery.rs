@@ -633,7 +633,7 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
     // Tips are counted on the output mesh as the farthest points along the surface from the sphere's lower half
     // ([`branch_tips`]): a branch that droops below its fork still ends in one (where the height over the sphere
     // peaks at its elbow), and maxima within 0.25 of a farther one (the two corners a leaf can end in) count once;
-    // the tips of different branches stood 0.41 apart or more.
+    // the tips of different branches stood 0.69 apart or more.
     // The two seeds grow side by side, each on its own thread (each run is deterministic whatever the thread
     // count).
     let run = |seed: Option<u64>| {
@@ -669,12 +669,13 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
                 scene.initial.seed
             );
         }
+        assert_eq!(crossings(&sim), 0, "seed {}: the branches pass through each other", scene.initial.seed);
         births
     };
     let runs = crate::common::side_by_side([None, Some(5)], run);
-    // Measured: seed 3, 4 apexes (born at 5.12, 5.12, 5.23, 5.23) and 4 tips, reaching 1.30–1.58 beyond the
-    // sphere's top; seed 5, 4 apexes (4.85, 4.85, 5.05, 5.05) and 4 tips (1.35–1.55), the two highest 0.41
-    // apart. Every maximum was a branch's tip (none merged). The earlier splits (time 1.0, interval 0.8, end 4.5)
+    // Measured (with self-contact): seed 3, 4 apexes (born at 5.12, 5.12, 5.23, 5.23) and 4 tips, reaching
+    // 1.35–1.60 beyond the sphere's top; seed 5, 4 apexes (4.85, 4.85, 5.05, 5.05) and 4 tips (1.22–1.61); no
+    // crossing triangle pairs. Every maximum was a branch's tip (none merged). The earlier splits (time 1.0, interval 0.8, end 4.5)
     // grew branches tangled over the sphere, also 4 tips (0.56–0.97 beyond the top).
     assert_ne!(runs[0], runs[1], "two seeds split at the same times");
 }

@@ -60,6 +60,7 @@ mod line_search;
 mod minimize;
 mod newton;
 mod options;
+mod ordering;
 mod precond;
 mod report;
 mod sparse;

@@ -12,9 +12,7 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::SparseColMatRef;
-use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
-};
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::{Conj, MatMut, Par, Side};
 
 use crate::common::{
@@ -225,7 +223,7 @@ pub(crate) struct Factor {
 }
 
 /// Reusable state of [`minimize_newton`]: the symbolic Cholesky
-/// factorization (fill-reducing AMD ordering, elimination tree, supernodes),
+/// factorization (fill-reducing ordering: AMD or nested dissection, whichever fills less, elimination tree, supernodes),
 /// the numeric factor, faer's scratch memory and the vectors of the
 /// iteration.
 ///
@@ -279,19 +277,13 @@ impl Factor {
         }
     }
 
-    /// A copy: the symbolic factorization is recomputed from the pattern (AMD and the elimination tree are
+    /// A copy: the symbolic factorization is recomputed from the pattern (the orderings and the elimination tree are
     /// deterministic, so it is the same structure) and the numeric values are copied, so a solve through the copy
     /// gives the same bits as through the original. `None` if the symbolic step fails (it succeeded on this
     /// pattern before, so it does not).
     fn try_clone(&self) -> Option<Self> {
-        let symbolic = factorize_symbolic_cholesky(
-            self.pattern.as_faer(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
-        )
-        .ok()
-        .filter(|s| s.len_val() == self.l_values.len())?;
+        let symbolic =
+            crate::ordering::symbolic_cholesky(&self.pattern).ok().filter(|s| s.len_val() == self.l_values.len())?;
         Some(Self {
             pattern: self.pattern.clone(),
             supernodal: SupernodalSolve::new(&symbolic),
@@ -361,13 +353,7 @@ impl NewtonWorkspace {
         let factor = match self.factor.take() {
             Some(factor) if factor.pattern == *pattern => factor,
             _ => {
-                let symbolic = factorize_symbolic_cholesky(
-                    pattern.as_faer(),
-                    Side::Lower,
-                    SymmetricOrdering::Amd,
-                    CholeskySymbolicParams::default(),
-                )
-                .map_err(|e| SolverError::InvalidOptions(format!("symbolic Cholesky factorization failed: {e:?}")))?;
+                let symbolic = crate::ordering::symbolic_cholesky(pattern)?;
                 self.symbolic_factorizations += 1;
                 let l_values = vec![0.0; symbolic.len_val()];
                 let supernodal = SupernodalSolve::new(&symbolic);

@@ -33,8 +33,8 @@ pub struct PreconditionedLbfgsOptions {
     pub keep_factor: bool,
     /// Solve through the factor rounded to `f32`: the factorization is computed in `f64` and every sum of a solve
     /// is done in `f64`, but the solves stream half the memory (the factor of a 10k-vertex mesh's Hessian is
-    /// 5.3 million values, 42 MB in `f64`, more than the last-level cache of the machines Burgeon is measured
-    /// on). The rounding perturbs `L` by a relative `2⁻²⁴` per entry: the iterate still converges to the
+    /// 4.2 million values, 34 MB in `f64`, more than the 32 MB last-level cache of the machine Burgeon is
+    /// measured on). The rounding perturbs `L` by a relative `2⁻²⁴` per entry: the iterate still converges to the
     /// minimum (the line search and the stopping tests see the exact energy and gradient), and the
     /// preconditioner is about as good (510 against 519 iterations on Burgeon's 10k benchmark scene). Applies
     /// to supernodal factors (faer's simplicial ones, for small problems, are solved by faer in `f64`).

@@ -7,6 +7,8 @@
 //! samples in these solves, at about 2.7 GB/s through a factor that fits in the last-level cache. This module reads
 //! faer's symbolic structure once per factorization ([`SupernodalSolve::new`]) and then solves with two plain
 //! sweeps over the values, in the same fixed order every time, so the result does not depend on the thread count.
+//! A large factor's elimination tree is split into a top and two independent halves, swept on two threads (a
+//! solve at 10k vertices: 2.8 ms instead of 5.2 ms); the split is fixed by the structure, not by the pool.
 //!
 //! Layout (faer's): supernode `s` holds columns `start..start + w` of `L`; its values are a column-major
 //! `(w + m) × w` block, the dense lower triangle of the diagonal block on top and the `m` rows of its off-diagonal
@@ -44,7 +46,39 @@ struct Node {
     values: usize,
 }
 
+/// Marks a row of no top supernode in [`SupernodalSolve::top_idx`].
+const NOT_TOP: u32 = u32::MAX;
+
+/// How many subtrees of the elimination tree the sweeps run side by side ([`SupernodalSolve::new`]). Fixed, not
+/// the thread count, so that the sums (and the bits) are the same whatever the thread count.
+const GROUPS: usize = 2;
+
+/// Below this many factor values (2²¹, 8 MB in `f32`) the sweeps are not split: waking rayon's sleeping threads
+/// for every solve then costs more than the second core saves. Measured on the hot-region benchmark
+/// (`converged_growth_step/plbfgs`): at 2.5k vertices (0.87 million values) a split solve made the step 40 → 54 ms,
+/// since the energy below `PARALLEL_MIN_FACES` runs on one thread and leaves the pool asleep; at 10k (4.2 million)
+/// it took a solve from 5.2 to 2.8 ms.
+const SPLIT_MIN_VALUES: usize = 1 << 21;
+
+/// A set of subtrees of the elimination tree swept by one task, with its own copy of the unknowns (the task
+/// writes only its own columns, and the top's rows through `acc`) and its scratch.
+#[derive(Clone, Debug)]
+struct Group {
+    /// Its supernodes, in the factor's order (every child before its parent).
+    nodes: Vec<u32>,
+    x: Vec<f64>,
+    tmp: Vec<f64>,
+    /// The updates its supernodes make to the top's rows in the forward sweep, summed (indexed as `top_idx`).
+    acc: Vec<f64>,
+}
+
 /// The supernodal structure of one symbolic factorization, copied out of faer, plus the scratch of a solve.
+///
+/// The elimination tree is split once, here, into a *top* (the supernodes nearest the root: the last separators
+/// of a nested dissection) and [`GROUPS`] sets of the subtrees below it, of about equal numbers of values: no
+/// supernode of one group has a row in another group, so the groups' sweeps run in parallel. The forward sweep
+/// runs the groups (each summing its updates of the top's rows on its own), then adds those sums in group order
+/// and runs the top; the backward sweep runs the top, then the groups. The split depends only on the structure.
 #[derive(Clone, Debug)]
 pub(crate) struct SupernodalSolve {
     nodes: Vec<Node>,
@@ -58,12 +92,24 @@ pub(crate) struct SupernodalSolve {
     x: Vec<f64>,
     /// A supernode's off-diagonal rows, gathered (back substitution) or accumulated (forward substitution).
     tmp: Vec<f64>,
+    /// The top's supernodes, in order.
+    top: Vec<u32>,
+    /// For each row of a top supernode, its index in the groups' `acc`; [`NOT_TOP`] for the others.
+    top_idx: Vec<u32>,
+    /// The rows of the top, in `acc` order.
+    top_rows: Vec<u32>,
+    groups: Vec<Group>,
 }
 
 impl SupernodalSolve {
     /// The structure of `symbolic`, or `None` when faer chose its simplicial factorization (small or very sparse
     /// problems, where faer's own solve has no per-supernode overhead) or the dimension does not fit `u32`.
     pub(crate) fn new(symbolic: &SymbolicCholesky<usize>) -> Option<Self> {
+        Self::with_split_above(symbolic, SPLIT_MIN_VALUES)
+    }
+
+    /// [`Self::new`], splitting the tree when the factor has at least `split_min` values.
+    fn with_split_above(symbolic: &SymbolicCholesky<usize>, split_min: usize) -> Option<Self> {
         let SymbolicCholeskyRaw::Supernodal(sn) = symbolic.raw() else {
             return None;
         };
@@ -83,53 +129,239 @@ impl SupernodalSolve {
             nodes.push(Node { start: begin[s], width: end[s] - begin[s], rows: first..pattern.len(), values: vals[s] });
         }
         let fwd = symbolic.perm().map_or_else(|| (0..n).collect(), |p| p.arrays().0.to_vec());
-        Some(Self { nodes, pattern, fwd, len_val: sn.len_val(), x: vec![0.0; n], tmp: vec![0.0; widest] })
+        let (top, in_group) = split_tree(&nodes, &pattern, n, sn.len_val() >= split_min);
+        let mut top_idx = vec![NOT_TOP; n];
+        let mut top_rows = Vec::new();
+        for &t in &top {
+            let node = &nodes[t as usize];
+            for c in node.start..node.start + node.width {
+                top_idx[c] = top_rows.len() as u32;
+                top_rows.push(c as u32);
+            }
+        }
+        let groups = (0..in_group.iter().filter(|&&g| g != NOT_TOP).map(|&g| g as usize + 1).max().unwrap_or(0))
+            .map(|g| Group {
+                nodes: (0..nodes.len() as u32).filter(|&s| in_group[s as usize] == g as u32).collect(),
+                x: vec![0.0; n],
+                tmp: vec![0.0; widest],
+                acc: vec![0.0; top_rows.len()],
+            })
+            .collect();
+        Some(Self {
+            nodes,
+            pattern,
+            fwd,
+            len_val: sn.len_val(),
+            x: vec![0.0; n],
+            tmp: vec![0.0; widest],
+            top,
+            top_idx,
+            top_rows,
+            groups,
+        })
     }
 
     /// `v ← A⁻¹ v` for `A = Pᵀ L Lᵀ P`, `l` being the numeric values of `L` in faer's supernodal layout.
     ///
     /// # Panics
     /// If `v` or `l` do not have the sizes of the structure (a caller's bug, not an input error).
-    pub(crate) fn solve_in_place<T: Value>(&mut self, l: &[T], v: &mut [f64]) {
+    pub(crate) fn solve_in_place<T: Value + Sync>(&mut self, l: &[T], v: &mut [f64]) {
+        self.solve_with(l, v, |op| pulp::Arch::new().dispatch(op));
+    }
+
+    /// [`Self::solve_in_place`] with every sweep run by `run` (pulp's dispatch, or a fixed instruction set in
+    /// the tests).
+    fn solve_with<T: Value + Sync>(&mut self, l: &[T], v: &mut [f64], run: impl Fn(Sweep<'_, T>) + Sync) {
         assert!(v.len() == self.x.len() && l.len() == self.len_val, "solve sizes do not match the factor");
-        let x = &mut self.x;
-        for (xi, &f) in x.iter_mut().zip(&self.fwd) {
+        let Self { nodes, pattern, fwd, x, tmp, top, top_idx, top_rows, groups, .. } = self;
+        let (nodes, pattern, top_idx) = (&nodes[..], &pattern[..], &top_idx[..]);
+        for (xi, &f) in x.iter_mut().zip(fwd.iter()) {
             *xi = v[f];
         }
-        // Compiled for the widest vector unit found at run time (AVX2 and wider on x86-64). Rust never fuses a
-        // multiply and an add, and the loops fix every sum's order, so each version gives the same bits.
-        pulp::Arch::new().dispatch(Sweeps { nodes: &self.nodes, pattern: &self.pattern, l, x, tmp: &mut self.tmp });
-        for (xi, &f) in x.iter().zip(&self.fwd) {
+        // Forward: the groups, each on its copy of its own rows, then their sums into the top's rows, then the top.
+        {
+            let x = &*x;
+            let sweep = |g: &mut Group| {
+                for node in own(nodes, &g.nodes) {
+                    g.x[node.start..node.start + node.width].copy_from_slice(&x[node.start..node.start + node.width]);
+                }
+                g.acc.fill(0.0);
+                let Group { nodes: list, x, tmp, acc } = g;
+                run(Sweep { nodes, order: list, pattern, l, x, tmp, backward: false, top: Some((top_idx, acc)) });
+            };
+            for_each_group(groups, sweep);
+        }
+        for g in groups.iter() {
+            for node in own(nodes, &g.nodes) {
+                x[node.start..node.start + node.width].copy_from_slice(&g.x[node.start..node.start + node.width]);
+            }
+        }
+        for (k, &r) in top_rows.iter().enumerate() {
+            let mut sum = 0.0;
+            for g in groups.iter() {
+                sum += g.acc[k];
+            }
+            x[r as usize] -= sum;
+        }
+        run(Sweep { nodes, order: top, pattern, l, x, tmp, backward: false, top: None });
+        // Backward: the top, then the groups, each reading the top's rows and writing its own.
+        run(Sweep { nodes, order: top, pattern, l, x, tmp, backward: true, top: None });
+        {
+            let x = &*x;
+            let sweep = |g: &mut Group| {
+                for node in own(nodes, &g.nodes) {
+                    g.x[node.start..node.start + node.width].copy_from_slice(&x[node.start..node.start + node.width]);
+                }
+                for &r in top_rows.iter() {
+                    g.x[r as usize] = x[r as usize];
+                }
+                let Group { nodes: list, x, tmp, .. } = g;
+                run(Sweep { nodes, order: list, pattern, l, x, tmp, backward: true, top: None });
+            };
+            for_each_group(groups, sweep);
+        }
+        for g in groups.iter() {
+            for node in own(nodes, &g.nodes) {
+                x[node.start..node.start + node.width].copy_from_slice(&g.x[node.start..node.start + node.width]);
+            }
+        }
+        for (xi, &f) in x.iter().zip(fwd.iter()) {
             v[f] = *xi;
         }
     }
 }
 
-/// Both sweeps, as one operation for [`pulp`]'s dispatch (which compiles `with_simd` and everything it inlines
-/// once per instruction set).
-struct Sweeps<'a, T> {
+/// The supernodes `list` of `nodes`.
+fn own<'a>(nodes: &'a [Node], list: &'a [u32]) -> impl Iterator<Item = &'a Node> {
+    list.iter().map(|&s| &nodes[s as usize])
+}
+
+/// Runs `f` on every group, in parallel (each group's work is the same whatever the thread count).
+fn for_each_group(groups: &mut [Group], f: impl Fn(&mut Group) + Sync + Send) {
+    use rayon::iter::{IntoParallelRefMutIterator, ParallelIterator};
+    groups.par_iter_mut().for_each(f);
+}
+
+/// The split of the elimination tree behind [`SupernodalSolve`]: the top's supernodes, and the group of every
+/// supernode ([`NOT_TOP`] for the top's). Starting from the roots, the subtree with the most values is moved into
+/// the top (its root, and its children become subtrees) until the subtrees can be dealt into [`GROUPS`] groups
+/// (largest first, to the group with the fewest values) none more than 5 % above an equal share, or a leaf
+/// would have to be moved, or 64 supernodes have been. Without `split`, every supernode is in one group.
+fn split_tree(nodes: &[Node], pattern: &[u32], n: usize, split: bool) -> (Vec<u32>, Vec<u32>) {
+    let count = nodes.len();
+    if !split {
+        return (Vec::new(), vec![0; count]);
+    }
+    let mut node_of_col = vec![0u32; n];
+    for (s, node) in nodes.iter().enumerate() {
+        node_of_col[node.start..node.start + node.width].fill(s as u32);
+    }
+    // The parent of a supernode holds its first off-diagonal row; children come before their parents.
+    let parent: Vec<u32> = nodes
+        .iter()
+        .map(|node| {
+            pattern.get(node.rows.start).filter(|_| !node.rows.is_empty()).map_or(NOT_TOP, |&r| node_of_col[r as usize])
+        })
+        .collect();
+    let mut work: Vec<usize> = nodes.iter().map(|node| node.width * (node.width + node.rows.len())).collect();
+    let mut children: Vec<Vec<u32>> = vec![Vec::new(); count];
+    for s in 0..count {
+        let p = parent[s];
+        if p != NOT_TOP {
+            work[p as usize] += work[s];
+            children[p as usize].push(s as u32);
+        }
+    }
+    let mut frontier: Vec<u32> = (0..count as u32).filter(|&s| parent[s as usize] == NOT_TOP).collect();
+    let mut top = Vec::new();
+    let deal = |frontier: &[u32]| {
+        let mut sorted = frontier.to_vec();
+        sorted.sort_by_key(|&s| (std::cmp::Reverse(work[s as usize]), s));
+        let mut load = [0usize; GROUPS];
+        let mut bin = Vec::with_capacity(sorted.len());
+        for s in sorted {
+            let g = (0..GROUPS).min_by_key(|&g| (load[g], g)).unwrap_or(0);
+            load[g] += work[s as usize];
+            bin.push((s, g as u32));
+        }
+        let total: usize = load.iter().sum();
+        let worst = load.iter().copied().max().unwrap_or(0);
+        (bin, worst as f64 <= 1.05 * total as f64 / GROUPS as f64)
+    };
+    for _ in 0..64 {
+        if deal(&frontier).1 {
+            break;
+        }
+        let Some((i, &heaviest)) =
+            frontier.iter().enumerate().max_by_key(|&(i, &s)| (work[s as usize], std::cmp::Reverse(i)))
+        else {
+            break;
+        };
+        if children[heaviest as usize].is_empty() {
+            break;
+        }
+        frontier.remove(i);
+        top.push(heaviest);
+        frontier.extend(&children[heaviest as usize]);
+    }
+    let mut group = vec![NOT_TOP; count];
+    for (s, g) in deal(&frontier).0 {
+        group[s as usize] = g;
+    }
+    // Every supernode below a frontier subtree's root joins its group (parents come after children, so walk
+    // from the roots down: in reverse order).
+    for s in (0..count).rev() {
+        let p = parent[s];
+        if group[s] == NOT_TOP && p != NOT_TOP && !top.contains(&(s as u32)) {
+            group[s] = group[p as usize];
+        }
+    }
+    top.sort_unstable();
+    (top, group)
+}
+
+/// One sweep over the supernodes `order` (forward in order, backward in reverse), as one operation for
+/// [`pulp`]'s dispatch (which compiles `with_simd` and everything it inlines once per instruction set). With
+/// `top`, the forward sweep adds its updates of the rows marked in `top.0` into `top.1` instead of subtracting
+/// them from `x`.
+struct Sweep<'a, T> {
     nodes: &'a [Node],
+    order: &'a [u32],
     pattern: &'a [u32],
     l: &'a [T],
     x: &'a mut [f64],
     tmp: &'a mut [f64],
+    backward: bool,
+    top: Option<(&'a [u32], &'a mut [f64])>,
 }
 
-impl<T: Value> pulp::WithSimd for Sweeps<'_, T> {
+impl<T: Value> pulp::WithSimd for Sweep<'_, T> {
     type Output = ();
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        forward(self.nodes, self.pattern, self.l, self.x, self.tmp);
-        backward(self.nodes, self.pattern, self.l, self.x, self.tmp);
+        let Self { nodes, order, pattern, l, x, tmp, backward, top } = self;
+        if backward {
+            backward_sweep(order.iter().rev().map(|&s| &nodes[s as usize]), pattern, l, x, tmp);
+        } else {
+            forward_sweep(order.iter().map(|&s| &nodes[s as usize]), pattern, l, x, tmp, top);
+        }
     }
 }
 
-/// `x ← L⁻¹ x`, supernode by supernode in order: the diagonal block by columns, then the rows below as one
+/// `x ← L⁻¹ x` over `nodes`, supernode by supernode: the diagonal block by columns, then the rows below as one
 /// product `t = B x_s` of the off-diagonal block `B` with the supernode's solved unknowns, four columns at a time
-/// (one pass over `t` per four columns, contiguous, so it vectorises), and `t` scattered once.
+/// (one pass over `t` per four columns, contiguous, so it vectorises), and `t` scattered once (into `top.1` for
+/// the rows `top.0` marks).
 #[inline(always)]
-fn forward<T: Value>(nodes: &[Node], pattern: &[u32], l: &[T], x: &mut [f64], tmp: &mut [f64]) {
+fn forward_sweep<'n, T: Value>(
+    nodes: impl Iterator<Item = &'n Node>,
+    pattern: &[u32],
+    l: &[T],
+    x: &mut [f64],
+    tmp: &mut [f64],
+    mut top: Option<(&[u32], &mut [f64])>,
+) {
     for node in nodes {
         let (w, rows) = (node.width, &pattern[node.rows.clone()]);
         let m = rows.len();
@@ -160,18 +392,36 @@ fn forward<T: Value>(nodes: &[Node], pattern: &[u32], l: &[T], x: &mut [f64], tm
                 *t += c.f64() * xj;
             }
         }
-        for (&r, t) in rows.iter().zip(tmp.iter()) {
-            x[r as usize] -= t;
+        match &mut top {
+            None => {
+                for (&r, t) in rows.iter().zip(tmp.iter()) {
+                    x[r as usize] -= t;
+                }
+            }
+            Some((idx, acc)) => {
+                for (&r, t) in rows.iter().zip(tmp.iter()) {
+                    match idx[r as usize] {
+                        NOT_TOP => x[r as usize] -= t,
+                        k => acc[k as usize] += t,
+                    }
+                }
+            }
         }
     }
 }
 
-/// `x ← L⁻ᵀ x`, supernode by supernode in reverse: the rows below gathered into `tmp` once, their products
-/// `Bᵀ t` with the off-diagonal block four columns at a time (one pass over `t` per four dot products), then the
-/// diagonal block's back substitution.
+/// `x ← L⁻ᵀ x` over `nodes` (given in reverse order), supernode by supernode: the rows below gathered into `tmp`
+/// once, their products `Bᵀ t` with the off-diagonal block four columns at a time (one pass over `t` per four
+/// dot products), then the diagonal block's back substitution.
 #[inline(always)]
-fn backward<T: Value>(nodes: &[Node], pattern: &[u32], l: &[T], x: &mut [f64], tmp: &mut [f64]) {
-    for node in nodes.iter().rev() {
+fn backward_sweep<'n, T: Value>(
+    nodes: impl Iterator<Item = &'n Node>,
+    pattern: &[u32],
+    l: &[T],
+    x: &mut [f64],
+    tmp: &mut [f64],
+) {
+    for node in nodes {
         let (w, rows) = (node.width, &pattern[node.rows.clone()]);
         let m = rows.len();
         let ld = w + m;
@@ -413,16 +663,11 @@ mod tests {
         let l32: Vec<f32> = l.iter().map(|&v| v as f32).collect();
         let mut ours = SupernodalSolve::new(&symbolic).expect("a supernodal factorization");
         let b: Vec<f64> = (0..n).map(|i| ((i * 53 % 17) as f64 - 8.0) / 7.0).collect();
-        fn baseline<T: Value>(s: &mut SupernodalSolve, l: &[T], b: &[f64]) -> Vec<u64> {
-            // The same permutation and sweeps as `solve_in_place`, run through pulp's portable (no SIMD
-            // extension) version instead of the dispatched one.
-            let mut x: Vec<f64> = s.fwd.iter().map(|&f| b[f]).collect();
-            Sweeps { nodes: &s.nodes, pattern: &s.pattern, l, x: &mut x, tmp: &mut s.tmp }
-                .with_simd(pulp::Scalar::new());
-            let mut v = vec![0.0; b.len()];
-            for (xi, &f) in x.iter().zip(&s.fwd) {
-                v[f] = *xi;
-            }
+        fn baseline<T: Value + Sync>(s: &mut SupernodalSolve, l: &[T], b: &[f64]) -> Vec<u64> {
+            // The same sweeps as `solve_in_place`, run through pulp's portable (no SIMD extension) version
+            // instead of the dispatched one.
+            let mut v = b.to_vec();
+            s.solve_with(l, &mut v, |op| op.with_simd(pulp::Scalar::new()));
             v.iter().map(|v| v.to_bits()).collect()
         }
         let (mut x64, mut x32) = (b.clone(), b.clone());
@@ -430,6 +675,76 @@ mod tests {
         ours.solve_in_place(&l32, &mut x32);
         assert_eq!(x64.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), baseline(&mut ours, &l, &b));
         assert_eq!(x32.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), baseline(&mut ours, &l32, &b));
+    }
+
+    #[test]
+    fn the_split_sweeps_solve_like_faer_and_give_the_same_bits_on_any_thread_count() {
+        let (n, symbolic, l) = factored_grid(40);
+        let small = SupernodalSolve::new(&symbolic).expect("a supernodal factorization");
+        assert!(symbolic.len_val() < SPLIT_MIN_VALUES, "the test factor is not a small one");
+        assert!(small.top.is_empty() && small.groups.len() == 1, "a small factor is split");
+        let mut ours = SupernodalSolve::with_split_above(&symbolic, 0).expect("a supernodal factorization");
+        assert_eq!(ours.groups.len(), GROUPS);
+        assert!(!ours.top.is_empty());
+        // Every supernode is in the top or in exactly one group, and a group's supernodes have rows only in their
+        // own group or in the top: the groups' sweeps touch disjoint unknowns.
+        let mut owner = vec![usize::MAX; ours.nodes.len()];
+        for &t in &ours.top {
+            owner[t as usize] = GROUPS;
+        }
+        for (g, group) in ours.groups.iter().enumerate() {
+            for &s in &group.nodes {
+                assert_eq!(owner[s as usize], usize::MAX, "supernode {s} in two parts");
+                owner[s as usize] = g;
+            }
+        }
+        assert!(owner.iter().all(|&o| o != usize::MAX), "a supernode in no part");
+        let mut col_owner = vec![0; n];
+        for (s, node) in ours.nodes.iter().enumerate() {
+            col_owner[node.start..node.start + node.width].fill(owner[s]);
+        }
+        for (s, node) in ours.nodes.iter().enumerate() {
+            for &r in &ours.pattern[node.rows.clone()] {
+                let o = col_owner[r as usize];
+                assert!(o == owner[s] || o == GROUPS, "supernode {s} (part {}) has a row in part {o}", owner[s]);
+            }
+        }
+        // Both groups carry a fair share of the values.
+        let values = |list: &[u32]| {
+            list.iter()
+                .map(|&s| {
+                    ours.nodes[s as usize].width * (ours.nodes[s as usize].width + ours.nodes[s as usize].rows.len())
+                })
+                .sum::<usize>()
+        };
+        let loads: Vec<usize> = ours.groups.iter().map(|g| values(&g.nodes)).collect();
+        assert!(loads.iter().all(|&w| w * 4 >= symbolic.len_val() / GROUPS), "unbalanced groups {loads:?}");
+
+        let b: Vec<f64> = (0..n).map(|i| ((i * 37 % 11) as f64 - 5.0) / 3.0).collect();
+        let solve = |threads: usize, ours: &mut SupernodalSolve| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+            let mut x = b.clone();
+            pool.install(|| ours.solve_in_place(&l, &mut x));
+            x
+        };
+        let one = solve(1, &mut ours);
+        let two = solve(2, &mut ours);
+        assert_eq!(
+            one.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            two.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
+        let mut theirs = b.clone();
+        let mut buffer = MemBuffer::new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
+        LltRef::new(&symbolic, &l).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut theirs, n, 1),
+            Par::Seq,
+            MemStack::new(&mut buffer),
+        );
+        let scale = theirs.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, t) in one.iter().zip(&theirs) {
+            assert!((a - t).abs() <= 1e-12 * scale, "{a} vs faer's {t}");
+        }
     }
 
     #[test]
