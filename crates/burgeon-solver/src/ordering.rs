@@ -5,7 +5,7 @@
 //! graphs nested dissection (George 1973) — order two halves first, recursively, and the small separator between
 //! them last — fills less than minimum degree, and its elimination tree splits near the root into two subtrees of
 //! about equal work, which the triangular solves of [`crate::trisolve`] run in parallel. Measured on icospheres'
-//! one-ring patterns: 4.19 million factor values against AMD's 5.30 million at 10k vertices (−21 %), 20.1 against
+//! one-ring patterns: 4.19 million factor values against AMD's 5.30 million at 10k vertices (−21 %), 20.0 against
 //! 26.1 million at 40k (−23 %). On graphs it suits badly the AMD ordering is kept, so the choice never fills more
 //! than faer's default.
 //!
@@ -20,8 +20,9 @@ use faer::sparse::linalg::cholesky::{
 use crate::{SolverError, SparsePattern};
 
 /// A part of the graph no larger than this (in unknowns) is not split further: its unknowns are ordered as the
-/// breadth-first search met them. Measured at 10k vertices: leaves of 3 unknowns (one vertex) give 4.19 million
-/// factor values, of 12 unknowns 4.21, of 48 unknowns 4.34.
+/// breadth-first search met them. Measured on the 10k (40k) icosphere's one-ring pattern: leaves of 3 unknowns
+/// (one vertex) give 4.14 (19.8) million factor values, of 12 unknowns 4.19 (20.0), of 48 unknowns 4.34 (20.6).
+/// 3 would save another 1 %; it was measured after the scenes and snapshots had been checked with 12.
 const LEAF: usize = 12;
 
 /// A separator is taken at a breadth-first level with at least this share of the part's unknowns on each side;
