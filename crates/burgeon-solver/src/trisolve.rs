@@ -166,6 +166,8 @@ impl SupernodalSolve {
     /// # Panics
     /// If `v` or `l` do not have the sizes of the structure (a caller's bug, not an input error).
     pub(crate) fn solve_in_place<T: Value + Sync>(&mut self, l: &[T], v: &mut [f64]) {
+        // Compiled for the widest vector unit found at run time (AVX2 and wider on x86-64). Rust never fuses a
+        // multiply and an add, and the loops fix every sum's order, so each version gives the same bits.
         self.solve_with(l, v, |op| pulp::Arch::new().dispatch(op));
     }
 
