@@ -213,7 +213,7 @@ pub(crate) fn nested_dissection(pattern: &SparsePattern) -> Vec<usize> {
         }
         let mut best: Option<(usize, usize)> = None; // (level, weight)
         let mut below = per_level[0];
-        let mut fallback = (1, usize::MAX, usize::MAX); // (level, distance from the middle, weight)
+        let mut fallback = (1, usize::MAX); // (level, distance from the middle): the most balanced level
         for (l, &w) in per_level.iter().enumerate().take(depth).skip(1) {
             let above = total - below - w;
             if below.min(above) as f64 >= MIN_BALANCE * total as f64 && best.is_none_or(|(_, bw)| w < bw) {
@@ -221,7 +221,7 @@ pub(crate) fn nested_dissection(pattern: &SparsePattern) -> Vec<usize> {
             }
             let off = below.abs_diff(above);
             if off < fallback.1 {
-                fallback = (l, off, w);
+                fallback = (l, off);
             }
             below += w;
         }
