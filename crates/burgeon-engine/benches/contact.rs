@@ -3,7 +3,7 @@
 //! criterion timings of the pieces at the touching state: energy + gradient with and without self-contact, the
 //! continuous collision check of one line search, and a rebuild of the candidate list.
 //!
-//! `cargo bench -p burgeon-engine --bench contact` (about five minutes on two cores).
+//! `cargo bench -p burgeon-engine --bench contact` (about eight minutes on two cores, five of them L-BFGS's).
 
 use std::hint::black_box;
 
@@ -56,15 +56,15 @@ fn steps(sim: &mut Simulation, ks: std::ops::RangeInclusive<u32>, label: &str) {
 }
 
 fn self_contact(c: &mut Criterion) {
-    // 58 rings: 10,267 vertices, self-contact on from the start. The rim waves without touching until t = 0.7
-    // (the cost is then the candidate list's upkeep), and the folds meet during the step to t = 0.8.
+    // 58 rings: 10,267 vertices, self-contact on from the start. The rim buckles out of the plane without touching
+    // until t = 0.4 (the cost is then the candidate list's upkeep), and the folds meet during the step to t = 0.5.
     let mut lbfgs = crumpling(58, SolverName::Lbfgs);
     println!("crumpling disk, {} vertices, lbfgs", lbfgs.mesh().vertex_count());
-    steps(&mut lbfgs, 1..=7, "before touching");
+    steps(&mut lbfgs, 1..=4, "before touching");
     let mut sim = crumpling(58, SolverName::Plbfgs);
     println!("crumpling disk, {} vertices, plbfgs (the default solver)", sim.mesh().vertex_count());
-    steps(&mut sim, 1..=7, "before touching");
-    steps(&mut sim, 8..=8, "touching");
+    steps(&mut sim, 1..=4, "before touching");
+    steps(&mut sim, 5..=5, "touching");
 
     let x = sim.pose();
     let with = sim.model().clone();

@@ -44,6 +44,11 @@ fn crumpling_disk_never_passes_through_itself_with_self_contact() {
     eprintln!("self-contact on: {hits_on} intersecting pairs");
     assert!(hits_off > 0, "the test must be able to fail: without self-contact the disk should intersect itself");
     assert_eq!(hits_on, 0);
+    // It crumples in space: a disk left flat buckles and overlaps within its plane, a contact no sheet meets.
+    for (name, sim) in [("off", &off), ("on", &on)] {
+        let height = sim.pose().chunks(3).map(|p| p[1].abs()).fold(0.0, f64::max);
+        assert!(height > 0.3, "self-contact {name}: the disk rose only {height} out of its plane");
+    }
     // The contact's time is accounted for, part by part (L-BFGS assembles no Hessian), and none without it.
     let (st, parts) = (on.stats(), on.stats().contact);
     assert!(st.contact_s > 0.0 && st.contact_s < st.solve_s, "{st:?}");
@@ -574,5 +579,84 @@ fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
         assert!(fresh.iter().flatten().any(|v| *v != 0.0), "the moved sheets must still be inside the band");
         assert_same_blocks(&cached, &fresh);
         assert!(cache.rebuilds > rebuilds, "a pose the list cannot vouch for rebuilds it");
+    }
+}
+
+/// One contact pair alone: faces, edges, the pose of its four vertices, and its coefficients `c` (module docs of
+/// `contact`).
+type PairCase = (Vec<[u32; 3]>, Vec<[u32; 2]>, Vec<f64>, [f64; 4]);
+
+/// The 12 × 12 matrix (vertex-major, xyz inner) of the lumped blocks of four vertices.
+fn lumped_matrix(blocks: &[[f64; 6]]) -> [[f64; 12]; 12] {
+    let mut m = [[0.0; 12]; 12];
+    for (v, b) in blocks.iter().enumerate().take(4) {
+        let full = [[b[0], b[1], b[2]], [b[1], b[3], b[4]], [b[2], b[4], b[5]]];
+        for r in 0..3 {
+            for c in 0..3 {
+                m[3 * v + r][3 * v + c] = full[r][c];
+            }
+        }
+    }
+    m
+}
+
+fn quadratic(m: &[[f64; 12]; 12], u: &[f64; 12]) -> f64 {
+    (0..12).map(|r| u[r] * (0..12).map(|c| m[r][c] * u[c]).sum::<f64>()).sum()
+}
+
+#[test]
+fn lumped_contact_blocks_bound_the_pair_hessian_and_are_exact_along_its_mode() {
+    // One vertex–triangle pair and one edge–edge pair, each alone inside the band: the Hessian's contact blocks
+    // must bound the pair's Gauss–Newton term `h (c cᵀ) ⊗ n nᵀ` from above (the preconditioner never makes a
+    // pressed pair softer than it is), and a preconditioned step along the pair's own mode `c ⊗ n` must land on
+    // the minimum of that quadratic (step length 1). The diagonal of the term alone gave 1/4 here.
+    let model = ContactModel { band: 0.05, ..sheet_model(0.01) };
+    let gap = 0.02;
+    let h = model.kappa * contact::barrier(gap, model.band).expect("inside the band").2;
+    let third = 1.0 / 3.0;
+    let cases: [PairCase; 2] = [
+        // A vertex over the centre of a triangle in the plane y = 0.
+        (
+            vec![[1, 2, 3]],
+            vec![[1, 2], [2, 3], [3, 1]],
+            vec![0.0, 0.01 + gap, 0.0, -0.5, 0.0, -0.3, 0.5, 0.0, -0.3, 0.0, 0.0, 0.6],
+            [1.0, -third, -third, -third],
+        ),
+        // Two crossing edges, each closest point a quarter along its edge.
+        (
+            Vec::new(),
+            vec![[0, 1], [2, 3]],
+            vec![-0.5, 0.01 + gap, 0.0, 0.5, 0.01 + gap, 0.0, -0.25, 0.0, -0.5, -0.25, 0.0, 1.5],
+            [0.75, 0.25, -0.75, -0.25],
+        ),
+    ];
+    for (faces, edges, x, c) in cases {
+        let blocks = contact::diagonal_blocks(&model, &faces, &edges, &x);
+        let lumped = lumped_matrix(&blocks);
+        let n = [0.0, 1.0, 0.0];
+        let mut exact = [[0.0; 12]; 12];
+        for (i, r) in (0..4).flat_map(|v| (0..3).map(move |a| (v, a))).enumerate() {
+            for (j, s) in (0..4).flat_map(|v| (0..3).map(move |a| (v, a))).enumerate() {
+                exact[i][j] = h * c[r.0] * c[s.0] * n[r.1] * n[s.1];
+            }
+        }
+        // The blocks are those of the pair's normal direction, `h |c_i| Σ|c|` on each vertex.
+        let sum: f64 = c.iter().map(|v| v.abs()).sum();
+        for v in 0..4 {
+            assert_relative_eq!(lumped[3 * v + 1][3 * v + 1], h * c[v].abs() * sum, max_relative = 1e-9);
+        }
+        // An upper bound: `uᵀ (D − H) u ≥ 0` on random directions and on the pair's mode.
+        let mut seed = 7u64;
+        for _ in 0..200 {
+            let u: [f64; 12] = std::array::from_fn(|_| lcg(&mut seed) - 0.5);
+            let (d, e) = (quadratic(&lumped, &u), quadratic(&exact, &u));
+            assert!(d >= e - 1e-12 * d.abs(), "the lumped blocks are softer than the pair: {d} < {e}");
+        }
+        // Along the mode: the gradient `g = c ⊗ n`, the preconditioned step `D⁻¹ g` on the normal components, and
+        // the minimum of `α gᵀp − ½ α² pᵀ H p` at `α = 1`.
+        let g: [f64; 12] = std::array::from_fn(|i| c[i / 3] * n[i % 3]);
+        let p: [f64; 12] = std::array::from_fn(|i| if i % 3 == 1 { g[i] / lumped[i][i] } else { 0.0 });
+        let slope: f64 = g.iter().zip(&p).map(|(a, b)| a * b).sum();
+        assert_relative_eq!(slope / quadratic(&exact, &p), 1.0, max_relative = 1e-9);
     }
 }

@@ -44,9 +44,9 @@
 //! reach; its distances start from the lower bounds the last energy evaluation recorded at the line search's start
 //! (the solver evaluated the gradient there), and its closing speeds are those of the motion relative to each
 //! pair's mean (a fold carried along as a whole closes slowly). The narrow phase runs in parallel over fixed chunks whose sums are added in list order, so results do
-//! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` on the diagonal
-//! vertex blocks only (a PSD approximation on the fixed sparsity pattern), its pairs taken from the same list
-//! ([`diagonal_blocks_cached`]), and its time counted with the rest of the contact's.
+//! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` lumped onto the
+//! diagonal vertex blocks (a PSD upper bound of it on the fixed sparsity pattern, [`diagonal_blocks`]), its pairs
+//! taken from the same list ([`diagonal_blocks_cached`]), and its time counted with the rest of the contact's.
 
 pub mod broad;
 pub mod geometry;
@@ -1097,9 +1097,18 @@ fn ball_cap(cache: &Cache, x: &[f64], dx: &[f64], radius: f64, alpha: f64) -> f6
     cap
 }
 
-/// The Gauss–Newton blocks `κ b''(s) c_i² n nᵀ` of every active pair at `x`, per vertex (`[xx, xy, xz, yy, yz,
-/// zz]`), to add to the Hessian's diagonal blocks. Self-contact pairs come from a broad phase over the whole
+/// The Gauss–Newton blocks of every active pair at `x`, lumped onto its vertices, per vertex (`[xx, xy, xz, yy,
+/// yz, zz]`), to add to the Hessian's diagonal blocks. Self-contact pairs come from a broad phase over the whole
 /// surface; [`diagonal_blocks_cached`] takes them from a candidate list instead.
+///
+/// A pair's Gauss–Newton term is `h (c cᵀ) ⊗ n nᵀ` with `h = κ b''(s)` and `c` its four coefficients (module
+/// docs); it couples vertices the sparsity pattern does not. Vertex `i` gets `h |c_i| (Σ_j |c_j|) n nᵀ`, which
+/// bounds the term from above (`diag(|c| Σ|c|) − c cᵀ` is diagonally dominant) and is exact along the pair's own
+/// mode: on `∇d = c ⊗ n` a preconditioned step lands on the minimum of the pair's quadratic. The diagonal of the
+/// term alone (`h c_i²`) is four times too soft along that mode for a vertex over a triangle's centre, and made
+/// every step of a pressed fold overshoot (the first trial cut back by the line search; on the crumpling disk's
+/// touching step 2,267 iterations and 4,754 evaluations, against 1,682 and 2,864 lumped). An obstacle pair has
+/// one vertex with `c = 1`: its block is exact.
 pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) -> Vec<[f64; 6]> {
     let mut blocks = vec![[0.0; 6]; x.len() / 3];
     obstacle_blocks(model, x, &mut blocks);
@@ -1224,8 +1233,10 @@ fn self_blocks(
     );
     for (pair, h) in pt_parts.into_iter().chain(ee_parts).flatten() {
         let n = pair.delta / pair.delta.length();
+        // The lumped diagonal of `h c cᵀ`: `h |c_i| Σ_j |c_j|` (see `diagonal_blocks`).
+        let sum: f64 = pair.coef.iter().map(|c| c.abs()).sum();
         for (v, c) in pair.ids.iter().zip(pair.coef) {
-            put_block(blocks, *v, h * c * c, n);
+            put_block(blocks, *v, h * c.abs() * sum, n);
         }
     }
 }
