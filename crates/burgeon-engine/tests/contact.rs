@@ -645,15 +645,15 @@ fn lumped_contact_blocks_bound_the_pair_hessian_and_are_exact_along_its_mode() {
         for v in 0..4 {
             assert_relative_eq!(lumped[3 * v + 1][3 * v + 1], h * c[v].abs() * sum, max_relative = 1e-9);
         }
-        // An upper bound: `uᵀ (D − H) u ≥ 0` on random directions and on the pair's mode.
+        // An upper bound: `uᵀ (D − H) u ≥ 0` on random directions.
         let mut seed = 7u64;
         for _ in 0..200 {
             let u: [f64; 12] = std::array::from_fn(|_| lcg(&mut seed) - 0.5);
             let (d, e) = (quadratic(&lumped, &u), quadratic(&exact, &u));
             assert!(d >= e - 1e-12 * d.abs(), "the lumped blocks are softer than the pair: {d} < {e}");
         }
-        // Along the mode: the gradient `g = c ⊗ n`, the preconditioned step `D⁻¹ g` on the normal components, and
-        // the minimum of `α gᵀp − ½ α² pᵀ H p` at `α = 1`.
+        // Along the mode: the gradient `g = c ⊗ n`, the preconditioned step `p = D⁻¹ g` on the normal components,
+        // and the largest decrease of the pair's quadratic along `−p`, `α gᵀp − ½ α² pᵀ H p`, at `α = 1`.
         let g: [f64; 12] = std::array::from_fn(|i| c[i / 3] * n[i % 3]);
         let p: [f64; 12] = std::array::from_fn(|i| if i % 3 == 1 { g[i] / lumped[i][i] } else { 0.0 });
         let slope: f64 = g.iter().zip(&p).map(|(a, b)| a * b).sum();

@@ -43,10 +43,11 @@
 //! the energy evaluations at the line search's trial points skip at once the pairs that cannot have come within
 //! reach; its distances start from the lower bounds the last energy evaluation recorded at the line search's start
 //! (the solver evaluated the gradient there), and its closing speeds are those of the motion relative to each
-//! pair's mean (a fold carried along as a whole closes slowly). The narrow phase runs in parallel over fixed chunks whose sums are added in list order, so results do
-//! not depend on the thread count. The Hessian gets each pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` lumped onto the
-//! diagonal vertex blocks (a PSD upper bound of it on the fixed sparsity pattern, [`diagonal_blocks`]), its pairs
-//! taken from the same list ([`diagonal_blocks_cached`]), and its time counted with the rest of the contact's.
+//! pair's mean (a fold carried along as a whole closes slowly). The narrow phase runs in parallel over fixed
+//! chunks whose sums are added in list order, so results do not depend on the thread count. The Hessian gets each
+//! pair's Gauss–Newton term `b''(s) ∇d ∇dᵀ` lumped onto the diagonal vertex blocks (a PSD upper bound of it on the
+//! fixed sparsity pattern, [`diagonal_blocks`]), its pairs taken from the same list ([`diagonal_blocks_cached`]),
+//! and its time counted with the rest of the contact's.
 
 pub mod broad;
 pub mod geometry;
@@ -1106,9 +1107,9 @@ fn ball_cap(cache: &Cache, x: &[f64], dx: &[f64], radius: f64, alpha: f64) -> f6
 /// bounds the term from above (`diag(|c| Σ|c|) − c cᵀ` is diagonally dominant) and is exact along the pair's own
 /// mode: on `∇d = c ⊗ n` a preconditioned step lands on the minimum of the pair's quadratic. The diagonal of the
 /// term alone (`h c_i²`) is four times too soft along that mode for a vertex over a triangle's centre, and made
-/// every step of a pressed fold overshoot (the first trial cut back by the line search; on the crumpling disk's
-/// touching step 2,267 iterations and 4,754 evaluations, against 1,682 and 2,864 lumped). An obstacle pair has
-/// one vertex with `c = 1`: its block is exact.
+/// every step of a pressed fold overshoot (the first trial cut back by the line search; on the touching step of
+/// the benchmark's old, flat crumpling disk, 2,267 iterations and 4,754 evaluations against 1,682 and 2,864
+/// lumped). An obstacle pair has one vertex with `c = 1`: its block is exact.
 pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) -> Vec<[f64; 6]> {
     let mut blocks = vec![[0.0; 6]; x.len() / 3];
     obstacle_blocks(model, x, &mut blocks);
