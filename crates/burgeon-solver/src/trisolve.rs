@@ -46,6 +46,17 @@ struct Node {
     values: usize,
 }
 
+impl Node {
+    /// The supernode's width `w`, its rows below the diagonal block (`m` of them), and its values: `w` columns of
+    /// `w + m` values each, a column's `w` in the diagonal block first, then its `m` below.
+    #[inline(always)]
+    fn block<'a, T>(&self, pattern: &'a [u32], l: &'a [T]) -> (usize, &'a [u32], &'a [T]) {
+        let rows = &pattern[self.rows.clone()];
+        let w = self.width;
+        (w, rows, &l[self.values..self.values + (w + rows.len()) * w])
+    }
+}
+
 /// Marks a row of no top supernode in [`SupernodalSolve::top_idx`].
 const NOT_TOP: u32 = u32::MAX;
 
@@ -365,10 +376,8 @@ fn forward_sweep<'n, T: Value>(
     mut top: Option<(&[u32], &mut [f64])>,
 ) {
     for node in nodes {
-        let (w, rows) = (node.width, &pattern[node.rows.clone()]);
-        let m = rows.len();
-        let ld = w + m;
-        let block = &l[node.values..node.values + ld * w];
+        let (w, rows, block) = node.block(pattern, l);
+        let (m, ld) = (rows.len(), w + rows.len());
         let tmp = &mut tmp[..m];
         let xs = &mut x[node.start..node.start + w];
         for (j, col) in block.chunks_exact(ld).enumerate() {
@@ -424,10 +433,8 @@ fn backward_sweep<'n, T: Value>(
     tmp: &mut [f64],
 ) {
     for node in nodes {
-        let (w, rows) = (node.width, &pattern[node.rows.clone()]);
-        let m = rows.len();
-        let ld = w + m;
-        let block = &l[node.values..node.values + ld * w];
+        let (w, rows, block) = node.block(pattern, l);
+        let (m, ld) = (rows.len(), w + rows.len());
         let tmp = &mut tmp[..m];
         for (t, &r) in tmp.iter_mut().zip(rows) {
             *t = x[r as usize];
