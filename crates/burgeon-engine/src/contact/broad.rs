@@ -77,6 +77,8 @@ struct Grid {
     reach: [f64; 3],
     inv: f64,
     lookup: Lookup,
+    /// The build's scratch storage, kept for [`Grid::into_buffers`].
+    spare: Buffers,
 }
 
 /// `⌊t⌋` as an integer (saturating), without a call to libm's `floor`.
@@ -90,24 +92,48 @@ fn finite(b: &Aabb) -> bool {
     b.min.iter().chain(&b.max).all(|v| v.is_finite())
 }
 
+/// The mean side of the finite boxes (0 when there are none).
+fn mean_extent(boxes: &[Aabb]) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for b in boxes.iter().filter(|b| finite(b)) {
+        for a in 0..3 {
+            sum += b.max[a] - b.min[a];
+        }
+        count += 3;
+    }
+    if count > 0 { sum / count as f64 } else { 0.0 }
+}
+
+/// Storage a grid is built in, kept between broad phases of the same size (a candidate list's rebuilds), so that
+/// a rebuild reuses memory instead of paging in megabytes of fresh zeroed pages (which cost a rebuild of 10k
+/// vertices about a fifth of its time, more with two threads).
+#[derive(Clone, Default)]
+pub struct Buffers {
+    entries: Vec<Entry>,
+    start: Vec<u32>,
+    keys: Vec<[i64; 3]>,
+    kept: Vec<u32>,
+    cell: Vec<u32>,
+}
+
+impl std::fmt::Debug for Buffers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Buffers({} entries)", self.entries.capacity())
+    }
+}
+
 impl Grid {
-    /// `None` when there is nothing to bin or `cell` is unusable. The spacing is the binned boxes' mean extent,
-    /// at least `cell`.
-    fn new(binned: &[Aabb], cell: f64) -> Option<Self> {
+    /// `None` when there is nothing to bin or `cell` is unusable (`buffers` is then dropped). The spacing is the
+    /// binned boxes' mean extent, at least `cell`.
+    fn new(binned: &[Aabb], cell: f64, buffers: Buffers) -> Option<Self> {
         if binned.is_empty() || !(cell > 0.0 && cell.is_finite()) {
             return None;
         }
-        let (mut sum, mut count) = (0.0, 0usize);
-        for b in binned.iter().filter(|b| finite(b)) {
-            for a in 0..3 {
-                sum += b.max[a] - b.min[a];
-            }
-            count += 3;
-        }
-        let spacing = if count > 0 { cell.max(sum / count as f64) } else { cell };
+        let spacing = cell.max(mean_extent(binned));
         let inv = 1.0 / spacing;
-        let key = |p: [f64; 3]| -> [i64; 3] { p.map(|v| cell_of(v * inv)) };
-        let mut keyed = Vec::with_capacity(binned.len());
+        let Buffers { mut entries, mut start, mut keys, mut kept, mut cell } = buffers;
+        keys.clear();
+        kept.clear();
         let mut big = Vec::new();
         let mut reach = [0.0f64; 3];
         for (j, b) in binned.iter().enumerate() {
@@ -121,15 +147,31 @@ impl Grid {
             for a in 0..3 {
                 reach[a] = reach[a].max(0.5 * (b.max[a] - b.min[a]));
             }
-            keyed.push((key(b.centre()), Entry { b: *b, j: j as u32 }));
+            keys.push(b.centre().map(|v| cell_of(v * inv)));
+            kept.push(j as u32);
         }
-        let (entries, lookup) = Self::dense(&keyed).unwrap_or_else(|| {
-            keyed.sort_unstable_by_key(|(k, e)| (*k, e.j));
-            let keys: Vec<[i64; 3]> = keyed.iter().map(|(k, _)| *k).collect();
-            let lookup = Self::columns(&keys).unwrap_or(Lookup::Sparse { keys });
-            (keyed.into_iter().map(|(_, e)| e).collect(), lookup)
-        });
-        Some(Self { entries, big, reach, inv, lookup })
+        let lookup = match Self::dense(binned, &keys, &kept, &mut entries, &mut start, &mut cell) {
+            Some(lookup) => lookup,
+            None => {
+                let mut keyed: Vec<([i64; 3], u32)> = keys.iter().copied().zip(kept.iter().copied()).collect();
+                keyed.sort_unstable();
+                entries.clear();
+                entries.extend(keyed.iter().map(|&(_, j)| Entry { b: binned[j as usize], j }));
+                let keys: Vec<[i64; 3]> = keyed.iter().map(|(k, _)| *k).collect();
+                Self::columns(&keys).unwrap_or(Lookup::Sparse { keys })
+            }
+        };
+        Some(Self { entries, big, reach, inv, lookup, spare: Buffers { keys, kept, cell, ..Buffers::default() } })
+    }
+
+    /// The storage back, for the next grid.
+    fn into_buffers(self) -> Buffers {
+        let Grid { entries, lookup, spare, .. } = self;
+        let start = match lookup {
+            Lookup::Dense { start, .. } => start,
+            _ => Vec::new(),
+        };
+        Buffers { entries, start, ..spare }
     }
 
     /// The column table of sorted keys, when it is small (`None` otherwise).
@@ -157,13 +199,20 @@ impl Grid {
         Some(Lookup::Columns { start, z: keys.iter().map(|k| k[2]).collect(), origin: lo, size })
     }
 
-    /// The entries (`keyed` is in index order) placed in cell order by a counting sort, with the dense cell
-    /// table; `None` when that table would be large (a surface fills a thin slab of its bounding grid, so it
-    /// rarely is) or the indices do not fit in `u32`.
-    fn dense(keyed: &[([i64; 3], Entry)]) -> Option<(Vec<Entry>, Lookup)> {
-        let first = keyed.first()?.0;
+    /// The boxes `kept` (in index order, with their cell `keys`) placed in cell order in `entries` by a counting
+    /// sort, with the dense cell table in `start`; `None` when that table would be large (a surface fills a thin
+    /// slab of its bounding grid, so it rarely is) or the indices do not fit in `u32`.
+    fn dense(
+        binned: &[Aabb],
+        keys: &[[i64; 3]],
+        kept: &[u32],
+        entries: &mut Vec<Entry>,
+        start: &mut Vec<u32>,
+        cell: &mut Vec<u32>,
+    ) -> Option<Lookup> {
+        let first = *keys.first()?;
         let (mut lo, mut hi) = (first, first);
-        for (k, _) in keyed {
+        for k in keys {
             for a in 0..3 {
                 lo[a] = lo[a].min(k[a]);
                 hi[a] = hi[a].max(k[a]);
@@ -171,32 +220,34 @@ impl Grid {
         }
         let size = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1];
         let cells = size.iter().map(|&n| n as f64).product::<f64>();
-        if cells > 16.0 * keyed.len() as f64 + 4096.0 || keyed.len() >= u32::MAX as usize {
+        if cells > 16.0 * keys.len() as f64 + 4096.0 || keys.len() >= u32::MAX as usize {
             return None;
         }
-        let index = |k: &[i64; 3]| (((k[0] - lo[0]) * size[1] + (k[1] - lo[1])) * size[2] + (k[2] - lo[2])) as usize;
-        let cell: Vec<u32> = keyed.iter().map(|(k, _)| index(k) as u32).collect();
+        let index = |k: &[i64; 3]| (((k[0] - lo[0]) * size[1] + (k[1] - lo[1])) * size[2] + (k[2] - lo[2])) as u32;
+        cell.clear();
+        cell.extend(keys.iter().map(index));
         // Count per cell, then prefix sums: `start[c]` = the entries in cells before `c`.
-        let mut start = vec![0u32; cells as usize + 1];
-        for &c in &cell {
+        start.clear();
+        start.resize(cells as usize + 1, 0);
+        for &c in cell.iter() {
             start[c as usize + 1] += 1;
         }
         for c in 1..start.len() {
             start[c] += start[c - 1];
         }
         // Scattered in index order, so each cell's entries stay in index order. `start[c]` advances past each
-        // entry placed in cell `c`, ending at the next cell's start; shifting the table by one cell restores it
-        // (no second table: these are a few megabytes, and fresh pages cost more than the scatter).
-        let mut entries = vec![Entry { b: Aabb { min: [0.0; 3], max: [0.0; 3] }, j: 0 }; keyed.len()];
-        for ((_, e), &c) in keyed.iter().zip(&cell) {
+        // entry placed in cell `c`, ending at the next cell's start; shifting the table by one cell restores it.
+        entries.clear();
+        entries.resize(keys.len(), Entry { b: Aabb { min: [0.0; 3], max: [0.0; 3] }, j: 0 });
+        for (&j, &c) in kept.iter().zip(cell.iter()) {
             let slot = &mut start[c as usize];
-            entries[*slot as usize] = *e;
+            entries[*slot as usize] = Entry { b: binned[j as usize], j };
             *slot += 1;
         }
         let last = start.len() - 2;
         start.copy_within(0..last, 1);
         start[0] = 0;
-        Some((entries, Lookup::Dense { start, origin: lo, size }))
+        Some(Lookup::Dense { start: std::mem::take(start), origin: lo, size })
     }
 
     fn key(&self, p: [f64; 3]) -> [i64; 3] {
@@ -242,7 +293,7 @@ impl Grid {
             return;
         }
         let mut test = |e: &Aabb, j: u32| {
-            if j as usize >= from && q.overlaps(e) {
+            if (j as usize >= from) & q.overlaps(e) {
                 found(j as usize);
             }
         };
@@ -255,6 +306,21 @@ impl Grid {
             // A huge query would visit too many cells: test every binned box.
             for e in &self.entries {
                 test(&e.b, e.j);
+            }
+        } else if let Lookup::Dense { start, origin, size } = &self.lookup {
+            // The common case, with the table's bounds applied once rather than per run.
+            let clamp = |a: usize| ((lo[a] - origin[a]).max(0), (hi[a] - origin[a]).min(size[a] - 1));
+            let ((x0, x1), (y0, y1), (z0, z1)) = (clamp(0), clamp(1), clamp(2));
+            if z0 <= z1 {
+                for x in x0..=x1 {
+                    for y in y0..=y1 {
+                        let base = ((x * size[1] + y) * size[2]) as usize;
+                        let run = start[base + z0 as usize] as usize..start[base + z1 as usize + 1] as usize;
+                        for e in &self.entries[run] {
+                            test(&e.b, e.j);
+                        }
+                    }
+                }
             }
         } else {
             for cx in lo[0]..=hi[0] {
@@ -275,7 +341,7 @@ impl Grid {
 /// is the smallest grid spacing to use (the spacing is the binned boxes' mean extent, at least `cell`);
 /// non-finite boxes are skipped.
 pub fn overlapping_pairs(queries: &[Aabb], binned: &[Aabb], cell: f64, mut found: impl FnMut(usize, usize)) {
-    let Some(grid) = Grid::new(binned, cell) else { return };
+    let Some(grid) = Grid::new(binned, cell, Buffers::default()) else { return };
     for (i, q) in queries.iter().enumerate() {
         grid.query(q, 0, |j| found(i, j));
     }
@@ -289,8 +355,21 @@ pub fn overlapping_pairs_par(
     cell: f64,
     keep: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<[u32; 2]> {
-    let Some(grid) = Grid::new(binned, cell) else { return Vec::new() };
-    pairs_par(&grid, queries, false, keep)
+    overlapping_pairs_par_in(&mut Buffers::default(), queries, binned, cell, keep)
+}
+
+/// [`overlapping_pairs_par`] with the grid built in `buffers` (and left there for the next call).
+pub fn overlapping_pairs_par_in(
+    buffers: &mut Buffers,
+    queries: &[Aabb],
+    binned: &[Aabb],
+    cell: f64,
+    keep: impl Fn(usize, usize) -> bool + Sync,
+) -> Vec<[u32; 2]> {
+    let Some(grid) = Grid::new(binned, cell, std::mem::take(buffers)) else { return Vec::new() };
+    let out = pairs_par(&grid, queries, false, keep);
+    *buffers = grid.into_buffers();
+    out
 }
 
 /// The overlapping pairs `(i, j)`, `i < j`, of one set of boxes for which `keep(i, j)` holds: the
@@ -301,8 +380,20 @@ pub fn self_overlapping_pairs_par(
     cell: f64,
     keep: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<[u32; 2]> {
-    let Some(grid) = Grid::new(boxes, cell) else { return Vec::new() };
-    pairs_par(&grid, boxes, true, keep)
+    self_overlapping_pairs_par_in(&mut Buffers::default(), boxes, cell, keep)
+}
+
+/// [`self_overlapping_pairs_par`] with the grid built in `buffers` (and left there for the next call).
+pub fn self_overlapping_pairs_par_in(
+    buffers: &mut Buffers,
+    boxes: &[Aabb],
+    cell: f64,
+    keep: impl Fn(usize, usize) -> bool + Sync,
+) -> Vec<[u32; 2]> {
+    let Some(grid) = Grid::new(boxes, cell, std::mem::take(buffers)) else { return Vec::new() };
+    let out = pairs_par(&grid, boxes, true, keep);
+    *buffers = grid.into_buffers();
+    out
 }
 
 /// The kept pairs of `queries` against `grid` over fixed chunks of queries in parallel, concatenated in query
@@ -403,7 +494,7 @@ mod tests {
         let mut seed = 12345u64;
         let q = random_boxes(&mut seed, 300, 0.2);
         let b = random_boxes(&mut seed, 400, 0.3);
-        assert!(matches!(Grid::new(&b, 0.25).expect("grid").lookup, Lookup::Dense { .. }));
+        assert!(matches!(Grid::new(&b, 0.25, Buffers::default()).expect("grid").lookup, Lookup::Dense { .. }));
         check(&q, &b, 0.25);
         // A few long boxes (kept aside from the grid) among the others.
         let mut long = b.clone();
@@ -414,18 +505,36 @@ mod tests {
     }
 
     #[test]
+    fn grids_built_in_used_buffers_find_the_same_pairs() {
+        // One set of buffers through grids of different sizes, spreads (dense, then sparse, then dense again) and
+        // kinds of query: every answer is the one of fresh buffers.
+        let mut seed = 4242u64;
+        let mut buffers = Buffers::default();
+        for (n, size, far) in [(400, 0.3, 0.0), (900, 0.1, 0.0), (300, 0.3, 1e4), (100, 0.5, 0.0), (700, 0.2, 0.0)] {
+            let q = move_odd(random_boxes(&mut seed, n / 2, size), [far; 3]);
+            let b = move_odd(random_boxes(&mut seed, n, size), [far; 3]);
+            let fresh = overlapping_pairs_par(&q, &b, 0.25, |i, j| (i + j) % 3 != 0);
+            assert!(!fresh.is_empty());
+            assert_eq!(overlapping_pairs_par_in(&mut buffers, &q, &b, 0.25, |i, j| (i + j) % 3 != 0), fresh);
+            let fresh = self_overlapping_pairs_par(&b, 0.25, |_, _| true);
+            assert!(!fresh.is_empty());
+            assert_eq!(self_overlapping_pairs_par_in(&mut buffers, &b, 0.25, |_, _| true), fresh);
+        }
+    }
+
+    #[test]
     fn sparse_and_column_grids_find_exactly_the_brute_force_pairs() {
         // Two clusters far apart: the dense cell table would be huge, so runs are found by bisection.
         let mut seed = 777u64;
         let q = move_odd(random_boxes(&mut seed, 300, 0.2), [1e4; 3]);
         let b = move_odd(random_boxes(&mut seed, 400, 0.3), [1e4; 3]);
-        let grid = Grid::new(&b, 0.25).expect("grid");
+        let grid = Grid::new(&b, 0.25, Buffers::default()).expect("grid");
         assert!(matches!(grid.lookup, Lookup::Sparse { .. }));
         check(&q, &b, 0.25);
         // Apart in height only: few columns, each searched by bisection.
         let q = move_odd(random_boxes(&mut seed, 300, 0.2), [0.0, 0.0, 1e3]);
         let b = move_odd(random_boxes(&mut seed, 400, 0.3), [0.0, 0.0, 1e3]);
-        let grid = Grid::new(&b, 0.25).expect("grid");
+        let grid = Grid::new(&b, 0.25, Buffers::default()).expect("grid");
         assert!(matches!(grid.lookup, Lookup::Columns { .. }));
         check(&q, &b, 0.25);
     }

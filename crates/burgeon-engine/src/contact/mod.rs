@@ -61,7 +61,7 @@ use parry3d_f64::math::Pose;
 use parry3d_f64::shape::{Ball, Capsule, Cuboid, HalfSpace, SharedShape, TriMesh, TriMeshFlags};
 use serde::{Deserialize, Serialize};
 
-use broad::{Aabb, overlapping_pairs_par, self_overlapping_pairs_par};
+use broad::{Aabb, overlapping_pairs_par_in, self_overlapping_pairs_par, self_overlapping_pairs_par_in};
 use rayon::prelude::*;
 
 /// The shape of a static obstacle, as written in a scene's `[[obstacle]]` table (`kind = …`).
@@ -420,6 +420,8 @@ pub struct Cache {
     /// Lower bounds of every list pair's distance at the pose of the last energy evaluation (exact where the
     /// closest points were computed), which the next line search's ray starts from.
     seen: Seen,
+    /// The storage of the rebuilds' searches.
+    scratch: Scratch,
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
     /// Seconds spent in [`energy`], [`max_step`], [`diagonal_blocks_cached`] and [`Cache::rebuild`] with this
@@ -520,18 +522,37 @@ pub fn mean_edge_length(edges: &[[u32; 2]], x: &[f64]) -> f64 {
     edges.iter().map(|e| (pos(x, e[0]) - pos(x, e[1])).length()).sum::<f64>() / edges.len() as f64
 }
 
-/// Candidate self-contact pairs whose primitives' boxes, widened by `pad`, overlap at pose `x` and that `keep`
-/// accepts: vertex–triangle pairs `(vertex, face)` with the vertex not on the face, and edge–edge pairs `(a, b)`,
-/// `a < b`, sharing no vertex. Found in parallel, in a deterministic order.
+/// The storage of a candidate search ([`candidates`]), kept by a [`Cache`] between rebuilds so that a rebuild
+/// reuses its memory (fresh pages are a good part of a rebuild's cost otherwise). A clone starts empty (it holds
+/// no state).
+#[derive(Debug, Default)]
+struct Scratch {
+    vboxes: Vec<Aabb>,
+    fboxes: Vec<Aabb>,
+    eboxes: Vec<Aabb>,
+    vgrid: broad::Buffers,
+    egrid: broad::Buffers,
+    near: Near,
+}
+
+impl Clone for Scratch {
+    fn clone(&self) -> Self {
+        Scratch::default()
+    }
+}
+
+/// Candidate self-contact pairs whose primitives' boxes, widened by `pad`, overlap at pose `x` and are closer
+/// than `limit` ([`Near`]): vertex–triangle pairs `(vertex, face)` with the vertex not on the face, and edge–edge
+/// pairs `(a, b)`, `a < b`, sharing no vertex. Found in parallel, in a deterministic order, in `scratch`'s storage.
 fn candidates(
+    scratch: &mut Scratch,
     faces: &[[u32; 3]],
     edges: &[[u32; 2]],
     x: &[f64],
     mean_edge: f64,
-    pad: f64,
-    keep_pt: impl Fn(u32, u32) -> bool + Sync,
-    keep_ee: impl Fn(u32, u32) -> bool + Sync,
+    limit: f64,
 ) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
+    let pad = 0.5 * limit;
     let boxed = |vs: &[u32]| -> Aabb {
         let mut b = Aabb { min: [f64::INFINITY; 3], max: [f64::NEG_INFINITY; 3] };
         for &v in vs {
@@ -543,28 +564,35 @@ fn candidates(
         }
         b
     };
+    let Scratch { vboxes, fboxes, eboxes, vgrid, egrid, near } = scratch;
     let n = x.len() / 3;
-    let vboxes: Vec<Aabb> = (0..n as u32).into_par_iter().map(|v| boxed(&[v])).collect();
-    let fboxes: Vec<Aabb> = faces.par_iter().map(|f| boxed(f)).collect();
-    let eboxes: Vec<Aabb> = edges.par_iter().map(|e| boxed(e)).collect();
+    (0..n as u32).into_par_iter().map(|v| boxed(&[v])).collect_into_vec(vboxes);
+    faces.par_iter().map(|f| boxed(f)).collect_into_vec(fboxes);
+    edges.par_iter().map(|e| boxed(e)).collect_into_vec(eboxes);
+    near.update(faces, edges, x, limit);
+    let near = &*near;
     // The grid spacing follows the boxes' mean extent; this only bounds it below for degenerate boxes.
     let cell = if mean_edge > 0.0 { (0.25 * mean_edge).max(pad) } else { 1.0 };
     // The two searches side by side (each parallel inside): one's sequential grid build overlaps the other's
     // queries. Queried by face, binned by vertex: pairs come out as (face, vertex); stored as (vertex, face).
     let (pt, ee) = rayon::join(
         || {
-            overlapping_pairs_par(&fboxes, &vboxes, cell, |f, v| {
+            overlapping_pairs_par_in(vgrid, fboxes, vboxes, cell, |f, v| {
                 let v = v as u32;
-                !faces[f].contains(&v) && keep_pt(v, f as u32)
+                !faces[f].contains(&v) && near.pt(x, faces, v, f as u32)
             })
             .into_iter()
             .map(|[f, v]| [v, f])
             .collect()
         },
         || {
-            self_overlapping_pairs_par(&eboxes, cell, |a, b| {
+            self_overlapping_pairs_par_in(egrid, eboxes, cell, |a, b| {
                 let (ea, eb) = (edges[a], edges[b]);
-                ea[0] != eb[0] && ea[0] != eb[1] && ea[1] != eb[0] && ea[1] != eb[1] && keep_ee(a as u32, b as u32)
+                ea[0] != eb[0]
+                    && ea[0] != eb[1]
+                    && ea[1] != eb[0]
+                    && ea[1] != eb[1]
+                    && near.ee(x, edges, a as u32, b as u32)
             })
         },
     );
@@ -814,49 +842,112 @@ fn ee_pair(x: &[f64], edges: &[[u32; 2]], ea: u32, eb: u32) -> PairGeometry {
     }
 }
 
-/// The exact "closer than `limit`" test of the broad phase's pairs, after a test against bounding spheres
-/// computed once per primitive (centroid and radius of each face, midpoint and half-length of each edge);
-/// squared lengths throughout.
+/// The exact "closer than `limit`" test of the broad phase's pairs, after cheap lower bounds of the distance from
+/// data computed once per primitive; squared lengths throughout.
+///
+/// First the bounding spheres (a face's centroid `m` and radius, an edge's midpoint and half-length), then
+/// separating axes: the distance between two convex sets is at least the gap between their projections on any
+/// unit axis `u`. On the axis `w / |w|` between the centres (`w` from the first centre to the second) an edge
+/// `(m, e)` spans `u·m ± |u·e| / 2` and a face `max_i u·(v_i − m)` beyond its centroid, so
+///
+/// ```text
+/// d ≥ |w| − (|w·e_a| + |w·e_b|) / (2 |w|)        (edge–edge)
+/// d ≥ |w| − max_i w·(v_i − m) / |w|              (vertex–face)
+/// ```
+///
+/// and on the axis normal to both primitives (the face's normal; `e_a × e_b` for two edges) they are points, so
+/// the distance is at least `|w·n| / |n|` (less their spread along the computed `n`, which rounding makes
+/// non-zero). The first catches the pairs that are near only because they are near on the surface (opposite
+/// edges of two triangles, a vertex beside the triangle across an edge: in a smooth region every candidate is
+/// one), which the spheres let through; the second, sheets stacked by a fold. On the 10k crumpling disk at rest,
+/// 7,477 of the 99,584 edge–edge pairs that pass the spheres are left for the exact distance.
+#[derive(Clone, Debug, Default)]
 struct Near {
-    faces: Vec<(DVec3, f64)>,
-    edges: Vec<(DVec3, f64)>,
+    faces: Vec<NearFace>,
+    edges: Vec<(DVec3, DVec3, f64)>,
     limit: f64,
 }
 
+/// A face for [`Near`]: centroid, corners relative to it, unit normal (zero when degenerate) and radius.
+#[derive(Clone, Debug)]
+struct NearFace {
+    m: DVec3,
+    o: [DVec3; 3],
+    n: DVec3,
+    r: f64,
+}
+
 impl Near {
+    #[cfg(test)]
     fn new(faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], limit: f64) -> Self {
-        let faces = faces
+        let mut near = Near::default();
+        near.update(faces, edges, x, limit);
+        near
+    }
+
+    /// The data of pose `x`, in this one's storage.
+    fn update(&mut self, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], limit: f64) {
+        faces
             .par_iter()
             .map(|f| {
                 let (a, b, c) = (pos(x, f[0]), pos(x, f[1]), pos(x, f[2]));
                 let m = (a + b + c) / 3.0;
-                (m, (a - m).length_squared().max((b - m).length_squared()).max((c - m).length_squared()).sqrt())
+                let o = [a - m, b - m, c - m];
+                let r = o[0].length_squared().max(o[1].length_squared()).max(o[2].length_squared()).sqrt();
+                NearFace { m, o, n: (b - a).cross(c - a).normalize_or_zero(), r }
             })
-            .collect();
-        let edges = edges
+            .collect_into_vec(&mut self.faces);
+        edges
             .par_iter()
             .map(|e| {
                 let (a, b) = (pos(x, e[0]), pos(x, e[1]));
-                (0.5 * (a + b), 0.5 * (b - a).length())
+                (0.5 * (a + b), b - a, 0.5 * (b - a).length())
             })
-            .collect();
-        Self { faces, edges, limit }
+            .collect_into_vec(&mut self.edges);
+        self.limit = limit;
     }
 
     /// Whether vertex `v` is closer than the limit to face `f`.
     fn pt(&self, x: &[f64], faces: &[[u32; 3]], v: u32, f: u32) -> bool {
-        let (m, r) = self.faces[f as usize];
-        let far = self.limit + r;
-        (pos(x, v) - m).length_squared() < far * far
-            && pt_pair(x, faces, v, f).delta.length_squared() < self.limit * self.limit
+        let t = &self.faces[f as usize];
+        let w = pos(x, v) - t.m;
+        let (w2, limit) = (w.length_squared(), self.limit);
+        let far = limit + t.r;
+        if w2 >= far * far {
+            return false;
+        }
+        // The corners' spread along the computed normal (zero but for rounding) keeps the axis test exact.
+        let thick = t.o[0].dot(t.n).abs().max(t.o[1].dot(t.n).abs()).max(t.o[2].dot(t.n).abs());
+        if w.dot(t.n).abs() - thick > limit {
+            return false;
+        }
+        let spread = t.o[0].dot(w).max(t.o[1].dot(w)).max(t.o[2].dot(w));
+        if w2 - spread > limit * w2.sqrt() {
+            return false;
+        }
+        pt_pair(x, faces, v, f).delta.length_squared() < limit * limit
     }
 
     /// Whether edges `a` and `b` are closer than the limit.
     fn ee(&self, x: &[f64], edges: &[[u32; 2]], a: u32, b: u32) -> bool {
-        let ((ma, ra), (mb, rb)) = (self.edges[a as usize], self.edges[b as usize]);
-        let far = self.limit + ra + rb;
-        (ma - mb).length_squared() < far * far
-            && ee_pair(x, edges, a, b).delta.length_squared() < self.limit * self.limit
+        let ((ma, ea, ra), (mb, eb, rb)) = (self.edges[a as usize], self.edges[b as usize]);
+        let w = mb - ma;
+        let (w2, limit) = (w.length_squared(), self.limit);
+        let far = limit + ra + rb;
+        if w2 >= far * far {
+            return false;
+        }
+        // The edges' spread along the computed `n` (zero but for rounding, which nearly parallel edges make
+        // large relative to `n`) keeps the axis test exact.
+        let n = ea.cross(eb);
+        let gap = w.dot(n).abs() - 0.5 * (ea.dot(n).abs() + eb.dot(n).abs());
+        if gap > 0.0 && gap * gap > limit * limit * n.length_squared() {
+            return false;
+        }
+        if w2 - 0.5 * (w.dot(ea).abs() + w.dot(eb).abs()) > limit * w2.sqrt() {
+            return false;
+        }
+        ee_pair(x, edges, a, b).delta.length_squared() < limit * limit
     }
 }
 
@@ -904,19 +995,9 @@ fn refresh(
     let limit = reach + margin;
     let edge = mean_edge_length(edges, x);
     // The patches (mostly sequential) are cut while the pair search runs.
+    let scratch = &mut cache.scratch;
     let ((pt, ee), patches) = rayon::join(
-        || {
-            let near = Near::new(faces, edges, x, limit);
-            candidates(
-                faces,
-                edges,
-                x,
-                edge,
-                0.5 * limit,
-                |v, f| near.pt(x, faces, v, f),
-                |a, b| near.ee(x, edges, a, b),
-            )
-        },
+        || candidates(scratch, faces, edges, x, edge, limit),
         || {
             if affine && edge > 0.0 {
                 let horizon = (HORIZON_EDGES * edge).max(limit);
@@ -1115,16 +1196,7 @@ pub fn diagonal_blocks(model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 
     obstacle_blocks(model, x, &mut blocks);
     if model.self_contact {
         let reach = model.thickness + model.band;
-        let near = Near::new(faces, edges, x, reach);
-        let (pt, ee) = candidates(
-            faces,
-            edges,
-            x,
-            mean_edge_length(edges, x),
-            0.5 * reach,
-            |v, f| near.pt(x, faces, v, f),
-            |a, b| near.ee(x, edges, a, b),
-        );
+        let (pt, ee) = candidates(&mut Scratch::default(), faces, edges, x, mean_edge_length(edges, x), reach);
         self_blocks(model, faces, edges, x, &pt, &ee, &mut blocks);
     }
     blocks
@@ -1385,6 +1457,56 @@ pub fn intersecting_triangle_pairs(faces: &[[u32; 3]], x: &[f64]) -> Vec<(usize,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn near_keeps_exactly_the_pairs_closer_than_its_limit() {
+        // Random vertex–triangle and edge–edge pairs, a third of them flattened into one plane (where the pairs
+        // beside each other on a smooth surface lie), some with parallel edges, a vertex on a centroid or a
+        // degenerate triangle: the cheap bounds never reject a pair the exact distance keeps, and the test agrees
+        // with the exact distance.
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (faces, edges) = ([[1u32, 2, 3]], [[0u32, 1], [2, 3]]);
+        let (mut kept, mut cases) = ([0usize; 2], 0);
+        for k in 0..20_000 {
+            let mut x: Vec<f64> = (0..12).map(|_| rnd()).collect();
+            match k % 6 {
+                0 | 1 => (0..4).for_each(|v| x[3 * v + 2] = 0.0),
+                2 => {
+                    // Parallel edges.
+                    let s = 0.5 + rnd();
+                    for a in 0..3 {
+                        x[9 + a] = x[6 + a] + s * (x[3 + a] - x[a]);
+                    }
+                }
+                3 => {
+                    // The vertex at the triangle's centroid, or the triangle collapsed onto a segment.
+                    for a in 0..3 {
+                        if k % 12 == 3 {
+                            x[a] = (x[3 + a] + x[6 + a] + x[9 + a]) / 3.0;
+                        } else {
+                            x[9 + a] = 0.5 * (x[3 + a] + x[6 + a]);
+                        }
+                    }
+                }
+                _ => {}
+            }
+            let limit = 0.05 + 0.4 * (rnd() + 0.5);
+            let near = Near::new(&faces, &edges, &x, limit);
+            let d_pt = pt_pair(&x, &faces, 0, 0).delta.length();
+            let d_ee = ee_pair(&x, &edges, 0, 1).delta.length();
+            assert_eq!(near.pt(&x, &faces, 0, 0), d_pt < limit, "case {k}: vertex–triangle at {d_pt} of {limit}");
+            assert_eq!(near.ee(&x, &edges, 0, 1), d_ee < limit, "case {k}: edge–edge at {d_ee} of {limit}");
+            kept[0] += usize::from(d_pt < limit);
+            kept[1] += usize::from(d_ee < limit);
+            cases += 1;
+        }
+        // Both outcomes occur often for both kinds.
+        assert!(kept.iter().all(|&n| n > cases / 10 && n < cases * 9 / 10), "{kept:?} of {cases}");
+    }
 
     #[test]
     fn closing_speed_bounds_how_fast_a_pair_closes() {
