@@ -1,9 +1,9 @@
 //! Broad phase: which axis-aligned boxes of one set overlap boxes of another, through a uniform grid.
 //!
-//! Boxes of the second set are binned by their centre into cells of side `cell`; a query box, widened by the
-//! largest half-size of the binned boxes, visits the cells it covers, and each binned box found there is tested
-//! exactly. Pairs come out in a fixed order (query index, then cell order, then binned index), independent of
-//! hashing and thread count, so contact sums are deterministic.
+//! Boxes of the second set are binned by their centre into cells about as large as the boxes of either set (at
+//! least `cell`); a query box, widened by the largest half-size of the binned boxes, visits the cells it covers,
+//! and each binned box found there is tested exactly. Pairs come out in a fixed order (query index, then cell
+//! order, then binned index), independent of hashing and thread count, so contact sums are deterministic.
 
 /// An axis-aligned box.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,6 +74,8 @@ enum Lookup {
 struct Grid {
     entries: Vec<Entry>,
     big: Vec<(u32, Aabb)>,
+    /// Where each binned box lies in `entries` (`u32::MAX` when it is not there), with the dense lookup only.
+    slot: Vec<u32>,
     reach: [f64; 3],
     inv: f64,
     lookup: Lookup,
@@ -90,6 +92,11 @@ fn cell_of(t: f64) -> i64 {
 
 fn finite(b: &Aabb) -> bool {
     b.min.iter().chain(&b.max).all(|v| v.is_finite())
+}
+
+/// Whether a box is longer than `side` along some axis (kept aside from the grid's cells).
+fn is_big(b: &Aabb, side: f64) -> bool {
+    (0..3).any(|a| b.max[a] - b.min[a] > side)
 }
 
 /// The mean side of the finite boxes (0 when there are none).
@@ -114,6 +121,7 @@ pub struct Buffers {
     keys: Vec<[i64; 3]>,
     kept: Vec<u32>,
     cell: Vec<u32>,
+    slot: Vec<u32>,
 }
 
 impl std::fmt::Debug for Buffers {
@@ -131,7 +139,7 @@ impl Grid {
         }
         let spacing = cell.max(mean_extent(binned));
         let inv = 1.0 / spacing;
-        let Buffers { mut entries, mut start, mut keys, mut kept, mut cell } = buffers;
+        let Buffers { mut entries, mut start, mut keys, mut kept, mut cell, mut slot } = buffers;
         keys.clear();
         kept.clear();
         let mut big = Vec::new();
@@ -140,7 +148,7 @@ impl Grid {
             if !finite(b) {
                 continue;
             }
-            if (0..3).any(|a| b.max[a] - b.min[a] > 4.0 * spacing) {
+            if is_big(b, 4.0 * spacing) {
                 big.push((j as u32, *b));
                 continue;
             }
@@ -161,17 +169,25 @@ impl Grid {
                 Self::columns(&keys).unwrap_or(Lookup::Sparse { keys })
             }
         };
-        Some(Self { entries, big, reach, inv, lookup, spare: Buffers { keys, kept, cell, ..Buffers::default() } })
+        slot.clear();
+        if let Lookup::Dense { .. } = lookup {
+            slot.resize(binned.len(), u32::MAX);
+            for (p, e) in entries.iter().enumerate() {
+                slot[e.j as usize] = p as u32;
+            }
+        }
+        let spare = Buffers { keys, kept, cell, ..Buffers::default() };
+        Some(Self { entries, big, slot, reach, inv, lookup, spare })
     }
 
     /// The storage back, for the next grid.
     fn into_buffers(self) -> Buffers {
-        let Grid { entries, lookup, spare, .. } = self;
+        let Grid { entries, lookup, slot, spare, .. } = self;
         let start = match lookup {
             Lookup::Dense { start, .. } => start,
             _ => Vec::new(),
         };
-        Buffers { entries, start, ..spare }
+        Buffers { entries, start, slot, ..spare }
     }
 
     /// The column table of sorted keys, when it is small (`None` otherwise).
@@ -200,8 +216,10 @@ impl Grid {
     }
 
     /// The boxes `kept` (in index order, with their cell `keys`) placed in cell order in `entries` by a counting
-    /// sort, with the dense cell table in `start`; `None` when that table would be large (a surface fills a thin
-    /// slab of its bounding grid, so it rarely is) or the indices do not fit in `u32`.
+    /// sort, with the dense cell table in `start`; `None` when that table would be large (over 64 cells a box: a
+    /// surface fills a thin slab of its bounding grid, so it rarely is, even crumpled; the table is reused from
+    /// rebuild to rebuild, and a lookup in it is far cheaper than the columns' bisections) or the indices do not
+    /// fit in `u32`.
     fn dense(
         binned: &[Aabb],
         keys: &[[i64; 3]],
@@ -220,7 +238,7 @@ impl Grid {
         }
         let size = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1];
         let cells = size.iter().map(|&n| n as f64).product::<f64>();
-        if cells > 16.0 * keys.len() as f64 + 4096.0 || keys.len() >= u32::MAX as usize {
+        if cells > 64.0 * keys.len() as f64 + 4096.0 || keys.len() >= u32::MAX as usize {
             return None;
         }
         let index = |k: &[i64; 3]| (((k[0] - lo[0]) * size[1] + (k[1] - lo[1])) * size[2] + (k[2] - lo[2])) as u32;
@@ -335,13 +353,62 @@ impl Grid {
             test(b, *j);
         }
     }
+
+    /// Calls `found(j)` for binned boxes `j ≠ i` overlapping box `i` of the binned set itself (`q`), so that over
+    /// all `i` each overlapping pair is found exactly once: by the box that comes first in the grid's sorted
+    /// order when both are in it (the later one's cells only, about half the window that [`Grid::query`] with
+    /// `j > i` visits, testing the index), by the smaller index when either is kept aside.
+    fn self_query(&self, q: &Aabb, i: usize, mut found: impl FnMut(usize)) {
+        let (Lookup::Dense { start, origin, size }, Some(&p)) = (&self.lookup, self.slot.get(i)) else {
+            return self.query(q, i + 1, found);
+        };
+        if p == u32::MAX {
+            return self.query(q, i + 1, found);
+        }
+        let mut test = |e: &Entry| {
+            if q.overlaps(&e.b) {
+                found(e.j as usize);
+            }
+        };
+        let after = p as usize + 1;
+        let r = self.reach;
+        let lo = self.key([q.min[0] - r[0], q.min[1] - r[1], q.min[2] - r[2]]);
+        let hi = self.key([q.max[0] + r[0], q.max[1] + r[1], q.max[2] + r[2]]);
+        let span = (0..3).map(|a| (hi[a] - lo[a] + 1) as f64).product::<f64>();
+        if span > 4.0 * self.entries.len() as f64 + 64.0 {
+            self.entries[after..].iter().for_each(&mut test);
+        } else {
+            let clamp = |a: usize| ((lo[a] - origin[a]).max(0), (hi[a] - origin[a]).min(size[a] - 1));
+            let ((x0, x1), (y0, y1), (z0, z1)) = (clamp(0), clamp(1), clamp(2));
+            // Columns of a smaller `x` than the box's own lie wholly before it.
+            let own_x = self.key(q.centre())[0] - origin[0];
+            if z0 <= z1 {
+                for x in x0.max(own_x)..=x1 {
+                    for y in y0..=y1 {
+                        let base = ((x * size[1] + y) * size[2]) as usize;
+                        let (from, to) = (start[base + z0 as usize] as usize, start[base + z1 as usize + 1] as usize);
+                        if to > after {
+                            self.entries[from.max(after)..to].iter().for_each(&mut test);
+                        }
+                    }
+                }
+            }
+        }
+        for (j, b) in &self.big {
+            if *j as usize > i && q.overlaps(b) {
+                found(*j as usize);
+            }
+        }
+    }
 }
 
 /// Calls `found(i, j)` for every pair with `queries[i]` overlapping `binned[j]`, in a deterministic order. `cell`
-/// is the smallest grid spacing to use (the spacing is the binned boxes' mean extent, at least `cell`);
-/// non-finite boxes are skipped.
+/// is the smallest grid spacing to use: the spacing is the larger of the binned boxes' and the queries' mean
+/// extents, at least `cell` (cells much smaller than the queries only make each query visit more of them: with
+/// vertices binned for triangles' queries on the 10k crumpling disk as its folds meet, a list rebuild took
+/// 20.8 ms against 17.4 ms, with the larger dense table); non-finite boxes are skipped.
 pub fn overlapping_pairs(queries: &[Aabb], binned: &[Aabb], cell: f64, mut found: impl FnMut(usize, usize)) {
-    let Some(grid) = Grid::new(binned, cell, Buffers::default()) else { return };
+    let Some(grid) = Grid::new(binned, cell.max(mean_extent(queries)), Buffers::default()) else { return };
     for (i, q) in queries.iter().enumerate() {
         grid.query(q, 0, |j| found(i, j));
     }
@@ -366,6 +433,7 @@ pub fn overlapping_pairs_par_in(
     cell: f64,
     keep: impl Fn(usize, usize) -> bool + Sync,
 ) -> Vec<[u32; 2]> {
+    let cell = cell.max(mean_extent(queries));
     let Some(grid) = Grid::new(binned, cell, std::mem::take(buffers)) else { return Vec::new() };
     let out = pairs_par(&grid, queries, false, keep);
     *buffers = grid.into_buffers();
@@ -373,8 +441,7 @@ pub fn overlapping_pairs_par_in(
 }
 
 /// The overlapping pairs `(i, j)`, `i < j`, of one set of boxes for which `keep(i, j)` holds: the
-/// [`overlapping_pairs_par`] of `boxes` with itself, each unordered pair tested once. Same order whatever the
-/// thread count.
+/// [`overlapping_pairs_par`] of `boxes` with itself, each unordered pair tested once, sorted.
 pub fn self_overlapping_pairs_par(
     boxes: &[Aabb],
     cell: f64,
@@ -408,16 +475,30 @@ fn pairs_par(grid: &Grid, queries: &[Aabb], upper: bool, keep: impl Fn(usize, us
             let mut out = Vec::new();
             for (k, q) in chunk.iter().enumerate() {
                 let i = c * CHUNK + k;
-                grid.query(q, if upper { i + 1 } else { 0 }, |j| {
-                    if keep(i, j) {
-                        out.push([i as u32, j as u32]);
-                    }
-                });
+                if upper {
+                    grid.self_query(q, i, |j| {
+                        let (a, b) = (i.min(j), i.max(j));
+                        if keep(a, b) {
+                            out.push([a as u32, b as u32]);
+                        }
+                    });
+                } else {
+                    grid.query(q, 0, |j| {
+                        if keep(i, j) {
+                            out.push([i as u32, j as u32]);
+                        }
+                    });
+                }
             }
             out
         })
         .collect();
-    parts.concat()
+    let mut pairs = parts.concat();
+    if upper {
+        // Each pair was found from either side: sorted, the order is that of the indices alone.
+        pairs.par_sort_unstable();
+    }
+    pairs
 }
 
 #[cfg(test)]
@@ -502,6 +583,21 @@ mod tests {
             long[7 * k].max[k % 3] += 3.0;
         }
         check(&q, &long, 0.25);
+        // Many small boxes and a few almost long enough to be kept aside: their windows are so large that the
+        // self query scans the entries after them instead.
+        let mut mixed: Vec<Aabb> = random_boxes(&mut seed, 60, 0.2)
+            .into_iter()
+            .map(|b| Aabb { min: b.min.map(|v| 0.25 * v), max: b.max.map(|v| 0.25 * v) })
+            .collect();
+        for b in mixed.iter_mut().step_by(10) {
+            b.max = [b.min[0] + 0.22, b.min[1] + 0.22, b.min[2] + 0.22];
+        }
+        let grid = Grid::new(&mixed, 0.01, Buffers::default()).expect("grid");
+        assert!(matches!(grid.lookup, Lookup::Dense { .. }) && grid.big.is_empty());
+        let (r, n) = (grid.reach[0], grid.entries.len() as f64);
+        let window = ((0.22 + 2.0 * r) * grid.inv + 1.0).powi(3);
+        assert!(window > 4.0 * n + 64.0, "the large boxes' windows must be over the scan threshold: {window}");
+        check(&mixed[..30], &mixed, 0.01);
     }
 
     #[test]
