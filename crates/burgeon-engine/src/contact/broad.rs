@@ -464,7 +464,8 @@ pub fn self_overlapping_pairs_par_in(
 }
 
 /// The kept pairs of `queries` against `grid` over fixed chunks of queries in parallel, concatenated in query
-/// order; with `upper`, only binned indices above the query's.
+/// order; with `upper` (`queries` are the binned boxes themselves), each unordered pair once as `(i, j)`, `i < j`,
+/// sorted ([`Grid::self_query`]).
 fn pairs_par(grid: &Grid, queries: &[Aabb], upper: bool, keep: impl Fn(usize, usize) -> bool + Sync) -> Vec<[u32; 2]> {
     use rayon::prelude::*;
     const CHUNK: usize = 1024;

@@ -541,9 +541,10 @@ impl Clone for Scratch {
     }
 }
 
-/// Candidate self-contact pairs whose primitives' boxes, widened by `pad`, overlap at pose `x` and are closer
-/// than `limit` ([`Near`]): vertex–triangle pairs `(vertex, face)` with the vertex not on the face, and edge–edge
-/// pairs `(a, b)`, `a < b`, sharing no vertex. Found in parallel, in a deterministic order, in `scratch`'s storage.
+/// Candidate self-contact pairs closer than `limit` at pose `x` (their boxes, widened by half the limit, overlap;
+/// then [`Near`]): vertex–triangle pairs `(vertex, face)` with the vertex not on the face, and edge–edge pairs
+/// `(a, b)`, `a < b`, sharing no vertex (sorted). Found in parallel, in a deterministic order, in `scratch`'s
+/// storage.
 fn candidates(
     scratch: &mut Scratch,
     faces: &[[u32; 3]],
