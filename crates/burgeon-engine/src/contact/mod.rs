@@ -1465,11 +1465,8 @@ mod tests {
         // beside each other on a smooth surface lie), some with parallel edges, a vertex on a centroid or a
         // degenerate triangle: the cheap bounds never reject a pair the exact distance keeps, and the test agrees
         // with the exact distance.
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = crate::run::Lcg::new(11);
+        let mut rnd = || 0.5 * rng.sym();
         let (faces, edges) = ([[1u32, 2, 3]], [[0u32, 1], [2, 3]]);
         let (mut kept, mut cases) = ([0usize; 2], 0);
         for k in 0..20_000 {
