@@ -98,6 +98,17 @@ fn main() -> ExitCode {
     }
 }
 
+/// Writes one line to standard output. A reader that closed the pipe early (`burgeon info mesh.obj | head -3`) is
+/// not an error: it has what it wanted, and the work the line reports is done; every other write error is.
+pub(crate) fn say(line: std::fmt::Arguments<'_>) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{line}").and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.context("cannot write to standard output"),
+    }
+}
+
 /// An input problem found before running (mesh unreadable or invalid).
 #[derive(Debug)]
 struct InputError(String);
@@ -126,7 +137,7 @@ fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
 fn cmd_validate(path: &Path) -> Result<()> {
     let scene = load_scene(path, None)?;
     let sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
-    println!(
+    say(format_args!(
         "{}: ok ({} vertices, {} faces; {} growth region(s), {} hot spot(s), {} hot curve(s), {} paint stroke(s); \
          t = {} .. {})",
         path.display(),
@@ -138,7 +149,7 @@ fn cmd_validate(path: &Path) -> Result<()> {
         scene.paint.len(),
         scene.time.start,
         scene.time.end
-    );
+    ))?;
     Ok(())
 }
 
@@ -153,21 +164,21 @@ fn cmd_info(path: &Path) -> Result<()> {
         .map_err(|e| InputError(format!("{}: {e}", path.display())))?;
     let (lo, hi) = mesh.bbox();
     let loops = mesh.boundary_loops();
-    println!("file:        {}", path.display());
-    println!("vertices:    {}", mesh.vertex_count());
-    println!("faces:       {}", mesh.face_count());
-    println!("edges:       {}", mesh.edge_count());
-    println!("euler:       {}", mesh.euler_characteristic());
-    println!("boundaries:  {} loop(s){}", loops.len(), if loops.is_empty() { " (closed)" } else { "" });
-    println!("bbox min:    [{:.6}, {:.6}, {:.6}]", lo.x, lo.y, lo.z);
-    println!("bbox max:    [{:.6}, {:.6}, {:.6}]", hi.x, hi.y, hi.z);
-    println!("mean edge:   {:.6}", burgeon_mesh::geometry::mean_edge_length(&mesh));
-    println!("area:        {:.6}", burgeon_mesh::geometry::total_area(&mesh));
-    println!(
+    say(format_args!("file:        {}", path.display()))?;
+    say(format_args!("vertices:    {}", mesh.vertex_count()))?;
+    say(format_args!("faces:       {}", mesh.face_count()))?;
+    say(format_args!("edges:       {}", mesh.edge_count()))?;
+    say(format_args!("euler:       {}", mesh.euler_characteristic()))?;
+    say(format_args!("boundaries:  {} loop(s){}", loops.len(), if loops.is_empty() { " (closed)" } else { "" }))?;
+    say(format_args!("bbox min:    [{:.6}, {:.6}, {:.6}]", lo.x, lo.y, lo.z))?;
+    say(format_args!("bbox max:    [{:.6}, {:.6}, {:.6}]", hi.x, hi.y, hi.z))?;
+    say(format_args!("mean edge:   {:.6}", burgeon_mesh::geometry::mean_edge_length(&mesh)))?;
+    say(format_args!("area:        {:.6}", burgeon_mesh::geometry::total_area(&mesh)))?;
+    say(format_args!(
         "crossings:   {}",
         if crossings == 0 { "none".to_string() } else { format!("{crossings} intersecting triangle pair(s)") }
-    );
-    println!("properties:  {}", if props.is_empty() { "none".to_string() } else { props.join(", ") });
+    ))?;
+    say(format_args!("properties:  {}", if props.is_empty() { "none".to_string() } else { props.join(", ") }))?;
     Ok(())
 }
 
@@ -219,11 +230,11 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
         let times = frame_times(scene.time.start, scene.time.end, scene.frame_interval(), summary.frames);
         let written = r.render_frames(out, &times)?;
         if !quiet {
-            println!("rendered {} image(s) → {}", written.len(), out.display());
+            say(format_args!("rendered {} image(s) → {}", written.len(), out.display()))?;
         }
     }
     if !quiet {
-        println!(
+        say(format_args!(
             "done: {} steps, {} frames, {} vertices, energy {:.6e}, {:.2}s (solve {:.2}s) → {}",
             summary.steps,
             summary.frames,
@@ -232,7 +243,7 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
             summary.timing.wall_s,
             summary.timing.solve_s,
             out.display()
-        );
+        ))?;
     }
     Ok(())
 }

@@ -255,7 +255,7 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
         .render(&mesh, &config.options_for(&mesh.bounds))
         .with_context(|| format!("cannot render {}", args.mesh.display()))?;
     write_png(&args.output, &image)?;
-    println!(
+    crate::say(format_args!(
         "{} → {} ({}×{}, {} triangles, {} via {:?}, {}× MSAA)",
         args.mesh.display(),
         args.output.display(),
@@ -265,7 +265,7 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
         renderer.adapter_info().name,
         renderer.adapter_info().backend,
         renderer.sample_count()
-    );
+    ))?;
     Ok(())
 }
 

@@ -304,6 +304,22 @@ fn info_reports_counts_and_properties() {
 }
 
 #[test]
+fn info_into_a_closed_pipe_exits_quietly() {
+    // `burgeon info mesh | head -3`: the reader is gone before the report is written. The pipe's read end is closed
+    // before the command starts, so every write meets a broken pipe (it used to panic, exit 101, with a backtrace).
+    let (reader, writer) = std::io::pipe().expect("pipe");
+    drop(reader);
+    let o = bin()
+        .args(["info", root().join("tests/assets/growth_disk.ply").to_str().expect("utf8")])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .expect("run burgeon");
+    assert!(o.status.success(), "exit {:?}: {}", o.status.code(), stderr(&o));
+    assert!(stderr(&o).is_empty(), "{}", stderr(&o));
+}
+
+#[test]
 fn info_counts_triangles_that_pass_through_each_other() {
     // Two separate triangles, the second piercing the first.
     let dir = tempfile::tempdir().expect("tempdir");
