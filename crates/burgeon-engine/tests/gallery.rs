@@ -616,14 +616,37 @@ fn e1_tablecloth_hem_falls_into_radial_folds() {
 }
 
 #[test]
-fn f1_cabbage_leaf_ruffles_all_round() {
-    let sim = grow_reduced("f1-cabbage");
+fn f1_cabbage_leaf_ruffles_and_blisters_between_its_veins() {
+    // The reduced resolution is the coarse blade the scene's generator writes beside the full one (15 rings, 721
+    // vertices, against 30 and 2,791): `Scene::preview` keeps mesh files as they are.
+    let (mut scene, file) = full("f1-cabbage");
+    scene.shape.path = Some(PathBuf::from("cabbage-leaf-coarse.obj"));
+    let mut sim = grow(&scene, &file);
     let (n, amp) = rim_waves(&sim, 0.3, 1.0);
-    println!("f1: {n} rim waves, rim height range {amp:.3} of the radius");
-    // Measured (15 rings): 4 waves, the rim's height range 0.98 of the start radius (the low-frequency leaf c2,
-    // painted on the edge only with less growth, ranges 0.78 with 3 waves).
+    // Blisters: the curvature of the areoles (painted rigidity under 5, of the texture's 1 to 400, away from the
+    // margin) against that of the veins' axes (over 200), which stay smooth grooves between them.
+    let rigidity = sim.paint_layer().rigidity;
+    let m = material(&sim);
+    let props = sim.vertex_properties();
+    let h = &props.iter().find(|(name, _)| *name == "mean_curvature").expect("mean curvature").1;
+    let mean_abs = |keep: &dyn Fn(usize) -> bool| {
+        let v: Vec<f64> = (0..h.len()).filter(|&i| keep(i)).map(|i| h[i].abs()).collect();
+        (v.iter().sum::<f64>() / v.len().max(1) as f64, v.len())
+    };
+    let inner = |i: usize| norm([m[i][0], 0.0, m[i][2] + 0.05]) < 0.6;
+    let (areoles, na) = mean_abs(&|i| inner(i) && rigidity[i] < 5.0);
+    let (veins, nv) = mean_abs(&|i| inner(i) && rigidity[i] > 200.0);
+    println!(
+        "f1: {n} rim waves, rim height range {amp:.3} of the radius; mean |H| {areoles:.3} on {na} areole vertices, \
+         {veins:.3} on {nv} vein vertices"
+    );
+    // Measured (the coarse blade, 1,201 vertices at the end): 4 rim waves, range 0.669; mean |H| 4.18 on 157 areole
+    // vertices, 0.63 on 106 vein vertices.
     assert!(n >= 4, "only {n} rim waves: not ruffled");
     assert!(amp > 0.5, "rim height range {amp} of the radius: not ruffled");
+    assert!(na >= 50 && nv >= 50, "too few areole ({na}) or vein ({nv}) vertices to compare");
+    assert!(areoles > 2.0 * veins, "the areoles (mean |H| {areoles}) are not blistered against the veins ({veins})");
+    assert_eq!(crossings(&sim), 0, "the leaf passes through itself");
 }
 
 #[test]
