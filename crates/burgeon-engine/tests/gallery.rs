@@ -432,7 +432,8 @@ fn c2_c3_leaf_rims_wave_and_more_with_the_high_frequency_tuning() {
         assert_eq!(crossings(&sim), 0, "{name}: the rim's waves pass through each other");
         waves.push(n);
     }
-    // Measured (15 rings): 3 waves (low; rim height range 0.78 of the radius), 6 (high; 0.61).
+    // Measured (15 rings): 3 waves (low, newton; rim height range 0.79 of the radius; 0.78 with lbfgs), 6 (high;
+    // 0.61).
     assert!(waves[0] >= 2, "the low tuning's rim does not wave: {}", waves[0]);
     assert!(waves[1] > waves[0], "high-frequency tuning gave {} waves, low {}", waves[1], waves[0]);
 }
