@@ -136,7 +136,7 @@ fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
 
 fn cmd_validate(path: &Path) -> Result<()> {
     let scene = load_scene(path, None)?;
-    let sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
+    let sim = run::prepare(&scene, path).map_err(|e| InputError(burgeon_engine::error_text(&e)))?;
     say(format_args!(
         "{}: ok ({} vertices, {} faces; {} growth region(s), {} hot spot(s), {} hot curve(s), {} paint stroke(s); \
          t = {} .. {})",
@@ -154,7 +154,7 @@ fn cmd_validate(path: &Path) -> Result<()> {
 }
 
 fn cmd_info(path: &Path) -> Result<()> {
-    let soup = burgeon_mesh::io::read_mesh_file(path).map_err(|e| InputError(e.to_string()))?;
+    let soup = burgeon_mesh::io::read_mesh_file(path).map_err(|e| InputError(burgeon_engine::error_text(&e)))?;
     let props: Vec<String> = soup.vertex_properties.iter().map(|(n, _)| n.clone()).collect();
     // Where the surface passes through itself (triangles sharing no vertex that intersect), the check that a
     // grown shape is physically possible.
@@ -187,7 +187,7 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
     if preview {
         scene.preview();
     }
-    let mut sim = run::prepare(&scene, path).map_err(|e| InputError(e.to_string()))?;
+    let mut sim = run::prepare(&scene, path).map_err(|e| InputError(burgeon_engine::error_text(&e)))?;
     let mut renderer = if draw {
         let props = sim.vertex_properties();
         let names: Vec<&str> = props.iter().map(|(n, _)| *n).collect();

@@ -222,7 +222,7 @@ impl RenderConfig {
 
 /// Reads a mesh file into a render mesh with the configured property.
 fn load(path: &Path, config: &RenderConfig) -> Result<RenderMesh> {
-    let soup = burgeon_mesh::io::read_mesh_file(path).map_err(|e| bad(e.to_string()))?;
+    let soup = burgeon_mesh::io::read_mesh_file(path).map_err(|e| bad(burgeon_engine::error_text(&e)))?;
     config.check_property(soup.vertex_properties.iter().map(|(n, _)| n.as_str()), &path.display().to_string())?;
     let scalar = config.property.as_deref().and_then(|p| soup.property(p));
     RenderMesh::from_triangles(&soup.positions, &soup.triangles, scalar)

@@ -253,6 +253,39 @@ end = 1.0
 }
 
 #[test]
+fn a_folder_named_as_the_mesh_file_is_called_a_folder() {
+    // It used to read "mesh file … does not exist" for a path that exists.
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::create_dir(dir.path().join("meshes")).expect("mkdir");
+    let text = "[shape]\nkind = \"file\"\npath = \"meshes\"\n[time]\nend = 1.0\n";
+    let scene = write(dir.path(), "bad.toml", text);
+    let o = run(&["validate", scene.to_str().expect("utf8")]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for needle in ["bad.toml:3", "shape.path", "meshes is a folder, not a mesh file"] {
+        assert!(stderr(&o).contains(needle), "no {needle:?} in: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn an_unreadable_mesh_is_reported_with_the_systems_reason() {
+    // `info` and `render` on a missing file said "I/O error on PATH" and dropped the operating system's reason.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let missing = dir.path().join("gone.obj");
+    let reason = std::fs::read(&missing).expect_err("the file is missing").to_string();
+    let png = dir.path().join("x.png");
+    for args in [
+        vec!["info", missing.to_str().expect("utf8")],
+        vec!["render", missing.to_str().expect("utf8"), "-o", png.to_str().expect("utf8")],
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("gone.obj"), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(&reason), "{args:?}: no {reason:?} in {}", stderr(&o));
+        assert_eq!(stderr(&o).matches(&reason).count(), 1, "{args:?}: the reason repeated: {}", stderr(&o));
+    }
+}
+
+#[test]
 fn negative_thickness_is_rejected() {
     let text = format!("{SMALL}\n[material]\nthickness = -0.01\n");
     assert_bad_scene(&text, &["material.thickness", "positive", "bad.toml:16"]);

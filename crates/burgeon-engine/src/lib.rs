@@ -39,3 +39,40 @@ pub mod tools;
 
 pub use scene::Scene;
 pub use sim::{EngineError, SimConfig, Simulation};
+
+/// `e` and its causes as one line, `outer: inner: …`, for a person to read (the CLI's messages, the studio's status
+/// line). The typed errors keep the operating system's report in [`std::error::Error::source`] (an unreadable mesh
+/// displays as "I/O error on PATH" alone); a cause whose text the message already holds is not repeated.
+pub fn error_text(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let m = c.to_string();
+        if !text.contains(&m) {
+            text.push_str(": ");
+            text.push_str(&m);
+        }
+        cause = c.source();
+    }
+    text
+}
+
+#[cfg(test)]
+mod error_text_tests {
+    #[test]
+    fn error_text_adds_the_systems_reason_once() {
+        let missing = std::env::temp_dir().join("burgeon-error-text-test-no-such-file.obj");
+        let reason = std::fs::read(&missing).expect_err("missing").to_string();
+        let e = burgeon_mesh::io::read_mesh_file(&missing).expect_err("missing");
+        assert!(!e.to_string().contains(&reason), "the message alone now holds the reason: update the doc");
+        let text = super::error_text(&e);
+        assert!(text.starts_with(&e.to_string()), "{text}");
+        assert_eq!(text.matches(&reason).count(), 1, "{text}");
+        // A cause already in the message is not repeated.
+        let texture = crate::texture::TextureError::Read {
+            path: missing.clone(),
+            source: std::fs::read(&missing).expect_err("missing"),
+        };
+        assert_eq!(super::error_text(&texture).matches(&reason).count(), 1, "{}", super::error_text(&texture));
+    }
+}

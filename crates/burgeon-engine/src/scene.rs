@@ -886,7 +886,7 @@ impl Scene {
         if let Some(path) = &sh.path {
             let full = resolve(file, path);
             if !full.is_file() {
-                return Err(fail("shape.path", format!("mesh file {} does not exist", full.display())));
+                return Err(fail("shape.path", not_a_file("mesh", &full)));
             }
         }
         if !(self.initial.perturb.is_finite() && self.initial.perturb >= 0.0) {
@@ -942,7 +942,7 @@ impl Scene {
             let key = |k: &str| format!("texture[{i}].{k}");
             let full = resolve(file, &t.path);
             if !full.is_file() {
-                return Err(fail(&key("path"), format!("texture file {} does not exist", full.display())));
+                return Err(fail(&key("path"), not_a_file("texture", &full)));
             }
             t.projection.check().map_err(|m| fail(&key("projection"), m))?;
             if t.maps.is_empty() {
@@ -987,10 +987,7 @@ impl Scene {
                 crate::contact::ObstacleShape::Mesh { path, scale, offset } => {
                     let full = resolve(file, path);
                     if !full.is_file() {
-                        return Err(fail(
-                            &format!("obstacle[{i}].path"),
-                            format!("mesh file {} does not exist", full.display()),
-                        ));
+                        return Err(fail(&format!("obstacle[{i}].path"), not_a_file("mesh", &full)));
                     }
                     crate::contact::ObstacleShape::Mesh { path: full, scale: *scale, offset: *offset }
                 }
@@ -1121,6 +1118,18 @@ impl Scene {
 /// Resolves a path written in a scene file relative to the scene file's folder.
 pub fn resolve(scene_file: &Path, p: &Path) -> PathBuf {
     if p.is_absolute() { p.to_path_buf() } else { scene_file.parent().unwrap_or(Path::new(".")).join(p) }
+}
+
+/// Why `full`, which a scene names as a `what` file ("mesh", "texture"), is not one it can read: missing, a
+/// folder, or something else that is not a regular file.
+fn not_a_file(what: &str, full: &Path) -> String {
+    if full.is_dir() {
+        format!("{} is a folder, not a {what} file", full.display())
+    } else if full.exists() {
+        format!("{} is not a regular file, so not a {what} file", full.display())
+    } else {
+        format!("{what} file {} does not exist", full.display())
+    }
 }
 
 fn line_of(text: &str, offset: usize) -> usize {

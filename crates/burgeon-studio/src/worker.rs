@@ -247,7 +247,7 @@ fn open(path: &std::path::Path) -> Result<Session, String> {
         "obj" | "ply" => Session::open_mesh(path),
         _ => Session::open(path),
     };
-    r.map_err(|e| format!("{}: {e}", path.display()))
+    r.map_err(|e| format!("{}: {}", path.display(), burgeon_engine::error_text(&e)))
 }
 
 impl Worker {
@@ -357,7 +357,7 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
                             send(Update::Outcome(o));
                         }
                         Err(e) => {
-                            send(Update::Error(e.to_string()));
+                            send(Update::Error(burgeon_engine::error_text(&e)));
                         }
                     }
                 }
@@ -373,7 +373,7 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
                         send(Update::Info(format!("saved {}", path.display())));
                     }
                     Err(e) => {
-                        send(Update::Error(e.to_string()));
+                        send(Update::Error(burgeon_engine::error_text(&e)));
                     }
                 },
                 Request::Export(path) => match session.export(&path) {
@@ -381,7 +381,7 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
                         send(Update::Info(format!("exported {}", path.display())));
                     }
                     Err(e) => {
-                        send(Update::Error(e.to_string()));
+                        send(Update::Error(burgeon_engine::error_text(&e)));
                     }
                 },
                 Request::Open(path) => match open(&path) {
@@ -405,7 +405,7 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
                 }
                 Err(e) => {
                     playing = false;
-                    send(Update::Error(format!("growth stopped: {e}")));
+                    send(Update::Error(format!("growth stopped: {}", burgeon_engine::error_text(&e))));
                 }
             }
         }
@@ -414,7 +414,7 @@ fn run(mut session: Session, requests: Receiver<Request>, updates: Sender<Update
             && last_save.is_none_or(|t| t.elapsed() >= *every)
         {
             if let Err(e) = session.save(path) {
-                send(Update::Error(format!("autosave: {e}")));
+                send(Update::Error(format!("autosave: {}", burgeon_engine::error_text(&e))));
             }
             last_save = Some(Instant::now());
             dirty = false;
