@@ -93,13 +93,21 @@ fn malformed_header_is_a_parse_error_with_the_line() {
         IoError::Parse { line, message, .. } => {
             assert_eq!(line, Some(4), "{message}");
             assert!(!message.contains('\n'), "{message}");
+            // The grammar's complaint in words, not the parser's Debug dump.
+            assert!(message.contains("the line reads 'property flaot x'"), "{message}");
+            assert!(message.contains("at column 10, expected one of: char, double, float,"), "{message}");
+            assert!(!message.contains("ParseError") && !message.contains("LineCol"), "{message}");
         }
         other => panic!("expected IoError::Parse, got {other:?}"),
     }
     for bytes in [&b"not a ply file\n"[..], b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n", b""] {
         let err = read_bytes(bytes).expect_err("bad header");
         assert!(matches!(err, IoError::Parse { .. }), "{err:?}");
+        assert!(!err.to_string().contains("ParseError"), "{err}");
     }
+    let err = read_bytes(b"not a ply file\n").expect_err("not a PLY file");
+    assert!(err.to_string().contains("Expected magic number 'ply'"), "{err}");
+    assert!(err.to_string().contains("the line reads 'not a ply file'"), "{err}");
 }
 
 #[test]

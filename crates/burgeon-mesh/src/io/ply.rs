@@ -175,8 +175,12 @@ fn ply_error(path: &Path, e: &ParseError, lines_meaningful: bool) -> IoError {
         None => text,
     };
     let message = message.replace("\n'", "'");
-    let mut parts: Vec<&str> = Vec::new();
+    let mut parts: Vec<String> = Vec::new();
     for part in message.split(['\n', '\t']).map(str::trim) {
+        let part = match part.strip_prefix("String: ") {
+            Some(line) => format!("the line reads {line}"),
+            None => reword_grammar_error(part).unwrap_or_else(|| part.to_string()),
+        };
         // Nested ply-rs errors repeat the offending line.
         if !part.is_empty() && !parts.contains(&part) {
             parts.push(part);
@@ -184,6 +188,26 @@ fn ply_error(path: &Path, e: &ParseError, lines_meaningful: bool) -> IoError {
     }
     let message = parts.join("; ");
     IoError::parse(path, e.line().filter(|_| lines_meaningful), message)
+}
+
+/// ply-rs's header grammar errors end in the `Debug` form of its parser's error, `Error: ParseError { location:
+/// LineCol { line: 1, column: 10, offset: 9 }, expected: ExpectedSet { expected: {"\"char\"", …} } }`; reworded
+/// as `at column 10, expected one of: char, …` (`None` for any other text).
+fn reword_grammar_error(part: &str) -> Option<String> {
+    let rest = part.strip_prefix("Error: ParseError {")?;
+    let column = rest.split("column: ").nth(1).and_then(|c| c.split(|ch: char| !ch.is_ascii_digit()).next());
+    let set = rest.split("expected: {").nth(1).unwrap_or("");
+    // The set's tokens are quoted twice: `"\"float\""`.
+    let mut expected: Vec<&str> = set.split("\\\"").skip(1).step_by(2).collect();
+    if set.contains("' '") {
+        expected.push("a space");
+    }
+    let at = column.map(|c| format!("at column {c}, ")).unwrap_or_default();
+    Some(if expected.is_empty() {
+        format!("{at}the header line does not follow the PLY grammar")
+    } else {
+        format!("{at}expected one of: {}", expected.join(", "))
+    })
 }
 
 /// A vertex as read: its position and its other scalar properties, in header
