@@ -10,6 +10,7 @@
 //! `∂W/∂e1 = 2(P11 e1 + P12 e2)`, `∂W/∂e2 = 2(P12 e1 + P22 e2)` and `∂W/∂x0 = −∂W/∂e1 − ∂W/∂e2`; the kernel
 //! returns it with respect to the edges, which the assembler maps to the corners together with the bending term's.
 
+use super::lanes::Real;
 use super::{EdgeGrad, EnergyModel, RestTriangle, dot, sub};
 
 /// Strain invariants and energy density of one triangle at the current pose.
@@ -37,16 +38,17 @@ fn current_metric(x0: [f64; 3], x1: [f64; 3], x2: [f64; 3]) -> ([f64; 3], [f64; 
 
 /// `(tr ε, tr ε², B = ā⁻¹ a)` for rest inverse metric `inv` and current metric `a` (both `[11, 12, 22]`).
 #[inline(always)]
-fn invariants(inv: [f64; 3], a: [f64; 3]) -> (f64, f64, [f64; 4]) {
+fn invariants<T: Real>(inv: [T; 3], a: [T; 3]) -> (T, T, [T; 4]) {
+    let c = T::splat;
     // B = ā⁻¹ a, a general 2×2 matrix [b11, b12, b21, b22].
     let b11 = inv[0] * a[0] + inv[1] * a[1];
     let b12 = inv[0] * a[1] + inv[1] * a[2];
     let b21 = inv[1] * a[0] + inv[2] * a[1];
     let b22 = inv[1] * a[1] + inv[2] * a[2];
     let tr_b = b11 + b22;
-    let tr_b2 = b11 * b11 + 2.0 * b12 * b21 + b22 * b22;
-    let tr_e = 0.5 * (tr_b - 2.0);
-    let tr_e2 = 0.25 * (tr_b2 - 2.0 * tr_b + 2.0);
+    let tr_b2 = b11 * b11 + c(2.0) * b12 * b21 + b22 * b22;
+    let tr_e = c(0.5) * (tr_b - c(2.0));
+    let tr_e2 = c(0.25) * (tr_b2 - c(2.0) * tr_b + c(2.0));
     (tr_e, tr_e2, [b11, b12, b21, b22])
 }
 
@@ -73,41 +75,42 @@ pub fn triangle_strain(
     }
 }
 
-/// Energy `Ā_t k_t W_t` of one triangle with rest layout `rest`, stiffness multiplier `k` and current metric `a`.
+/// Energy `Ā_t k_t W_t` of one triangle with rest inverse metric `inv`, rest area `area`, stiffness multiplier `k`
+/// and current metric `a` (one face, or four in lanes: [`Real`]).
 #[inline(always)]
-pub(crate) fn face_energy(rest: &RestTriangle, k: f64, lambda: f64, mu: f64, a: [f64; 3]) -> f64 {
-    let (tr, tr2, _) = invariants(rest.metric_inv, a);
-    rest.area * k * (0.5 * lambda * tr * tr + mu * tr2)
+pub(crate) fn face_energy<T: Real>(inv: [T; 3], area: T, k: T, lambda: f64, mu: f64, a: [T; 3]) -> T {
+    let (tr, tr2, _) = invariants(inv, a);
+    area * k * (T::splat(0.5 * lambda) * tr * tr + T::splat(mu) * tr2)
 }
 
 /// [`face_energy`], adding its gradient with respect to the edges `E_1 = e2`, `E_2 = −e1` into `eg`.
 #[inline(always)]
-pub(crate) fn face_energy_grad(
-    rest: &RestTriangle,
-    k: f64,
+pub(crate) fn face_energy_grad<T: Real>(
+    inv: [T; 3],
+    area: T,
+    k: T,
     lambda: f64,
     mu: f64,
-    a: [f64; 3],
-    eg: &mut EdgeGrad,
-) -> f64 {
-    let inv = rest.metric_inv;
+    a: [T; 3],
+    eg: &mut EdgeGrad<T>,
+) -> T {
     let (tr, tr2, b) = invariants(inv, a);
-    let w = rest.area * k;
+    let w = area * k;
     // ā⁻¹ a ā⁻¹ = B ā⁻¹ (symmetric).
     let q11 = b[0] * inv[0] + b[1] * inv[1];
     let q12 = b[0] * inv[1] + b[1] * inv[2];
     let q22 = b[2] * inv[1] + b[3] * inv[2];
-    let c1 = 0.5 * lambda * tr;
-    let c2 = 0.5 * mu;
+    let c1 = T::splat(0.5 * lambda) * tr;
+    let c2 = T::splat(0.5 * mu);
     let p11 = c1 * inv[0] + c2 * (q11 - inv[0]);
     let p12 = c1 * inv[1] + c2 * (q12 - inv[1]);
     let p22 = c1 * inv[2] + c2 * (q22 - inv[2]);
     // ∂E/∂e1 = 2w(P11 e1 + P12 e2), ∂E/∂e2 = 2w(P12 e1 + P22 e2), with e1 = −E_2 and e2 = E_1.
-    let s = 2.0 * w;
+    let s = T::splat(2.0) * w;
     eg.a[0] += s * p22;
     eg.a[1] -= s * p12;
     eg.a[2] += s * p11;
-    w * (0.5 * lambda * tr * tr + mu * tr2)
+    w * (T::splat(0.5 * lambda) * tr * tr + T::splat(mu) * tr2)
 }
 
 /// `E_membrane` at pose `x`; adds `∂E/∂x` into `grad` when given.

@@ -7,16 +7,21 @@
 //! * [`membrane`]: constant-strain triangles, Green strain, St Venant–Kirchhoff.
 //! * [`bending`]: `k_b Σ_v Ā_v (κ_v − κ̄_v)²` with the signed discrete mean curvature and mixed Voronoi area.
 //! * [`pressure`]: the paper's normal-stress term, linear within a solver sub-step.
+//!
+//! The membrane and bending kernels are written once, generic over the number type (`lanes`): the assembler runs
+//! them on four faces (or vertices) at a time, in SIMD lanes where the CPU has them, with the bits of one at a time.
 
 pub mod attach;
 pub mod bending;
 pub mod hessian;
+mod lanes;
 pub mod membrane;
 pub mod pressure;
 
 use rayon::prelude::*;
 
 use crate::material::Stiffness;
+use lanes::{F4, LANES, Real};
 
 /// Connectivity of a compact triangle mesh, as the energies need it.
 ///
@@ -290,22 +295,24 @@ impl RestTriangle {
 /// (`A_i = (|e_ij|² cot_k + |e_ik|² cot_j)/8`), otherwise half the area to the obtuse corner and a quarter to the
 /// others.
 pub fn mixed_areas_from(cot: [f64; 3], sq_opp: [f64; 3], area: f64) -> [f64; 3] {
-    if cot[0] < 0.0 || cot[1] < 0.0 || cot[2] < 0.0 {
-        let mut a = [0.25 * area; 3];
-        for i in 0..3 {
-            if cot[i] < 0.0 {
-                a[i] = 0.5 * area;
-            }
-        }
-        a
-    } else {
-        // |e_ij|² is the edge opposite k.
-        [
-            (sq_opp[2] * cot[2] + sq_opp[1] * cot[1]) / 8.0,
-            (sq_opp[2] * cot[2] + sq_opp[0] * cot[0]) / 8.0,
-            (sq_opp[1] * cot[1] + sq_opp[0] * cot[0]) / 8.0,
-        ]
-    }
+    mixed_areas(cot, sq_opp, area)
+}
+
+/// [`mixed_areas_from`] for one face or four in lanes: both cases are computed and the right one selected.
+#[inline(always)]
+pub(crate) fn mixed_areas<T: Real>(cot: [T; 3], sq_opp: [T; 3], area: T) -> [T; 3] {
+    let zero = T::splat(0.0);
+    let obtuse = [cot[0].lt(zero), cot[1].lt(zero), cot[2].lt(zero)];
+    let any = T::or(T::or(obtuse[0], obtuse[1]), obtuse[2]);
+    let (half, quarter) = (T::splat(0.5) * area, T::splat(0.25) * area);
+    let eighth = T::splat(8.0);
+    // |e_ij|² is the edge opposite k.
+    let circ = [
+        (sq_opp[2] * cot[2] + sq_opp[1] * cot[1]) / eighth,
+        (sq_opp[2] * cot[2] + sq_opp[0] * cot[0]) / eighth,
+        (sq_opp[1] * cot[1] + sq_opp[0] * cot[0]) / eighth,
+    ];
+    std::array::from_fn(|i| T::select(any, T::select(obtuse[i], half, quarter), circ[i]))
 }
 
 /// Energy parts, as reported in `summary.json`.
@@ -553,7 +560,8 @@ impl EnergyModel {
         let mut e = 0.0;
         if MEM {
             let k = Self::face_weight(stiff[i], rig, f);
-            e = membrane::face_energy(&rest[i], k, self.stiffness.lambda, self.stiffness.mu, fe.metric());
+            let (r, st) = (&rest[i], &self.stiffness);
+            e = membrane::face_energy(r.metric_inv, r.area, k, st.lambda, st.mu, fe.metric());
         }
         let sums = if BEND { bending::face_bend(&fe).map(|fb| bending::face_sums(&fe, &fb)) } else { None };
         (e, sums)
@@ -577,13 +585,93 @@ impl EnergyModel {
         let mut e = 0.0;
         if MEM {
             let k = Self::face_weight(stiff[i], rig, f);
-            e = membrane::face_energy_grad(&rest[i], k, self.stiffness.lambda, self.stiffness.mu, fe.metric(), &mut eg);
+            let (r, st) = (&rest[i], &self.stiffness);
+            e = membrane::face_energy_grad(r.metric_inv, r.area, k, st.lambda, st.mu, fe.metric(), &mut eg);
         }
         if BEND && let Some(fb) = bending::face_bend(&fe) {
-            let a = [&adj[f[0] as usize], &adj[f[1] as usize], &adj[f[2] as usize]];
+            let a = [adj[f[0] as usize], adj[f[1] as usize], adj[f[2] as usize]];
             bending::face_backprop(&fe, &fb, a, &mut eg);
         }
         (e, eg.corner_grads(&fe))
+    }
+
+    /// The rest data of the four faces `i0..i0 + 4` (corners `fs`) in lanes: `ā⁻¹`, `Ā_t` and the multiplier `k_t`.
+    #[inline(always)]
+    fn rest_f4(rest: &[RestTriangle], stiff: &[f64], rig: &[f64], i0: usize, fs: &[[u32; 3]]) -> ([F4; 3], F4, F4) {
+        let r: [&RestTriangle; LANES] = std::array::from_fn(|l| &rest[i0 + l]);
+        (
+            std::array::from_fn(|k| F4::from_fn(|l| r[l].metric_inv[k])),
+            F4::from_fn(|l| r[l].area),
+            F4::from_fn(|l| Self::face_weight(stiff[i0 + l], rig, &fs[l])),
+        )
+    }
+
+    /// [`face_forward`](Self::face_forward) of the four faces `i0..i0 + 4` (corners `fs`), one per lane; `None`
+    /// when one of them is degenerate for the bending term (the caller then runs them one at a time).
+    #[inline(always)]
+    fn face_forward_f4<const MEM: bool, const BEND: bool>(
+        &self,
+        xs: &[[f64; 3]],
+        rest: &[RestTriangle],
+        stiff: &[f64],
+        rig: &[f64],
+        i0: usize,
+        fs: &[[u32; 3]],
+    ) -> Option<(F4, [VertexData<F4>; 3])> {
+        let fe = face_edges_f4(xs, fs);
+        let sums = if BEND {
+            let (ok, fb) = bending::face_bend_lanes(&fe);
+            if !F4::all(ok) {
+                return None;
+            }
+            bending::face_sums(&fe, &fb)
+        } else {
+            Default::default()
+        };
+        let mut e = F4::splat(0.0);
+        if MEM {
+            let (inv, area, k) = Self::rest_f4(rest, stiff, rig, i0, fs);
+            e = membrane::face_energy(inv, area, k, self.stiffness.lambda, self.stiffness.mu, fe.metric());
+        }
+        Some((e, sums))
+    }
+
+    /// [`face_backward`](Self::face_backward) of the four faces `i0..i0 + 4` (corners `fs`), one per lane;
+    /// `None` when one of them is degenerate for the bending term (the caller then runs them one at a time).
+    #[inline(always)]
+    fn face_backward_f4<const MEM: bool, const BEND: bool>(
+        &self,
+        xs: &[[f64; 3]],
+        adj: &[VertexData],
+        rest: &[RestTriangle],
+        stiff: &[f64],
+        rig: &[f64],
+        i0: usize,
+        fs: &[[u32; 3]],
+    ) -> Option<(F4, [[F4; 3]; 3])> {
+        let fe = face_edges_f4(xs, fs);
+        let bend = if BEND {
+            let (ok, fb) = bending::face_bend_lanes(&fe);
+            if !F4::all(ok) {
+                return None;
+            }
+            Some(fb)
+        } else {
+            None
+        };
+        let mut eg = EdgeGrad::<F4>::default();
+        let mut e = F4::splat(0.0);
+        // The membrane's gradient first, then the bending term's, as one face adds them.
+        if MEM {
+            let (inv, area, k) = Self::rest_f4(rest, stiff, rig, i0, fs);
+            let st = &self.stiffness;
+            e = membrane::face_energy_grad(inv, area, k, st.lambda, st.mu, fe.metric(), &mut eg);
+        }
+        if let Some(fb) = bend {
+            let a = std::array::from_fn(|c| VertexData::<F4>::gather(|l| &adj[fs[l][c] as usize]));
+            bending::face_backprop(&fe, &fb, a, &mut eg);
+        }
+        Some((e, eg.corner_grads(&fe)))
     }
 
     /// Forward face pass: the membrane energy (returned) when `MEM`, and the bending sums added into `acc`
@@ -592,8 +680,9 @@ impl EnergyModel {
     /// The energy is summed per chunk of [`FACE_CHUNK`] faces, then over the chunks in order. With `par` (and the
     /// topology's [`FaceChunks`] built) the sums go through the chunk slots of [`FaceChunks`], the chunks running
     /// on rayon's pool when [`parallel`](Self::parallel): the same bits whatever the thread count; the bending
-    /// sums are then left in the slots (`acc` untouched) for [`bending::vertex_pass`] to gather. Without `par` (the
-    /// single-term reference functions) the faces scatter straight into `acc`.
+    /// sums are then left in the slots (`acc` untouched) for [`bending::vertex_pass`] to gather. Within a chunk the
+    /// faces run four at a time in lanes ([`lanes`], [`ForwardChunk`]): the same bits as one at a time. Without
+    /// `par` (the single-term reference functions) the faces run one at a time and scatter straight into `acc`.
     #[inline(always)]
     pub(crate) fn forward<const MEM: bool, const BEND: bool>(
         &self,
@@ -615,19 +704,18 @@ impl EnergyModel {
             let parts = if BEND { ch.split(slots) } else { Vec::new() };
             let chunk = |ci: usize, fs: &[[u32; 3]], local: &mut [VertexData]| -> f64 {
                 let base = if BEND { ch.slot_ptr[ci] as usize } else { 0 };
-                local.fill(VertexData::default());
-                let mut part = 0.0;
-                for (j, f) in fs.iter().enumerate() {
-                    let i = ci * FACE_CHUNK + j;
-                    let (e, sums) = self.face_forward::<MEM, BEND>(xs, rest, stiff, rig, i, f);
-                    part += e;
-                    if let Some(c) = sums {
-                        for k in 0..3 {
-                            local[ch.corner_slot[3 * i + k] as usize - base].add(&c[k]);
-                        }
-                    }
-                }
-                part
+                let op = ForwardChunk::<MEM, BEND> {
+                    model: self,
+                    xs,
+                    rest,
+                    stiff,
+                    rig,
+                    i0: ci * FACE_CHUNK,
+                    fs,
+                    base,
+                    local,
+                };
+                pulp::Arch::new().dispatch(op)
             };
             let parts: Vec<f64> = if !BEND {
                 let empty = || -> &mut [VertexData] { &mut [] };
@@ -664,7 +752,8 @@ impl EnergyModel {
 
     /// Backward face pass: the membrane energy (returned) and gradient when `MEM`, and the back-propagation of
     /// the bending adjoints `adj` (from [`bending::vertex_pass`]) when `BEND`; each face's gradient is added
-    /// into `grad` once (with `par`, as in [`forward`](Self::forward), through the chunk slots).
+    /// into `grad` once (with `par`, as in [`forward`](Self::forward), through the chunk slots and four faces at a
+    /// time in lanes).
     #[inline(always)]
     pub(crate) fn backward<const MEM: bool, const BEND: bool>(
         &self,
@@ -686,20 +775,19 @@ impl EnergyModel {
             let parts = ch.split(slots);
             let chunk = |ci: usize, fs: &[[u32; 3]], local: &mut [[f64; 3]]| -> f64 {
                 let base = ch.slot_ptr[ci] as usize;
-                local.fill([0.0; 3]);
-                let mut part = 0.0;
-                for (j, f) in fs.iter().enumerate() {
-                    let i = ci * FACE_CHUNK + j;
-                    let (e, gp) = self.face_backward::<MEM, BEND>(xs, adj, rest, stiff, rig, i, f);
-                    part += e;
-                    for k in 0..3 {
-                        let g = &mut local[ch.corner_slot[3 * i + k] as usize - base];
-                        g[0] += gp[k][0];
-                        g[1] += gp[k][1];
-                        g[2] += gp[k][2];
-                    }
-                }
-                part
+                let op = BackwardChunk::<MEM, BEND> {
+                    model: self,
+                    xs,
+                    adj,
+                    rest,
+                    stiff,
+                    rig,
+                    i0: ci * FACE_CHUNK,
+                    fs,
+                    base,
+                    local,
+                };
+                pulp::Arch::new().dispatch(op)
             };
             let parts: Vec<f64> = if self.parallel() {
                 faces.par_chunks(FACE_CHUNK).zip(parts).enumerate().map(|(ci, (fs, l))| chunk(ci, fs, l)).collect()
@@ -745,6 +833,139 @@ impl EnergyModel {
     }
 }
 
+/// One chunk of [`EnergyModel::forward`]'s chunked pass, as one operation for [`pulp`]'s dispatch (which compiles
+/// `with_simd` and everything it inlines once per instruction set): the faces four at a time in lanes, a chunk's
+/// last faces and any group with a degenerate face one at a time. Returns the chunk's energy, summed in face
+/// order; the bending sums go into the chunk's slots `local` (slot `base` first), in face order.
+struct ForwardChunk<'a, const MEM: bool, const BEND: bool> {
+    model: &'a EnergyModel,
+    xs: &'a [[f64; 3]],
+    rest: &'a [RestTriangle],
+    stiff: &'a [f64],
+    rig: &'a [f64],
+    /// Index of the chunk's first face.
+    i0: usize,
+    fs: &'a [[u32; 3]],
+    base: usize,
+    local: &'a mut [VertexData],
+}
+
+impl<const MEM: bool, const BEND: bool> pulp::WithSimd for ForwardChunk<'_, MEM, BEND> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        let Self { model, xs, rest, stiff, rig, i0, fs, base, local } = self;
+        let slot = &model.topology.chunks.corner_slot;
+        local.fill(VertexData::default());
+        let add = |local: &mut [VertexData], i: usize, k: usize, v: &VertexData| {
+            local[slot[3 * i + k] as usize - base].add(v);
+        };
+        let mut part = 0.0;
+        let lanes = fs.len() / LANES * LANES;
+        let mut j = 0;
+        while j < fs.len() {
+            let i = i0 + j;
+            let group = if j < lanes {
+                model.face_forward_f4::<MEM, BEND>(xs, rest, stiff, rig, i, &fs[j..j + LANES])
+            } else {
+                None
+            };
+            let n = if j < lanes { LANES } else { fs.len() - j };
+            match group {
+                Some((e, sums)) => {
+                    for l in 0..LANES {
+                        part += e.0[l];
+                        if BEND {
+                            for k in 0..3 {
+                                add(local, i + l, k, &sums[k].lane(l));
+                            }
+                        }
+                    }
+                }
+                None => {
+                    for i in i..i + n {
+                        let (e, sums) = model.face_forward::<MEM, BEND>(xs, rest, stiff, rig, i, &fs[i - i0]);
+                        part += e;
+                        if let Some(c) = sums {
+                            for k in 0..3 {
+                                add(local, i, k, &c[k]);
+                            }
+                        }
+                    }
+                }
+            }
+            j += n;
+        }
+        part
+    }
+}
+
+/// One chunk of [`EnergyModel::backward`]'s chunked pass, as [`ForwardChunk`] is of the forward pass: returns the
+/// chunk's energy; each face's corner gradients go into the chunk's slots `local`, in face order.
+struct BackwardChunk<'a, const MEM: bool, const BEND: bool> {
+    model: &'a EnergyModel,
+    xs: &'a [[f64; 3]],
+    adj: &'a [VertexData],
+    rest: &'a [RestTriangle],
+    stiff: &'a [f64],
+    rig: &'a [f64],
+    i0: usize,
+    fs: &'a [[u32; 3]],
+    base: usize,
+    local: &'a mut [[f64; 3]],
+}
+
+impl<const MEM: bool, const BEND: bool> pulp::WithSimd for BackwardChunk<'_, MEM, BEND> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        let Self { model, xs, adj, rest, stiff, rig, i0, fs, base, local } = self;
+        let slot = &model.topology.chunks.corner_slot;
+        local.fill([0.0; 3]);
+        let mut part = 0.0;
+        let add = |local: &mut [[f64; 3]], i: usize, k: usize, gp: [f64; 3]| {
+            let g = &mut local[slot[3 * i + k] as usize - base];
+            g[0] += gp[0];
+            g[1] += gp[1];
+            g[2] += gp[2];
+        };
+        let lanes = fs.len() / LANES * LANES;
+        let mut j = 0;
+        while j < fs.len() {
+            let i = i0 + j;
+            let group = if j < lanes {
+                model.face_backward_f4::<MEM, BEND>(xs, adj, rest, stiff, rig, i, &fs[j..j + LANES])
+            } else {
+                None
+            };
+            let n = if j < lanes { LANES } else { fs.len() - j };
+            match group {
+                Some((e, gp)) => {
+                    for l in 0..LANES {
+                        part += e.0[l];
+                        for k in 0..3 {
+                            add(local, i + l, k, gp[k].map(|v| v.0[l]));
+                        }
+                    }
+                }
+                None => {
+                    for i in i..i + n {
+                        let (e, gp) = model.face_backward::<MEM, BEND>(xs, adj, rest, stiff, rig, i, &fs[i - i0]);
+                        part += e;
+                        for k in 0..3 {
+                            add(local, i, k, gp[k]);
+                        }
+                    }
+                }
+            }
+            j += n;
+        }
+        part
+    }
+}
+
 /// Faces per chunk of the face passes: the energy is summed per chunk, then over the chunks in order, on the
 /// serial and the parallel path alike. Fixed, so the summation order never depends on the thread count.
 pub const FACE_CHUNK: usize = 1024;
@@ -773,23 +994,42 @@ pub(crate) struct FaceBuffers {
 
 /// Per-vertex bending record, one cache line: the forward pass accumulates the cotangent vector `S_v`, the
 /// unnormalised normal `N_v` and the mixed area `A_v`; the vertex pass overwrites them in place with the adjoints
-/// `∂E/∂S_v`, `∂E/∂N_v`, `∂E/∂A_v`.
+/// `∂E/∂S_v`, `∂E/∂N_v`, `∂E/∂A_v`. With `T =` [`F4`], four faces' records side by side.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[repr(C, align(64))]
-pub(crate) struct VertexData {
-    pub(crate) s: [f64; 3],
-    pub(crate) n: [f64; 3],
-    pub(crate) a: f64,
+pub(crate) struct VertexData<T = f64> {
+    pub(crate) s: [T; 3],
+    pub(crate) n: [T; 3],
+    pub(crate) a: T,
 }
 
 impl VertexData {
     #[inline(always)]
-    fn add(&mut self, o: &Self) {
+    pub(crate) fn add(&mut self, o: &Self) {
         for k in 0..3 {
             self.s[k] += o.s[k];
             self.n[k] += o.n[k];
         }
         self.a += o.a;
+    }
+}
+
+impl VertexData<F4> {
+    /// Lane `l`'s record.
+    #[inline(always)]
+    pub(crate) fn lane(&self, l: usize) -> VertexData {
+        VertexData { s: self.s.map(|v| v.0[l]), n: self.n.map(|v| v.0[l]), a: self.a.0[l] }
+    }
+
+    /// The records `r(0), …, r(3)` in lanes.
+    #[inline(always)]
+    pub(crate) fn gather<'a>(r: impl Fn(usize) -> &'a VertexData) -> Self {
+        let rs: [&VertexData; LANES] = std::array::from_fn(r);
+        Self {
+            s: std::array::from_fn(|k| F4::from_fn(|l| rs[l].s[k])),
+            n: std::array::from_fn(|k| F4::from_fn(|l| rs[l].n[k])),
+            a: F4::from_fn(|l| rs[l].a),
+        }
     }
 }
 
@@ -799,60 +1039,72 @@ impl VertexData {
 /// `d_i = −E_{i+1}·E_{i+2} = (p_{i+1} − p_i)·(p_{i+2} − p_i)` (so `cot_i = d_i / |N_f|`). The membrane's
 /// `e1 = p1 − p0 = −E_2`, `e2 = p2 − p0 = E_1`, so its metric is `[sq_2, d_0, sq_1]`.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct FaceEdges {
-    pub(crate) e: [[f64; 3]; 3],
-    pub(crate) sq: [f64; 3],
-    pub(crate) d: [f64; 3],
+pub(crate) struct FaceEdges<T = f64> {
+    pub(crate) e: [[T; 3]; 3],
+    pub(crate) sq: [T; 3],
+    pub(crate) d: [T; 3],
 }
 
-impl FaceEdges {
+impl<T: Real> FaceEdges<T> {
     /// Current metric `[a11, a12, a22]` of the membrane's frame.
     #[inline(always)]
-    pub(crate) fn metric(&self) -> [f64; 3] {
+    pub(crate) fn metric(&self) -> [T; 3] {
         [self.sq[2], self.d[0], self.sq[1]]
+    }
+
+    /// The edges and forms of the face with corners `p`.
+    #[inline(always)]
+    fn from_corners(p: [[T; 3]; 3]) -> Self {
+        let e = [sub(p[1], p[2]), sub(p[2], p[0]), sub(p[0], p[1])];
+        FaceEdges {
+            e,
+            sq: [dot(e[0], e[0]), dot(e[1], e[1]), dot(e[2], e[2])],
+            d: [-dot(e[1], e[2]), -dot(e[2], e[0]), -dot(e[0], e[1])],
+        }
     }
 }
 
 #[inline(always)]
 pub(crate) fn face_edges(xs: &[[f64; 3]], f: &[u32; 3]) -> FaceEdges {
-    let p = [xs[f[0] as usize], xs[f[1] as usize], xs[f[2] as usize]];
-    let e = [sub(p[1], p[2]), sub(p[2], p[0]), sub(p[0], p[1])];
-    FaceEdges {
-        e,
-        sq: [dot(e[0], e[0]), dot(e[1], e[1]), dot(e[2], e[2])],
-        d: [-dot(e[1], e[2]), -dot(e[2], e[0]), -dot(e[0], e[1])],
-    }
+    FaceEdges::from_corners([xs[f[0] as usize], xs[f[1] as usize], xs[f[2] as usize]])
+}
+
+/// [`face_edges`] of four faces, one per lane.
+#[inline(always)]
+fn face_edges_f4(xs: &[[f64; 3]], fs: &[[u32; 3]]) -> FaceEdges<F4> {
+    FaceEdges::from_corners(std::array::from_fn(|c| std::array::from_fn(|k| F4::from_fn(|l| xs[fs[l][c] as usize][k]))))
 }
 
 /// Gradient of a face's energy with respect to its two independent edges `E_1 = p2 − p0` and `E_2 = p0 − p1`
 /// (`E_0 = −E_1 − E_2`): `∂E/∂E_1 = v_1 + a11 E_1 + a12 E_2`, `∂E/∂E_2 = v_2 + a12 E_1 + a22 E_2`.
 #[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct EdgeGrad {
-    pub(crate) v: [[f64; 3]; 2],
+pub(crate) struct EdgeGrad<T = f64> {
+    pub(crate) v: [[T; 3]; 2],
     /// `[a11, a12, a22]`.
-    pub(crate) a: [f64; 3],
+    pub(crate) a: [T; 3],
 }
 
-impl EdgeGrad {
+impl<T: Real> EdgeGrad<T> {
     /// Adds the gradient of a function of the quadratic forms of [`FaceEdges`], given `∂/∂sq_i` and `∂/∂d_i`
     /// (with `sq_0 = |E_1 + E_2|²`, `d_1 = E_2·(E_1 + E_2)`, `d_2 = E_1·(E_1 + E_2)`, `d_0 = −E_1·E_2`).
     #[inline(always)]
-    pub(crate) fn add_forms(&mut self, g_sq: [f64; 3], g_d: [f64; 3]) {
-        self.a[0] += 2.0 * (g_sq[0] + g_d[2] + g_sq[1]);
-        self.a[1] += 2.0 * g_sq[0] + g_d[1] + g_d[2] - g_d[0];
-        self.a[2] += 2.0 * (g_sq[0] + g_d[1] + g_sq[2]);
+    pub(crate) fn add_forms(&mut self, g_sq: [T; 3], g_d: [T; 3]) {
+        let two = T::splat(2.0);
+        self.a[0] += two * (g_sq[0] + g_d[2] + g_sq[1]);
+        self.a[1] += two * g_sq[0] + g_d[1] + g_d[2] - g_d[0];
+        self.a[2] += two * (g_sq[0] + g_d[1] + g_sq[2]);
     }
 
     /// `∂E/∂p` of the three corners: `∂E/∂p0 = ∂E/∂E_2 − ∂E/∂E_1`, `∂E/∂p1 = −∂E/∂E_2`, `∂E/∂p2 = ∂E/∂E_1`.
     #[inline(always)]
-    pub(crate) fn corner_grads(&self, fe: &FaceEdges) -> [[f64; 3]; 3] {
+    pub(crate) fn corner_grads(&self, fe: &FaceEdges<T>) -> [[T; 3]; 3] {
         let mut g1 = self.v[0];
         axpy(&mut g1, self.a[0], fe.e[1]);
         axpy(&mut g1, self.a[1], fe.e[2]);
         let mut g2 = self.v[1];
         axpy(&mut g2, self.a[1], fe.e[1]);
         axpy(&mut g2, self.a[2], fe.e[2]);
-        [sub(g2, g1), scale(g2, -1.0), g1]
+        [sub(g2, g1), scale(g2, T::splat(-1.0)), g1]
     }
 }
 
@@ -863,27 +1115,27 @@ pub(crate) fn load(x: &[f64], i: u32) -> [f64; 3] {
 }
 
 #[inline(always)]
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+pub(crate) fn sub<T: Real>(a: [T; 3], b: [T; 3]) -> [T; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 #[inline(always)]
-pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+pub(crate) fn dot<T: Real>(a: [T; 3], b: [T; 3]) -> T {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 #[inline(always)]
-pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+pub(crate) fn cross<T: Real>(a: [T; 3], b: [T; 3]) -> [T; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 #[inline(always)]
-pub(crate) fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+pub(crate) fn scale<T: Real>(a: [T; 3], s: T) -> [T; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
 #[inline(always)]
-pub(crate) fn axpy(y: &mut [f64; 3], s: f64, a: [f64; 3]) {
+pub(crate) fn axpy<T: Real>(y: &mut [T; 3], s: T, a: [T; 3]) {
     y[0] += s * a[0];
     y[1] += s * a[1];
     y[2] += s * a[2];
@@ -963,6 +1215,108 @@ mod tests {
         for (i, (a, b)) in g.iter().zip(&g_sep).enumerate() {
             assert!((a - b).abs() <= 1e-12 * scale, "gradient {i}: fused {a} vs terms {b} (scale {scale})");
         }
+    }
+
+    fn record_bits(v: &VertexData) -> [u64; 7] {
+        let [s0, s1, s2] = v.s;
+        let [n0, n1, n2] = v.n;
+        [s0, s1, s2, n0, n1, n2, v.a].map(f64::to_bits)
+    }
+
+    /// Runs every group of four faces of `m` at pose `x` through the lane kernels and each face alone through the
+    /// scalar ones, for each combination of terms, asserting the same bits; returns how many groups had a
+    /// degenerate face (no lane result).
+    #[inline(always)]
+    fn compare_lanes_with_one_face(m: &EnergyModel, x: &[f64], adj: &[VertexData]) -> usize {
+        #[inline(always)]
+        fn check<const MEM: bool, const BEND: bool>(m: &EnergyModel, x: &[f64], adj: &[VertexData]) -> usize {
+            let xs = x.as_chunks::<3>().0;
+            let (rest, stiff) = (&m.rest_faces[..], &m.face_stiffness[..]);
+            let rig = m.check_rigidity();
+            let faces = &m.topology.faces;
+            let mut skipped = 0;
+            for i0 in (0..faces.len() / LANES * LANES).step_by(LANES) {
+                let fs = &faces[i0..i0 + LANES];
+                let fwd = m.face_forward_f4::<MEM, BEND>(xs, rest, stiff, rig, i0, fs);
+                let bwd = m.face_backward_f4::<MEM, BEND>(xs, adj, rest, stiff, rig, i0, fs);
+                assert_eq!(fwd.is_some(), bwd.is_some());
+                let (Some((e4, sums4)), Some((eb4, g4))) = (fwd, bwd) else {
+                    // A group is left to the scalar kernels only for a degenerate face.
+                    assert!(BEND && fs.iter().any(|f| bending::face_bend(&face_edges(xs, f)).is_none()));
+                    skipped += 1;
+                    continue;
+                };
+                for l in 0..LANES {
+                    let (i, f) = (i0 + l, &fs[l]);
+                    let what = format!("face {i} (MEM {MEM}, BEND {BEND})");
+                    let (e, sums) = m.face_forward::<MEM, BEND>(xs, rest, stiff, rig, i, f);
+                    assert_eq!(e4.0[l].to_bits(), e.to_bits(), "{what}: forward energy");
+                    if BEND {
+                        let sums = sums.expect("a non-degenerate face");
+                        for k in 0..3 {
+                            assert_eq!(record_bits(&sums4[k].lane(l)), record_bits(&sums[k]), "{what}: sums {k}");
+                        }
+                    }
+                    let (eb, g) = m.face_backward::<MEM, BEND>(xs, adj, rest, stiff, rig, i, f);
+                    assert_eq!(eb4.0[l].to_bits(), eb.to_bits(), "{what}: backward energy");
+                    for k in 0..3 {
+                        assert_eq!(g4[k].map(|v| v.0[l].to_bits()), g[k].map(f64::to_bits), "{what}: corner {k}");
+                    }
+                }
+            }
+            skipped
+        }
+        let skipped = check::<true, true>(m, x, adj);
+        assert_eq!(check::<true, false>(m, x, adj), 0);
+        assert_eq!(check::<false, true>(m, x, adj), skipped);
+        skipped
+    }
+
+    #[test]
+    fn lanes_give_the_bits_of_one_face_at_a_time() {
+        let (mut m, mut x) = stressed_patch(7);
+        let n = m.topology.vertex_count;
+        m.rigidity = (0..n).map(|v| 0.5 + (v * 37 % 11) as f64 / 5.0).collect();
+        // Arbitrary adjoints, so the backward kernels do their full work.
+        let adj: Vec<VertexData> = (0..n)
+            .map(|v| {
+                let r = |k: usize| ((v * 7 + k * 13) % 17) as f64 / 8.5 - 1.0;
+                VertexData { s: [r(0), r(1), r(2)], n: [r(3), r(4), r(5)], a: r(6) }
+            })
+            .collect();
+        // Groups where the obtuse and the non-obtuse cases meet in the lanes.
+        let xs = x.as_chunks::<3>().0;
+        let obtuse: Vec<bool> = m.topology.faces.iter().map(|f| face_edges(xs, f).d.iter().any(|&d| d < 0.0)).collect();
+        assert!(obtuse.chunks(LANES).any(|g| g.iter().any(|&o| o) && g.iter().any(|&o| !o)));
+        assert_eq!(compare_lanes_with_one_face(&m, &x, &adj), 0);
+        // And compiled for this CPU's instruction set, as the passes run them.
+        struct Dispatched<'a>(&'a EnergyModel, &'a [f64], &'a [VertexData]);
+        impl pulp::WithSimd for Dispatched<'_> {
+            type Output = usize;
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _simd: S) -> usize {
+                compare_lanes_with_one_face(self.0, self.1, self.2)
+            }
+        }
+        assert_eq!(pulp::Arch::new().dispatch(Dispatched(&m, &x, &adj)), 0);
+
+        // A degenerate face (two corners at one point) sends its group to the scalar kernels; the faces left
+        // over after the last group of four (98 = 24 · 4 + 2) run there too.
+        let [a, b, _] = m.topology.faces[9];
+        for k in 0..3 {
+            x[3 * b as usize + k] = x[3 * a as usize + k];
+        }
+        assert!(m.topology.faces.len() % LANES != 0);
+        assert!(compare_lanes_with_one_face(&m, &x, &adj) > 0);
+        let mut scratch = Scratch::default();
+        let mut g = vec![0.0; x.len()];
+        let e = m.evaluate(&x, Some(&mut g), &mut scratch);
+        let mut g_sep = vec![0.0; x.len()];
+        let mem = membrane::energy(&m, &x, Some(&mut g_sep));
+        let bend = bending::energy(&m, &x, Some(&mut g_sep), &mut bending::Accumulators::default());
+        assert!((e.membrane - mem).abs() <= 1e-12 * mem && (e.bending - bend).abs() <= 1e-12 * bend);
+        let scale = g_sep.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        assert!(g.iter().zip(&g_sep).all(|(a, b)| (a - b).abs() <= 1e-12 * scale));
     }
 
     /// The largest angle of the triangle laid out from `l` (law of cosines, clamped).
