@@ -57,10 +57,25 @@ fn evaluate_gives_the_same_bits_on_one_and_two_threads() {
         assert_eq!(a.to_bits(), b.to_bits(), "{what}: {a} (1 thread) vs {b} (2 threads)");
     }
     assert_eq!(bits(&g1), bits(&g2), "gradient differs between 1 and 2 threads");
-    // And the parallel path agrees with the term-by-term serial kernels.
+    // And the chunked passes, four faces at a time (20 face chunks, so some vertices sum slots from two chunks),
+    // agree with the term-by-term reference passes (one face at a time, no slots): energies and gradient.
     let mut gs = vec![0.0; x.len()];
     let mem = burgeon_engine::energy::membrane::energy(&m, &x, Some(&mut gs));
-    assert!((mem - e2.membrane).abs() <= 1e-12 * mem);
+    let mut acc = burgeon_engine::energy::bending::Accumulators::default();
+    let bend = burgeon_engine::energy::bending::energy(&m, &x, Some(&mut gs), &mut acc);
+    assert!(bend > 0.0);
+    for (a, b, what) in [
+        (e2.membrane, mem, "membrane"),
+        (e2.bending, bend, "bending"),
+        (o2.membrane, mem, "membrane (no gradient)"),
+        (o2.bending, bend, "bending (no gradient)"),
+    ] {
+        assert!((a - b).abs() <= 1e-12 * b, "{what}: chunked {a} vs reference {b}");
+    }
+    let scale = gs.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+    for (i, (a, b)) in g2.iter().zip(&gs).enumerate() {
+        assert!((a - b).abs() <= 1e-12 * scale, "gradient {i}: chunked {a} vs reference {b} (scale {scale})");
+    }
 }
 
 #[test]
