@@ -185,16 +185,21 @@ mod tests {
     fn every_lane_computes_what_one_f64_computes() {
         let a = F4([1.5, -2.0, 0.0, f64::NAN]);
         let b = F4([0.25, 3.0, -0.0, 1.0]);
-        let bits = |v: F4| v.0.map(f64::to_bits);
+        // The same bits, except that a NaN's sign and payload are left unspecified by Rust (a NaN folded at compile
+        // time need not match one computed at run time): any NaN matches any NaN.
+        let same = |v: F4, l: usize, w: f64| {
+            let u = v.0[l];
+            assert!(u.to_bits() == w.to_bits() || (u.is_nan() && w.is_nan()), "lane {l}: {u} against {w}");
+        };
         for (l, (&x, &y)) in a.0.iter().zip(&b.0).enumerate() {
-            assert_eq!(bits(a + b)[l], (x + y).to_bits());
-            assert_eq!(bits(a - b)[l], (x - y).to_bits());
-            assert_eq!(bits(a * b)[l], (x * y).to_bits());
-            assert_eq!(bits(a / b)[l], (x / y).to_bits());
-            assert_eq!(bits(-a)[l], (-x).to_bits());
-            assert_eq!(bits(Real::sqrt(b))[l], y.sqrt().to_bits());
+            same(a + b, l, x + y);
+            same(a - b, l, x - y);
+            same(a * b, l, x * y);
+            same(a / b, l, x / y);
+            same(-a, l, -x);
+            same(Real::sqrt(b), l, y.sqrt());
             assert_eq!(F4::lt(a, b)[l], x < y);
-            assert_eq!(bits(F4::select(F4::lt(a, b), a, b))[l], f64::select(x < y, x, y).to_bits());
+            same(F4::select(F4::lt(a, b), a, b), l, f64::select(x < y, x, y));
         }
         assert!(F4::all([true; 4]) && !F4::all([true, true, false, true]));
         assert_eq!(F4::or([true, false, false, true], [false, false, true, true]), [true, false, true, true]);
