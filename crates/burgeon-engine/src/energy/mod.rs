@@ -861,43 +861,38 @@ impl<const MEM: bool, const BEND: bool> pulp::WithSimd for ForwardChunk<'_, MEM,
         let add = |local: &mut [VertexData], i: usize, k: usize, v: &VertexData| {
             local[slot[3 * i + k] as usize - base].add(v);
         };
-        let mut part = 0.0;
-        let lanes = fs.len() / LANES * LANES;
-        let mut j = 0;
-        while j < fs.len() {
-            let i = i0 + j;
-            let group = if j < lanes {
-                model.face_forward_f4::<MEM, BEND>(xs, rest, stiff, rig, i, &fs[j..j + LANES])
-            } else {
-                None
-            };
-            let n = if j < lanes { LANES } else { fs.len() - j };
-            match group {
-                Some((e, sums)) => {
-                    for l in 0..LANES {
-                        part += e.0[l];
-                        if BEND {
-                            for k in 0..3 {
-                                add(local, i + l, k, &sums[k].lane(l));
-                            }
+        let mut state = (0.0, local);
+        each_group(
+            fs.len(),
+            i0,
+            &mut state,
+            |(part, local), i| {
+                let Some((e, sums)) =
+                    model.face_forward_f4::<MEM, BEND>(xs, rest, stiff, rig, i, &fs[i - i0..][..LANES])
+                else {
+                    return false;
+                };
+                for l in 0..LANES {
+                    *part += e.0[l];
+                    if BEND {
+                        for k in 0..3 {
+                            add(local, i + l, k, &sums[k].lane(l));
                         }
                     }
                 }
-                None => {
-                    for i in i..i + n {
-                        let (e, sums) = model.face_forward::<MEM, BEND>(xs, rest, stiff, rig, i, &fs[i - i0]);
-                        part += e;
-                        if let Some(c) = sums {
-                            for k in 0..3 {
-                                add(local, i, k, &c[k]);
-                            }
-                        }
+                true
+            },
+            |(part, local), i| {
+                let (e, sums) = model.face_forward::<MEM, BEND>(xs, rest, stiff, rig, i, &fs[i - i0]);
+                *part += e;
+                if let Some(c) = sums {
+                    for k in 0..3 {
+                        add(local, i, k, &c[k]);
                     }
                 }
-            }
-            j += n;
-        }
-        part
+            },
+        );
+        state.0
     }
 }
 
@@ -924,46 +919,61 @@ impl<const MEM: bool, const BEND: bool> pulp::WithSimd for BackwardChunk<'_, MEM
         let Self { model, xs, adj, rest, stiff, rig, i0, fs, base, local } = self;
         let slot = &model.topology.chunks.corner_slot;
         local.fill([0.0; 3]);
-        let mut part = 0.0;
         let add = |local: &mut [[f64; 3]], i: usize, k: usize, gp: [f64; 3]| {
             let g = &mut local[slot[3 * i + k] as usize - base];
             g[0] += gp[0];
             g[1] += gp[1];
             g[2] += gp[2];
         };
-        let lanes = fs.len() / LANES * LANES;
-        let mut j = 0;
-        while j < fs.len() {
-            let i = i0 + j;
-            let group = if j < lanes {
-                model.face_backward_f4::<MEM, BEND>(xs, adj, rest, stiff, rig, i, &fs[j..j + LANES])
-            } else {
-                None
-            };
-            let n = if j < lanes { LANES } else { fs.len() - j };
-            match group {
-                Some((e, gp)) => {
-                    for l in 0..LANES {
-                        part += e.0[l];
-                        for k in 0..3 {
-                            add(local, i + l, k, gp[k].map(|v| v.0[l]));
-                        }
+        let mut state = (0.0, local);
+        each_group(
+            fs.len(),
+            i0,
+            &mut state,
+            |(part, local), i| {
+                let group = &fs[i - i0..][..LANES];
+                let Some((e, gp)) = model.face_backward_f4::<MEM, BEND>(xs, adj, rest, stiff, rig, i, group) else {
+                    return false;
+                };
+                for l in 0..LANES {
+                    *part += e.0[l];
+                    for k in 0..3 {
+                        add(local, i + l, k, gp[k].map(|v| v.0[l]));
                     }
                 }
-                None => {
-                    for i in i..i + n {
-                        let (e, gp) = model.face_backward::<MEM, BEND>(xs, adj, rest, stiff, rig, i, &fs[i - i0]);
-                        part += e;
-                        for k in 0..3 {
-                            add(local, i, k, gp[k]);
-                        }
-                    }
+                true
+            },
+            |(part, local), i| {
+                let (e, gp) = model.face_backward::<MEM, BEND>(xs, adj, rest, stiff, rig, i, &fs[i - i0]);
+                *part += e;
+                for k in 0..3 {
+                    add(local, i, k, gp[k]);
                 }
-            }
-            j += n;
-        }
-        part
+            },
+        );
+        state.0
     }
+}
+
+/// Runs a chunk's faces `i0..i0 + len` in face order: each whole group of four through `lanes` (called with the
+/// group's first face; it returns `false` when the group must run one face at a time instead, for a degenerate
+/// face), then every face of a refused group and the faces after the last whole group through `one`. `state` is
+/// what both add into (the chunk's energy and slots).
+#[inline(always)]
+fn each_group<T>(
+    len: usize,
+    i0: usize,
+    state: &mut T,
+    mut lanes: impl FnMut(&mut T, usize) -> bool,
+    mut one: impl FnMut(&mut T, usize),
+) {
+    let whole = len / LANES * LANES;
+    for i in (i0..i0 + whole).step_by(LANES) {
+        if !lanes(state, i) {
+            (i..i + LANES).for_each(|i| one(state, i));
+        }
+    }
+    (i0 + whole..i0 + len).for_each(|i| one(state, i));
 }
 
 /// Faces per chunk of the face passes: the energy is summed per chunk, then over the chunks in order, on the
