@@ -94,7 +94,7 @@ fn self_contact(c: &mut Criterion) {
     let longest = g.chunks(3).map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max);
     let d: Vec<f64> = g.iter().map(|v| -m.max_step_length * v / longest).collect();
     group.bench_function("continuous_collision_check", |b| {
-        b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0, &mut cache)))
+        b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0, 1.0, &mut cache)))
     });
     group.bench_function("candidate_list_rebuild", |b| b.iter(|| cache.rebuild(m, &t.faces, &t.edges, black_box(&x))));
     group.finish();

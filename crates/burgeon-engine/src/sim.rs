@@ -1155,8 +1155,8 @@ impl Simulation {
             let model = &self.model;
             // The energy and the step bound share the contact candidate list.
             let scratch = std::cell::RefCell::new(&mut self.scratch);
-            let bound = |x: &[f64], d: &[f64], alpha_max: f64| {
-                model_max_step(model, x, d, alpha_max, &mut scratch.borrow_mut().contact)
+            let bound = |x: &[f64], d: &[f64], alpha_first: f64, alpha_max: f64| {
+                model_max_step(model, x, d, alpha_first, alpha_max, &mut scratch.borrow_mut().contact)
             };
             minimize_bounded(
                 &mut x,
@@ -1241,7 +1241,7 @@ impl Simulation {
             // the guess only if it is lower in energy (one evaluation). With contact the jump is a step like any
             // other, checked by the continuous collision check: a guess that would close a gap (or pass through
             // something) is not taken; a partial one would start the solve pressed into the contact.
-            let alpha = model_max_step(&self.model, x, &d, 1.0, &mut self.scratch.contact);
+            let alpha = model_max_step(&self.model, x, &d, 1.0, 1.0, &mut self.scratch.contact);
             if alpha >= 1.0 {
                 let mut g = vec![0.0; x.len()];
                 let guess: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + b).collect();
@@ -1452,16 +1452,24 @@ impl SecondOrderObjective for NewtonObjective<'_> {
         hessian::assemble_mode_cached(self.model, x, self.mode, self.pattern, values, &mut self.scratch.contact);
     }
 
-    fn max_step(&mut self, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
-        model_max_step(self.model, x, d, alpha_max, &mut self.scratch.contact)
+    fn max_step(&mut self, x: &[f64], d: &[f64], alpha_first: f64, alpha_max: f64) -> f64 {
+        model_max_step(self.model, x, d, alpha_first, alpha_max, &mut self.scratch.contact)
     }
 }
 
 /// The contact's continuous collision check ([`crate::contact::max_step`], on the candidate list the energy
-/// evaluations share), `alpha_max` without contact.
-fn model_max_step(model: &EnergyModel, x: &[f64], d: &[f64], alpha_max: f64, cache: &mut crate::contact::Cache) -> f64 {
+/// evaluations share), `alpha_max` without contact; `alpha_first` is the line search's first trial.
+fn model_max_step(
+    model: &EnergyModel,
+    x: &[f64],
+    d: &[f64],
+    alpha_first: f64,
+    alpha_max: f64,
+    cache: &mut crate::contact::Cache,
+) -> f64 {
+    let (faces, edges) = (&model.topology.faces, &model.topology.edges);
     match model.contact.as_ref().filter(|c| c.is_active()) {
-        Some(c) => crate::contact::max_step(c, &model.topology.faces, &model.topology.edges, x, d, alpha_max, cache),
+        Some(c) => crate::contact::max_step(c, faces, edges, x, d, alpha_first, alpha_max, cache),
         None => alpha_max,
     }
 }

@@ -452,7 +452,7 @@ fn line_searches_through_a_sheet(model: &ContactModel) {
     // sheets meet: stop 5 steps after they enter the band, long before it reaches rounding level.
     let mut left = 5;
     for _ in 0..400 {
-        let alpha = contact::max_step(model, &faces, &edges, &x, &d, 1.0, &mut cache);
+        let alpha = contact::max_step(model, &faces, &edges, &x, &d, 1.0, 1.0, &mut cache);
         assert!((0.0..=1.0).contains(&alpha));
         for (xi, di) in x.iter_mut().zip(&d) {
             *xi += alpha * di;
@@ -469,6 +469,27 @@ fn line_searches_through_a_sheet(model: &ContactModel) {
     println!("closest pair {closest}, {} list rebuilds", cache.rebuilds);
     assert!(closest < model.thickness + model.band, "the sheets should have come into the band: {closest}");
     assert!(cache.rebuilds > 1, "the list must have been rebuilt on the way down");
+}
+
+#[test]
+fn a_list_is_rebuilt_only_when_it_caps_the_step_short_of_the_first_trial() {
+    // The plain rule with m = 0.04: the list vouches for motion up to 0.02 from where it was built. The top sheet
+    // (far from the bottom one: the list is empty) has come down 0.015, so it has used more than half its room, and
+    // the list lets it go 0.005 further. A line search whose first trial is shorter than that needs no rebuild,
+    // however far it might extrapolate (`alpha_max = ∞`); one whose first trial is longer gets a rebuilt list.
+    let model = plain_sheet_model(0.02);
+    let (faces, edges, x) = two_sheets(8, 0.5, 5);
+    let half = x.len() / 2;
+    let d: Vec<f64> = (0..x.len()).map(|i| if i >= half && i % 3 == 1 { -1.0 } else { 0.0 }).collect();
+    let mut cache = Cache::default();
+    cache.rebuild(&model, &faces, &edges, &x);
+    let x1: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + 0.015 * b).collect();
+    let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.001, f64::INFINITY, &mut cache);
+    assert_eq!(cache.rebuilds, 1, "the cap reaches the first trial: no rebuild");
+    assert_relative_eq!(alpha, 0.005, max_relative = 1e-9);
+    let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.1, f64::INFINITY, &mut cache);
+    assert_eq!(cache.rebuilds, 2, "the cap falls short of the first trial: rebuilt at x1");
+    assert_relative_eq!(alpha, 0.02, max_relative = 1e-9);
 }
 
 /// A direction for the positions `x` of [`two_sheets`] that presses the top sheet down onto the bottom one while
@@ -517,7 +538,7 @@ fn checked_line_search(
     d: &[f64],
     cache: &mut Cache,
 ) -> (Vec<f64>, usize) {
-    let alpha = contact::max_step(model, faces, edges, x, d, 1.0, cache);
+    let alpha = contact::max_step(model, faces, edges, x, d, 1.0, 1.0, cache);
     assert!(alpha > 0.0 && alpha < 0.05, "the step is bounded by the sheets meeting: {alpha}");
     let (mut active, mut last) = (0, Vec::new());
     for k in 0..=4 {
@@ -556,7 +577,7 @@ fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
         let (faces, edges, x) = two_sheets(12, 0.035, 3);
         let (d, half) = (pressing_down(&x), x.len() / 2);
         let mut cache = Cache::default();
-        let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, &mut cache);
+        let alpha = contact::max_step(&model, &faces, &edges, &x, &d, 1.0, 1.0, &mut cache);
         assert!(alpha > 0.0);
         let mut nonzero = 0;
         for k in 0..=4 {

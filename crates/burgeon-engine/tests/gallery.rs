@@ -285,9 +285,24 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         let stem: Vec<[f64; 3]> = (0..p.len()).filter(|&v| (0.12..0.2).contains(&norm(m[v]))).map(|v| p[v]).collect();
         let (sx, sz) = extents(&stem);
         let stem_width = sx.max(sz);
-        println!("{name}: stem top {top:.3}, stem width {stem_width:.3}, cap size {size:.3}, waviness {w:.4}");
+        // The dome's top: the matter within 0.03 (material) of the apex, which must stay above the stem's foot. A
+        // mushroom whose stem buckled under its growing brim tips over (b1 did, on one path of its snap-through,
+        // before its scene ended at t = 4).
+        let dome: Vec<[f64; 3]> = (0..p.len()).filter(|&v| norm(m[v]) < 0.03).map(|v| p[v]).collect();
+        let k = dome.len() as f64;
+        let (dx, dy, dz) = (
+            dome.iter().map(|q| q[0]).sum::<f64>() / k,
+            dome.iter().map(|q| q[1]).sum::<f64>() / k,
+            dome.iter().map(|q| q[2]).sum::<f64>() / k,
+        );
+        let lean = (dx * dx + dz * dz).sqrt() / dy;
+        println!(
+            "{name}: stem top {top:.3}, stem width {stem_width:.3}, cap size {size:.3}, waviness {w:.4}, dome at \
+             height {dy:.3} leaning {lean:.3}"
+        );
         assert!(top > 0.5, "{name}: no stem grew ({top})");
-        // A cap that overhangs its stem. Measured: 1.285 over 0.760 (1.69×) without, 1.235 over 0.684 (1.81×)
+        assert!(dy > 0.5 && lean < 0.25, "{name}: the mushroom tipped over (dome at height {dy}, lean {lean})");
+        // A cap that overhangs its stem. Measured: 1.216 over 0.684 (1.78×) without, 1.077 over 0.683 (1.58×)
         // with the normalisation (a trial run of the CLI with D_T = 1 and no normalisation, not repeated here, grew
         // no cap: the band only lengthened the stem).
         assert!(size > 1.4 * stem_width, "{name}: the cap ({size}) does not overhang the stem ({stem_width})");
@@ -299,8 +314,9 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         w
     };
     let results = crate::common::side_by_side(["b1-mushroom", "b2-mushroom-normalized"], cap);
-    // Measured: waviness 0.0599 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0405 with the normalisation
-    // (0.68×): the normalised brim is the smoother.
+    // Measured: waviness 0.0480 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0389 with the normalisation
+    // (0.81×): the normalised brim is the smoother. (At t = 4.5, where the scenes used to end, 0.0599 and 0.0405,
+    // but b1's stem buckled under its brim by then.)
     assert!(results[1] < 0.85 * results[0], "normalised cap not smoother: {results:?}");
 }
 

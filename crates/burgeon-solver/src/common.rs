@@ -139,8 +139,9 @@ pub(crate) fn second_order_search<O: SecondOrderObjective + ?Sized>(
     ls: &LineSearchOptions,
 ) -> (LineSearchResult, Option<bool>) {
     let (first_rule, alpha_max) = step_bounds(ls, d);
-    let alpha_max = feasible_step(objective.max_step(x0, d, alpha_max), alpha_max);
-    let alpha0 = if steepest { first_rule } else { 1.0 }.min(alpha_max);
+    let first = if steepest { first_rule } else { 1.0 }.min(alpha_max);
+    let alpha_max = feasible_step(objective.max_step(x0, d, first, alpha_max), alpha_max);
+    let alpha0 = first.min(alpha_max);
     let ray = Ray {
         f: |x: &[f64], g: &mut [f64]| objective.energy_gradient(x, g),
         x0,

@@ -44,12 +44,13 @@ pub fn minimize<F>(x: &mut [f64], f: F, options: &Options, workspace: &mut Works
 where
     F: FnMut(&[f64], &mut [f64]) -> f64,
 {
-    minimize_bounded(x, f, |_: &[f64], _: &[f64], alpha_max: f64| alpha_max, options, workspace)
+    minimize_bounded(x, f, |_: &[f64], _: &[f64], _: f64, alpha_max: f64| alpha_max, options, workspace)
 }
 
 /// [`minimize`] with a feasible-step bound: before each line search along `d`
-/// from `x`, `max_step(x, d, alpha_max)` returns the largest step `α ≤
-/// alpha_max` that keeps `x + α d` feasible, and no trial goes beyond it
+/// from `x`, `max_step(x, d, alpha_first, alpha_max)` returns the largest
+/// step `α ≤ alpha_max` that keeps `x + α d` feasible, and no trial goes
+/// beyond it; `alpha_first` is the line search's first trial
 /// (see [`SecondOrderObjective::max_step`](crate::SecondOrderObjective::max_step)).
 /// A bound `≤ 0` or NaN means "no step along `d`".
 ///
@@ -64,7 +65,7 @@ pub fn minimize_bounded<F, B>(
 ) -> Result<Report, SolverError>
 where
     F: FnMut(&[f64], &mut [f64]) -> f64,
-    B: FnMut(&[f64], &[f64], f64) -> f64,
+    B: FnMut(&[f64], &[f64], f64, f64) -> f64,
 {
     let n = x.len();
     options.validate(n)?;
@@ -136,10 +137,11 @@ where
             }
 
             let (first_rule, alpha_max) = step_bounds(ls, d);
-            let alpha_max = feasible_step(max_step(x, d, alpha_max), alpha_max);
             let guess =
                 if method == Method::Lbfgs && !steepest { Some(1.0) } else { prev_step.map(|(a, s0)| a * s0 / slope) };
-            let alpha0 = guess.filter(|a| a.is_finite() && *a > 0.0).unwrap_or(first_rule).min(alpha_max);
+            let first = guess.filter(|a| a.is_finite() && *a > 0.0).unwrap_or(first_rule).min(alpha_max);
+            let alpha_max = feasible_step(max_step(x, d, first, alpha_max), alpha_max);
+            let alpha0 = first.min(alpha_max);
 
             let ray = Ray {
                 f: &mut f,

@@ -48,8 +48,14 @@ pub trait SecondOrderObjective {
     /// a step can never jump over a barrier (a surface passing through an
     /// obstacle or itself between two trial points). The default, `alpha_max`,
     /// means no constraint; a result `≤ 0` or non-finite means "no step".
-    fn max_step(&mut self, x: &[f64], d: &[f64], alpha_max: f64) -> f64 {
-        let _ = (x, d);
+    ///
+    /// `alpha_first ≤ alpha_max` is the line search's first trial (`1` for a
+    /// second-order direction), which it usually accepts; `alpha_max` is
+    /// often `+∞`. A bound that can be widened at a cost (a contact
+    /// candidate list rebuilt) need only be widened when it falls short of
+    /// `alpha_first`: a longer cap only lets the search extrapolate.
+    fn max_step(&mut self, x: &[f64], d: &[f64], alpha_first: f64, alpha_max: f64) -> f64 {
+        let _ = (x, d, alpha_first);
         alpha_max
     }
 }

@@ -1321,28 +1321,39 @@ fn self_blocks(
 /// With self-contact the step also keeps every pair missing from `cache`'s candidate list beyond `ξ + ŝ` along
 /// the whole (straight) path: it stays within the plain Verlet rule (every vertex within half the margin `m` of
 /// the pose at which the list was built) or, beyond it, within the patch bound of the motion relative to nearby
-/// surface (module `patches`); the list is rebuilt at `x` first when `x` has used more than half of its room. So
-/// only the list's pairs need the CCD, and the energy evaluations of the line search that follows reuse the same
-/// list, skipping the pairs that cannot have closed to the reach by their trial point. `cache.times` gains the
-/// time spent.
+/// surface (module `patches`). The list is rebuilt at `x` first when it would cap the step short of
+/// `alpha_first`, the line search's first trial (which it usually accepts), and `x` has used more than half of
+/// its room: a rebuild costs about as much as a dozen energy evaluations, and a cap beyond the first trial only
+/// limits how far the search may extrapolate (`alpha_max` is often `+∞`; when it was the yardstick, the 10k
+/// crumpling disk rebuilt its list 193 times before its folds touch, against 107). So only the list's pairs need
+/// the CCD, and the energy evaluations of the line search that follows reuse the same list, skipping the pairs
+/// that cannot have closed to the reach by their trial point. `cache.times` gains the time spent.
+#[allow(clippy::too_many_arguments)]
 pub fn max_step(
     model: &ContactModel,
     faces: &[[u32; 3]],
     edges: &[[u32; 2]],
     x: &[f64],
     dx: &[f64],
+    alpha_first: f64,
     alpha_max: f64,
     cache: &mut Cache,
 ) -> f64 {
-    timed(cache, |t| &mut t.validity_s, |cache| max_step_inner(model, faces, edges, x, dx, alpha_max, cache))
+    timed(
+        cache,
+        |t| &mut t.validity_s,
+        |cache| max_step_inner(model, faces, edges, x, dx, alpha_first, alpha_max, cache),
+    )
 }
 
+#[allow(clippy::too_many_arguments)]
 fn max_step_inner(
     model: &ContactModel,
     faces: &[[u32; 3]],
     edges: &[[u32; 2]],
     x: &[f64],
     dx: &[f64],
+    alpha_first: f64,
     alpha_max: f64,
     cache: &mut Cache,
 ) -> f64 {
@@ -1372,8 +1383,8 @@ fn max_step_inner(
             (plain.max(b.cap), b.slack)
         };
         let (mut capped, slack) = cap(cache);
-        // Rebuild rather than take a short step when the list has used up half its room.
-        if capped < alpha && !rebuilt && slack < 0.5 * margin {
+        // Rebuild rather than take a step shorter than the first trial when the list has used up half its room.
+        if capped < alpha_first.min(alpha) && !rebuilt && slack < 0.5 * margin {
             refresh(cache, faces, edges, x, reach, new_margin, affine, true);
             capped = cap(cache).0;
         }
