@@ -476,7 +476,8 @@ fn a_list_is_rebuilt_only_when_it_caps_the_step_short_of_the_first_trial() {
     // The plain rule with m = 0.04: the list vouches for motion up to 0.02 from where it was built. The top sheet
     // (far from the bottom one: the list is empty) has come down 0.015, so it has used more than half its room, and
     // the list lets it go 0.005 further. A line search whose first trial is shorter than that needs no rebuild,
-    // however far it might extrapolate (`alpha_max = ∞`); one whose first trial is longer gets a rebuilt list.
+    // however far it might extrapolate (`alpha_max = ∞`: the bound vouches for up to four times the first trial);
+    // one whose first trial is longer gets a rebuilt list.
     let model = plain_sheet_model(0.02);
     let (faces, edges, x) = two_sheets(8, 0.5, 5);
     let half = x.len() / 2;
@@ -484,9 +485,12 @@ fn a_list_is_rebuilt_only_when_it_caps_the_step_short_of_the_first_trial() {
     let mut cache = Cache::default();
     cache.rebuild(&model, &faces, &edges, &x);
     let x1: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + 0.015 * b).collect();
-    let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.001, f64::INFINITY, &mut cache);
+    let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.002, f64::INFINITY, &mut cache);
     assert_eq!(cache.rebuilds, 1, "the cap reaches the first trial: no rebuild");
     assert_relative_eq!(alpha, 0.005, max_relative = 1e-9);
+    let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.001, f64::INFINITY, &mut cache);
+    assert_eq!(cache.rebuilds, 1);
+    assert_relative_eq!(alpha, 0.004, max_relative = 1e-9);
     let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.1, f64::INFINITY, &mut cache);
     assert_eq!(cache.rebuilds, 2, "the cap falls short of the first trial: rebuilt at x1");
     assert_relative_eq!(alpha, 0.02, max_relative = 1e-9);

@@ -35,9 +35,10 @@
 //! affine map per patch* of the surface (module `patches`), which allows the plain rule's steps and far more for
 //! smooth motion (with [`ContactModel::affine_validity`], set for the solvers that take long steps; the
 //! first-order solvers' many short steps do better with the plain rule and a rebuild every few dozen
-//! iterations). The list is rebuilt only when the iterate has used up half its room; it keeps the margin it was
-//! built with while the model's (a fraction of the mean edge length) follows the growing surface. With `m` a few
-//! tenths of an edge, a smooth patch contributes (nearly) no pair: the list holds what folding brought close.
+//! iterations). The list is rebuilt only when the iterate has used up half its room and the list would cut the
+//! line search's first trial short (see [`max_step`]); it keeps the margin it was built with while the model's (a
+//! fraction of the mean edge length) follows the growing surface. With `m` a few tenths of an edge, a smooth patch
+//! contributes (nearly) no pair: the list holds what folding brought close.
 //!
 //! [`max_step`] also records, per list pair, its distance and closing speed along the line search's direction, so
 //! the energy evaluations at the line search's trial points skip at once the pairs that cannot have come within
@@ -1026,6 +1027,13 @@ fn refresh(
 /// The share of its gap a pair keeps under the continuous collision check (conservative advancement stops there).
 const CCD_SCALE: f64 = 0.1;
 
+/// With self-contact, [`max_step`] vouches for steps up to this multiple of the line search's first trial, not up
+/// to `alpha_max` (often `+∞`): the longer the step it must vouch for, the fewer patch pairs the zero map alone
+/// clears and the more often the plain rule falls short, and a strong-Wolfe search that extrapolates at all
+/// rarely goes past four times its first trial. On the 10k crumpling disk's touching step the validity bound's
+/// time fell from 4.4 s to 2.5 s with the same iterations, and b1's and `crumple`'s outputs stayed byte-identical.
+const EXTRAPOLATION: f64 = 4.0;
+
 /// A line search's ray `x0 + α d`, `0 ≤ α ≤ cap`, along which the candidate list stays valid (so its trial
 /// points need no validity check), with, per list pair, its distance `d₀` at `x0` and the speed `v` at which it
 /// can close ([`closing_speed`]): at `α` the pair is at least `d₀ − α v` apart, so the energy evaluations of the
@@ -1316,7 +1324,8 @@ fn self_blocks(
 }
 
 /// The continuous collision check: the largest `α ≤ alpha_max` such that moving along `dx` from `x` by any step
-/// up to `α` closes no gap (each pair keeps at least a tenth of its gap).
+/// up to `α` closes no gap (each pair keeps at least a tenth of its gap); with self-contact, at most
+/// [`EXTRAPOLATION`] times `alpha_first`.
 ///
 /// With self-contact the step also keeps every pair missing from `cache`'s candidate list beyond `ξ + ŝ` along
 /// the whole (straight) path: it stays within the plain Verlet rule (every vertex within half the margin `m` of
@@ -1365,6 +1374,7 @@ fn max_step_inner(
         return alpha;
     }
     if model.self_contact {
+        alpha = alpha.min(EXTRAPOLATION * alpha_first);
         let (reach, new_margin) = (xi + model.band, margin_of(model));
         let affine = model.affine_validity;
         let rebuilt = refresh(cache, faces, edges, x, reach, new_margin, affine, false);
