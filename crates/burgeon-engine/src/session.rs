@@ -15,7 +15,7 @@
 //!   start (the start shape defines them); [`SessionError::StartOnly`] says so otherwise.
 //!
 //! The clock advances by the batch run's own [`Schedule`] (steps of `time.dt` landing on frame times), so the
-//! session passes through the very states of a batch run. [`Command::Play`]-style growth belongs to the caller
+//! session passes through the very states of a batch run. Continuous growth belongs to the caller
 //! (the studio's worker thread calls [`Command::Step`] until [`Session::at_end`]); a session may grow past the
 //! scene's end on request, and [`Session::scene_to_save`] writes `time.end` = the session's clock once it has
 //! grown, so the saved file stops where the session is.

@@ -49,11 +49,15 @@ pub trait SecondOrderObjective {
     /// obstacle or itself between two trial points). The default, `alpha_max`,
     /// means no constraint; a result `≤ 0` or non-finite means "no step".
     ///
-    /// `alpha_first ≤ alpha_max` is the line search's first trial (`1` for a
-    /// second-order direction), which it usually accepts; `alpha_max` is
-    /// often `+∞`. A bound that can be widened at a cost (a contact
-    /// candidate list rebuilt) need only be widened when it falls short of
-    /// `alpha_first`: a longer cap only lets the search extrapolate.
+    /// `alpha_first ≤ alpha_max` (positive) is the line search's first trial
+    /// (`1` for a second-order direction), which it usually accepts;
+    /// `alpha_max` is often `+∞`. A bound may stop short of the largest
+    /// feasible step (a conservative collision check does, and so may a
+    /// bound that costs more the further it must vouch): a cap below
+    /// `alpha_first` shortens the step, one beyond it only limits how far
+    /// the search may extrapolate. So a bound that can be widened at a cost
+    /// (a contact candidate list rebuilt) need only be widened when it falls
+    /// short of `alpha_first`.
     fn max_step(&mut self, x: &[f64], d: &[f64], alpha_first: f64, alpha_max: f64) -> f64 {
         let _ = (x, d, alpha_first);
         alpha_max

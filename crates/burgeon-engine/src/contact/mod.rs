@@ -1325,7 +1325,7 @@ fn self_blocks(
 
 /// The continuous collision check: the largest `α ≤ alpha_max` such that moving along `dx` from `x` by any step
 /// up to `α` closes no gap (each pair keeps at least a tenth of its gap); with self-contact, at most
-/// [`EXTRAPOLATION`] times `alpha_first`.
+/// four times `alpha_first` (positive: the line search's first trial).
 ///
 /// With self-contact the step also keeps every pair missing from `cache`'s candidate list beyond `ξ + ŝ` along
 /// the whole (straight) path: it stays within the plain Verlet rule (every vertex within half the margin `m` of

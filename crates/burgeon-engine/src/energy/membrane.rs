@@ -2,7 +2,7 @@
 //!
 //! For a triangle with corners `x0, x1, x2`, edge vectors `e1 = x1 − x0`, `e2 = x2 − x0` give the current metric
 //! `a = [[e1·e1, e1·e2], [e1·e2, e2·e2]]`; the rest metric `ā` comes from the rest lengths
-//! ([`RestTriangle`](super::RestTriangle)). Green strain `ε = ½(ā⁻¹a − I)`, energy density
+//! ([`super::RestTriangle`]). Green strain `ε = ½(ā⁻¹a − I)`, energy density
 //! `W = λ/2 (tr ε)² + μ tr(ε²)`, and `E_membrane = Σ_t k_t Ā_t W_t` (the paper's `Ā_t · ½ σ:ε`), where the
 //! multiplier `k_t` is the face stiffness times the mean rigidity of its corners ([`EnergyModel::rigidity`]).
 //!
