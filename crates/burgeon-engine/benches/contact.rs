@@ -38,10 +38,11 @@ fn steps(sim: &mut Simulation, ks: std::ops::RangeInclusive<u32>, label: &str) {
     let contact_s = after.contact_s - before.contact_s;
     println!(
         "  {label}, to t = {t:.1}: solve {solve:.2} s, in contact {contact_s:.2} s ({:.0} %), {} iterations, {} \
-         list rebuilds so far",
+         list rebuilds so far ({} of them of the outer list)",
         100.0 * contact_s / solve,
         after.iterations_total - before.iterations_total,
         sim.contact_rebuilds(),
+        sim.contact_outer_rebuilds(),
     );
     let (a, b) = (after.contact, before.contact);
     println!(
@@ -96,7 +97,11 @@ fn self_contact(c: &mut Criterion) {
     group.bench_function("continuous_collision_check", |b| {
         b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0, 1.0, &mut cache)))
     });
+    // A rebuild fills the list from the outer list (`contact::outer`); a fresh cache searches for an outer list first.
     group.bench_function("candidate_list_rebuild", |b| b.iter(|| cache.rebuild(m, &t.faces, &t.edges, black_box(&x))));
+    group.bench_function("outer_list_rebuild", |b| {
+        b.iter(|| contact::Cache::default().rebuild(m, &t.faces, &t.edges, black_box(&x)))
+    });
     group.finish();
 }
 

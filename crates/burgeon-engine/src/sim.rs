@@ -719,6 +719,12 @@ impl Simulation {
         self.scratch.contact.rebuilds
     }
 
+    /// How many of those rebuilds searched the whole surface (rebuilding the outer list of the contact cache);
+    /// the others filled the list from it.
+    pub fn contact_outer_rebuilds(&self) -> usize {
+        self.scratch.contact.outer_rebuilds
+    }
+
     /// Running totals.
     pub fn stats(&self) -> &Stats {
         &self.stats

@@ -40,6 +40,12 @@
 //! fraction of the mean edge length) follows the growing surface. With `m` a few tenths of an edge, a smooth patch
 //! contributes (nearly) no pair: the list holds what folding brought close.
 //!
+//! A rebuild by the grid tests every pair of primitives whose boxes overlap, and nearly all of those are near only
+//! because they are near on the surface. With the patch bound on a large mesh, the list is therefore rebuilt from
+//! an *outer list* (module `outer`): the pairs within a margin more, kept with their distances and their own
+//! patches, whose bound says which patch pairs may hold a pair the outer list lacks. Only those are tested in full;
+//! the grid runs again when they get too many. A filled list holds exactly the pairs a grid search finds (sorted).
+//!
 //! [`max_step`] also records, per list pair, its distance and closing speed along the line search's direction, so
 //! the energy evaluations at the line search's trial points skip at once the pairs that cannot have come within
 //! reach; its distances start from the lower bounds the last energy evaluation recorded at the line search's start
@@ -52,6 +58,7 @@
 
 pub mod broad;
 pub mod geometry;
+mod outer;
 mod patches;
 
 use std::path::PathBuf;
@@ -423,8 +430,15 @@ pub struct Cache {
     seen: Seen,
     /// The storage of the rebuilds' searches.
     scratch: Scratch,
+    /// The wider list the list is rebuilt from (module `outer`), with the patch bound only.
+    outer: outer::Outer,
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
+    /// How many of those rebuilds searched the whole surface by the grid for an outer list (meshes of at least
+    /// `OUTER_MIN_VERTICES` with the patch bound); the others of those meshes filled the list from it.
+    pub outer_rebuilds: usize,
+    /// The smallest mesh that uses an outer list (`None`: `OUTER_MIN_VERTICES`), for the tests.
+    outer_from: Option<usize>,
     /// Seconds spent in [`energy`], [`max_step`], [`diagonal_blocks_cached`] and [`Cache::rebuild`] with this
     /// cache, part by part, for the step-time share ([`Cache::seconds`] is their sum).
     pub times: ContactTimes,
@@ -496,6 +510,7 @@ impl Cache {
     pub fn clear(&mut self) {
         self.x_ref.clear();
         self.patches = patches::Patches::default();
+        self.outer = outer::Outer::default();
         self.ray = None;
         self.seen.valid = false;
         self.pt.clear();
@@ -962,6 +977,14 @@ fn margin_of(model: &ContactModel) -> f64 {
 /// Patch side and horizon of the list's validity bound (module `patches`), in mean edge lengths.
 const PATCH_EDGES: f64 = 3.0;
 const HORIZON_EDGES: f64 = 6.0;
+/// The outer list's horizon, in mean edge lengths: wider than the list's, so that the list can take the outer
+/// list's patch pairs while the surface has moved less than an edge since the outer list's pose.
+const OUTER_HORIZON_EDGES: f64 = 8.0;
+/// The smallest mesh whose list is rebuilt from an outer list (module `outer`). Below it a rebuild by the grid is
+/// cheap next to what the outer list costs: on the 3.4k-vertex `crumple` example and the procedural plant `g1`
+/// (remeshed every sub-step, which drops the outer list), their contact took 13.6 s and 8.5 s with it against 13.4 s
+/// and 6.7 s without; on the 10k crumpling disk it saves about a fifth of the contact's time.
+const OUTER_MIN_VERTICES: usize = 8000;
 
 /// Rebuilds the Verlet list when it may have lost a pair (or the topology changed, or `force`): valid while every
 /// vertex is within half the margin of the reference pose, or, beyond that, while the motion relative to nearby
@@ -992,23 +1015,40 @@ fn refresh(
         return false;
     }
     let started = std::time::Instant::now();
-    // Boxes widened by half the limit each overlap when their primitives are within it; the exact distance then
-    // keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none).
     let limit = reach + margin;
     let edge = mean_edge_length(edges, x);
-    // The patches (mostly sequential) are cut while the pair search runs.
-    let scratch = &mut cache.scratch;
-    let ((pt, ee), patches) = rayon::join(
-        || candidates(scratch, faces, edges, x, edge, limit),
-        || {
-            if affine && edge > 0.0 {
-                let horizon = (HORIZON_EDGES * edge).max(limit);
-                patches::Patches::new(faces, edges, x, PATCH_EDGES * edge, horizon, limit, reach)
-            } else {
-                patches::Patches::default()
-            }
-        },
-    );
+    let affine = affine && edge > 0.0;
+    let horizon = (HORIZON_EDGES * edge).max(limit);
+    let wide = affine && x.len() / 3 >= cache.outer_from.unwrap_or(OUTER_MIN_VERTICES);
+    let (scratch, outer) = (&mut cache.scratch, &mut cache.outer);
+    let ((pt, ee, searched), patches) = if wide {
+        let found = if outer.covers(x, faces, limit) {
+            scratch.near.update(faces, edges, x, limit);
+            outer.fill(faces, edges, x, &scratch.near).map(|(pt, ee)| (pt, ee, false))
+        } else {
+            None
+        };
+        let found = found.unwrap_or_else(|| rebuild_outer(scratch, outer, faces, edges, x, edge, limit, margin));
+        (found, outer.patches_at(x, horizon, limit, reach))
+    } else {
+        // Boxes widened by half the limit each overlap when their primitives are within it; the exact distance
+        // then keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none). The patches
+        // (mostly sequential) are cut while the pair search runs.
+        *outer = outer::Outer::default();
+        let ((pt, ee), patches) = rayon::join(
+            || candidates(scratch, faces, edges, x, edge, limit),
+            || {
+                if affine {
+                    let partition = Arc::new(patches::Partition::new(faces, edges, x, PATCH_EDGES * edge));
+                    patches::Patches::on(partition, x, horizon, limit, reach, None)
+                } else {
+                    patches::Patches::default()
+                }
+            },
+        );
+        ((pt, ee, true), patches)
+    };
+    cache.outer_rebuilds += usize::from(searched && wide);
     cache.patches = patches;
     cache.pt = pt;
     cache.ee = ee;
@@ -1022,6 +1062,40 @@ fn refresh(
     cache.rebuilds += 1;
     cache.times.rebuild_s += started.elapsed().as_secs_f64();
     true
+}
+
+/// Rebuilds the outer list at `x` (module `outer`: the pairs within `L₂`, by the grid, and its patches) and fills
+/// the list of limit `limit` from it: `(pt, ee, true)`.
+#[allow(clippy::too_many_arguments)]
+fn rebuild_outer(
+    scratch: &mut Scratch,
+    outer: &mut outer::Outer,
+    faces: &[[u32; 3]],
+    edges: &[[u32; 2]],
+    x: &[f64],
+    edge: f64,
+    limit: f64,
+    margin: f64,
+) -> (Vec<[u32; 2]>, Vec<[u32; 2]>, bool) {
+    let (target, wide) = outer::Outer::limits_for(limit, margin);
+    // The patches (mostly sequential) are cut while the pairs are found.
+    let (found, cut) = rayon::join(
+        || candidates(scratch, faces, edges, x, edge, wide),
+        || {
+            let partition = Arc::new(patches::Partition::new(faces, edges, x, PATCH_EDGES * edge));
+            patches::Patches::on(partition, x, (OUTER_HORIZON_EDGES * edge).max(wide), wide, target, None)
+        },
+    );
+    *outer = outer::Outer::new(faces, x, found, edges, cut, target);
+    scratch.near.update(faces, edges, x, limit);
+    // At its own pose the outer list always fills (every slack is at least `margin`); the direct search is the
+    // fallback for a pose it cannot vouch for (non-finite coordinates).
+    let (pt, ee) = outer.fill(faces, edges, x, &scratch.near).unwrap_or_else(|| {
+        let (mut pt, ee) = candidates(scratch, faces, edges, x, edge, limit);
+        pt.par_sort_unstable();
+        (pt, ee)
+    });
+    (pt, ee, true)
 }
 
 /// The share of its gap a pair keeps under the continuous collision check (conservative advancement stops there).

@@ -30,6 +30,8 @@
 //! Along a line search `u(α) = u_0 + α d` the fits are linear in `α` (`A = A_0 + α A_d`, residuals `r_0 + α r_d`),
 //! so each slack is bounded below by `s_0 − α s_1` and the largest safe step is a closed form per patch pair.
 
+use std::sync::Arc;
+
 use glam::{DMat3, DVec3};
 
 use super::broad::{Aabb, self_overlapping_pairs_par};
@@ -42,11 +44,10 @@ fn pos(x: &[f64], v: u32) -> DVec3 {
 /// The patch decomposition of a candidate list's reference pose (plain data, rebuilt with the list).
 #[derive(Clone, Debug, Default)]
 pub(super) struct Patches {
-    /// Members of patch `c`: `members[start[c]..start[c + 1]]` (vertex indices), and their reference positions
-    /// relative to the patch centre.
-    members: Vec<u32>,
+    /// Which vertices make up each patch.
+    partition: Arc<Partition>,
+    /// The members' reference positions relative to their patch's centre (in the partition's member order).
     offsets: Vec<DVec3>,
-    start: Vec<u32>,
     /// Per patch: members' reference centroid `y_c`, the inverse of their (ridge-regularised) second moment
     /// `Σ (y − y_c)(y − y_c)ᵀ` for the least-squares fit, and their reference bounding box.
     centre: Vec<DVec3>,
@@ -61,41 +62,25 @@ pub(super) struct Patches {
     reach: f64,
 }
 
-/// One patch's fit of a displacement field `w`: the affine map (`a`, `b` at the patch centre), the largest
-/// residual of the members, their largest `|w|`, and `‖a‖_F`.
-#[derive(Clone, Copy, Default)]
-struct Fit {
-    a: DMat3,
-    b: DVec3,
-    residual: f64,
-    largest: f64,
-    norm: f64,
+/// A mesh's vertices cut into patches (plain data, shared by the lists cut alike).
+#[derive(Clone, Debug, Default)]
+pub(super) struct Partition {
+    /// The patch of each vertex (which owns the primitives whose first vertex it is).
+    patch_of: Vec<u32>,
+    /// Members of patch `c`: `members[start[c]..start[c + 1]]` (vertex indices): its own vertices and those of
+    /// the primitives it owns.
+    members: Vec<u32>,
+    start: Vec<u32>,
+    /// The cells' side.
+    side: f64,
 }
 
-/// The validity of the list at the current pose (`slack` ≥ 0: valid; the smallest slack over patch pairs, in
-/// length units) and the largest step along the direction that keeps it valid.
-#[derive(Clone, Copy, Debug)]
-pub(super) struct Bound {
-    pub slack: f64,
-    pub cap: f64,
-}
-
-impl Patches {
-    /// Cuts reference pose `x_ref` into cubic patches of side `side`; pairs of patches closer than `horizon`
-    /// are compared one by one. `limit` is `L`, `reach` is `ξ + ŝ`.
-    pub fn new(
-        faces: &[[u32; 3]],
-        edges: &[[u32; 2]],
-        x_ref: &[f64],
-        side: f64,
-        horizon: f64,
-        limit: f64,
-        reach: f64,
-    ) -> Self {
-        let n = x_ref.len() / 3;
+impl Partition {
+    /// Cuts pose `x` into cubic cells of side `side`, patches numbered in the order of their cells.
+    pub fn new(faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64], side: f64) -> Self {
+        let n = x.len() / 3;
         let inv = 1.0 / side;
-        let key = |v: u32| pos(x_ref, v).to_array().map(|c| (c * inv).floor() as i64);
-        // Patches numbered in the order of their cells.
+        let key = |v: u32| pos(x, v).to_array().map(|c| (c * inv).floor() as i64);
         let mut keyed: Vec<([i64; 3], u32)> = (0..n as u32).map(|v| (key(v), v)).collect();
         keyed.sort_unstable();
         let mut patch_of = vec![0u32; n];
@@ -128,12 +113,98 @@ impl Patches {
         for c in 1..start.len() {
             start[c] += start[c - 1];
         }
-        let members: Vec<u32> = pairs.iter().map(|&(_, v)| v).collect();
+        let members = pairs.iter().map(|&(_, v)| v).collect();
+        Self { patch_of, members, start, side }
+    }
+
+    /// The number of patches.
+    pub fn count(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    /// The patch of vertex `v`.
+    pub fn patch_of(&self, v: u32) -> u32 {
+        self.patch_of[v as usize]
+    }
+
+    fn members(&self, c: usize) -> &[u32] {
+        &self.members[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+}
+
+/// One patch's fit of a displacement field `w`: the affine map (`a`, `b` at the patch centre), the largest
+/// residual of the members, their largest `|w|`, and `‖a‖_F`.
+#[derive(Clone, Copy, Default)]
+struct Fit {
+    a: DMat3,
+    b: DVec3,
+    residual: f64,
+    largest: f64,
+    norm: f64,
+}
+
+/// How a patch pair's primitives moved relative to each other since the reference pose: two of them `D` apart
+/// there are at least `max(D − zero, σ D − loss)` apart now, `σ = 1 − ‖A_c‖_F` (the zero map, and patch `c`'s fit; `loss` is
+/// `δ_cc' + ρ_c + ρ_c'`, `+∞` when the zero map alone gave the pair its `slack`, which is that bound at
+/// `D = M_cc'` less the reach).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Motion {
+    pub slack: f64,
+    sigma: f64,
+    loss: f64,
+    zero: f64,
+}
+
+impl Motion {
+    /// A lower bound of the present distance of two of the pair's primitives that were `d` apart.
+    pub fn lower(&self, d: f64) -> f64 {
+        (d - self.zero).max(self.sigma * d - self.loss)
+    }
+}
+
+/// The validity of the list at the current pose (`slack` ≥ 0: valid; the smallest slack over patch pairs, in
+/// length units) and the largest step along the direction that keeps it valid.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Bound {
+    pub slack: f64,
+    pub cap: f64,
+}
+
+impl Patches {
+    /// Cuts reference pose `x_ref` into cubic patches of side `side`; pairs of patches closer than `horizon`
+    /// are compared one by one. `limit` is `L`, `reach` is `ξ + ŝ`.
+    #[cfg(test)]
+    pub fn new(
+        faces: &[[u32; 3]],
+        edges: &[[u32; 2]],
+        x_ref: &[f64],
+        side: f64,
+        horizon: f64,
+        limit: f64,
+        reach: f64,
+    ) -> Self {
+        Self::on(Arc::new(Partition::new(faces, edges, x_ref, side)), x_ref, horizon, limit, reach, None)
+    }
+
+    /// The patches of `partition` at reference pose `x_ref`; pairs of patches closer than `horizon` are compared
+    /// one by one, found among `near` when given (any superset of them, sorted, every `[c, c]` first, as
+    /// [`Patches::near`] lists them), by a broad phase otherwise. `limit` is `L`, `reach` is `ξ + ŝ`.
+    pub fn on(
+        partition: Arc<Partition>,
+        x_ref: &[f64],
+        horizon: f64,
+        limit: f64,
+        reach: f64,
+        near: Option<&[[u32; 2]]>,
+    ) -> Self {
+        let patches = partition.count();
+        let side = partition.side;
         let mut centre = Vec::with_capacity(patches);
         let mut inverse_moment = Vec::with_capacity(patches);
         let (mut lo, mut hi) = (Vec::with_capacity(patches), Vec::with_capacity(patches));
+        let members_of = |c: usize| partition.members(c);
         for c in 0..patches {
-            let m = &members[start[c] as usize..start[c + 1] as usize];
+            let m = members_of(c);
             let y = m.iter().map(|&v| pos(x_ref, v)).sum::<DVec3>() / m.len() as f64;
             let mut moment = DMat3::ZERO;
             let (mut l, mut h) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
@@ -160,20 +231,119 @@ impl Patches {
             let e = (lo[c] - hi[d]).max(lo[d] - hi[c]).max(DVec3::ZERO);
             e.length()
         };
-        let mut near: Vec<[u32; 2]> = (0..patches as u32).map(|c| [c, c]).collect();
-        near.extend(self_overlapping_pairs_par(&boxes, side, |c, d| gap(c, d) < horizon));
-        let near_m = near.iter().map(|&[c, d]| gap(c as usize, d as usize).max(limit)).collect();
-        let mut offsets = Vec::with_capacity(members.len());
+        let (near, near_m): (Vec<[u32; 2]>, Vec<f64>) = match near {
+            Some(near) => {
+                let (mut kept, mut m) = (Vec::with_capacity(near.len()), Vec::with_capacity(near.len()));
+                for &[c, d] in near {
+                    let g = gap(c as usize, d as usize);
+                    if c == d || g < horizon {
+                        kept.push([c, d]);
+                        m.push(g.max(limit));
+                    }
+                }
+                (kept, m)
+            }
+            None => {
+                let mut near: Vec<[u32; 2]> = (0..patches as u32).map(|c| [c, c]).collect();
+                near.extend(self_overlapping_pairs_par(&boxes, side, |c, d| gap(c, d) < horizon));
+                let near_m = near.iter().map(|&[c, d]| gap(c as usize, d as usize).max(limit)).collect();
+                (near, near_m)
+            }
+        };
+        let mut offsets = Vec::with_capacity(partition.members.len());
         for c in 0..patches {
-            offsets
-                .extend(members[start[c] as usize..start[c + 1] as usize].iter().map(|&v| pos(x_ref, v) - centre[c]));
+            offsets.extend(members_of(c).iter().map(|&v| pos(x_ref, v) - centre[c]));
         }
-        Self { members, offsets, start, centre, inverse_moment, lo, hi, near, near_m, horizon, limit, reach }
+        Self { partition, offsets, centre, inverse_moment, lo, hi, near, near_m, horizon, limit, reach }
+    }
+
+    /// Whether the patches were cut (a default value holds none and guarantees nothing).
+    pub fn is_built(&self) -> bool {
+        !self.centre.is_empty()
+    }
+
+    /// The partition the patches are of.
+    pub fn partition(&self) -> &Arc<Partition> {
+        &self.partition
+    }
+
+    /// The horizon `G`: patch pairs farther apart at the reference pose are not in [`Patches::near`].
+    pub fn horizon(&self) -> f64 {
+        self.horizon
+    }
+
+    /// The patch pairs compared one by one (`[c, c]` for every patch first, then `[c, d]`, `c < d`, sorted).
+    pub fn near(&self) -> &[[u32; 2]] {
+        &self.near
+    }
+
+    /// The index in [`Patches::near`] of the pair of patches `c` and `d` (either order), `None` when they are
+    /// farther apart than the horizon.
+    pub fn near_index(&self, c: u32, d: u32) -> Option<u32> {
+        if c == d {
+            return Some(c);
+        }
+        let key = [c.min(d), c.max(d)];
+        let rest = &self.near[self.centre.len()..];
+        rest.binary_search(&key).ok().map(|k| (k + self.centre.len()) as u32)
+    }
+
+    /// The bounding box of each patch's members at pose `x` (every point of a primitive a patch owns lies in it).
+    pub fn boxes_at(&self, x: &[f64]) -> Vec<(DVec3, DVec3)> {
+        use rayon::prelude::*;
+        (0..self.centre.len())
+            .into_par_iter()
+            .map(|c| {
+                self.partition.members(c).iter().fold(
+                    (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                    |(l, h), &v| {
+                        let p = pos(x, v);
+                        (l.min(p), h.max(p))
+                    },
+                )
+            })
+            .collect()
+    }
+
+    /// Per patch pair of [`Patches::near`], how far its primitives may have come closer at `x` (see
+    /// [`Motion`]); `None` when the patch pairs beyond the horizon are not covered (the largest motion is more
+    /// than `(G − reach) / 2`) or nothing was cut.
+    pub fn motions(&self, x_ref: &[f64], x: &[f64]) -> Option<Vec<Motion>> {
+        use rayon::prelude::*;
+        if !self.is_built() {
+            return None;
+        }
+        let u: Vec<f64> = x.iter().zip(x_ref).map(|(a, b)| a - b).collect();
+        let f0 = self.fits(&u);
+        let u0 = f0.iter().map(|f| f.largest).fold(0.0, f64::max);
+        if !(self.horizon - self.reach - 2.0 * u0 >= 0.0) {
+            return None;
+        }
+        Some(
+            self.near
+                .par_iter()
+                .zip(&self.near_m)
+                .map(|(&[c, d], &m)| {
+                    let (c, d) = (c as usize, d as usize);
+                    let (c0, d0) = (&f0[c], &f0[d]);
+                    let zero = c0.largest + d0.largest;
+                    let z0 = m - self.reach - zero;
+                    if z0 >= 0.0 {
+                        return Motion { slack: z0, sigma: 0.0, loss: f64::INFINITY, zero };
+                    }
+                    let delta0 = if c == d { 0.0 } else { self.delta(c, d, c0, d0) };
+                    let loss = delta0 + c0.residual + d0.residual;
+                    let sigma = 1.0 - c0.norm;
+                    Motion { slack: z0.max(sigma * m - loss - self.reach), sigma, loss, zero }
+                })
+                .collect(),
+        )
     }
 
     fn members(&self, c: usize) -> (&[u32], &[DVec3]) {
-        let r = self.start[c] as usize..self.start[c + 1] as usize;
-        (&self.members[r.clone()], &self.offsets[r])
+        let p = &self.partition;
+        let r = p.start[c] as usize..p.start[c + 1] as usize;
+        (&p.members[r.clone()], &self.offsets[r])
     }
 
     /// Every patch's fit of the field `w` (per vertex, length `3n`), patches in parallel.
@@ -290,12 +460,12 @@ fn step(s0: f64, s1: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::super::geometry::{point_triangle_distance, segment_segment_distance};
     use super::*;
 
     /// A flat `n × n` grid of unit size in the `xy` plane: positions, triangles, edges.
-    fn sheet(n: u32) -> (Vec<f64>, Vec<[u32; 3]>, Vec<[u32; 2]>) {
+    pub(in crate::contact) fn sheet(n: u32) -> (Vec<f64>, Vec<[u32; 3]>, Vec<[u32; 2]>) {
         let id = |i: u32, j: u32| i * (n + 1) + j;
         let mut x = Vec::new();
         for i in 0..=n {
@@ -322,7 +492,13 @@ mod tests {
 
     /// The smallest distance at pose `x` over the non-incident vertex–triangle and edge–edge pairs that were at
     /// least `limit` apart at `x_ref` (the pairs a candidate list built at `x_ref` leaves out).
-    fn closest_missing(x_ref: &[f64], x: &[f64], faces: &[[u32; 3]], edges: &[[u32; 2]], limit: f64) -> f64 {
+    pub(in crate::contact) fn closest_missing(
+        x_ref: &[f64],
+        x: &[f64],
+        faces: &[[u32; 3]],
+        edges: &[[u32; 2]],
+        limit: f64,
+    ) -> f64 {
         let mut closest = f64::INFINITY;
         let n = x.len() as u32 / 3;
         for v in 0..n {
