@@ -69,7 +69,7 @@ impl Groups {
 pub(super) struct Outer {
     x_ref: Vec<f64>,
     faces_len: usize,
-    /// The limit `L` of the working lists it can fill (its patches' reach).
+    /// The largest limit `L'` of the working lists it can fill (its patches' reach).
     target: f64,
     patches: Patches,
     /// Vertex–triangle pairs `(vertex, face)` and edge–edge pairs `(a, b)`, `a < b`, with the index of their
@@ -86,7 +86,8 @@ pub(super) struct Outer {
 }
 
 /// The full tests a fill may spend, per mesh edge, before a rebuild of the outer list is cheaper (a test that
-/// the bounding spheres settle costs a few nanoseconds; a grid rebuild of the 10k disk, about 15 ms).
+/// the bounding spheres settle costs a few nanoseconds; a fill of the 10k disk about 4 ms, a rebuild of its outer
+/// list about 50 ms).
 const BUDGET_PER_EDGE: usize = 30;
 
 impl Outer {
