@@ -978,7 +978,8 @@ fn margin_of(model: &ContactModel) -> f64 {
 const PATCH_EDGES: f64 = 3.0;
 const HORIZON_EDGES: f64 = 6.0;
 /// The outer list's horizon, in mean edge lengths: wider than the list's, so that the list can take the outer
-/// list's patch pairs while the surface has moved less than an edge since the outer list's pose.
+/// list's patch pairs while the surface has moved less than `(8 − 6) / 2√3`, about 0.58 edge, since the outer
+/// list's pose (module `outer`, `Outer::patches_at`).
 const OUTER_HORIZON_EDGES: f64 = 8.0;
 /// The smallest mesh whose list is rebuilt from an outer list (module `outer`). Below it a rebuild by the grid is
 /// cheap next to what the outer list costs: on the 3.4k-vertex `crumple` example and the procedural plant `g1`
