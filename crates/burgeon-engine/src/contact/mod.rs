@@ -1035,7 +1035,6 @@ fn refresh(
         // Boxes widened by half the limit each overlap when their primitives are within it; the exact distance
         // then keeps only the pairs that are (on a smooth patch with `m` half an edge, nearly none). The patches
         // (mostly sequential) are cut while the pair search runs.
-        *outer = outer::Outer::default();
         let ((pt, ee), patches) = rayon::join(
             || candidates(scratch, faces, edges, x, edge, limit),
             || {
@@ -1088,7 +1087,8 @@ fn rebuild_outer(
         },
     );
     *outer = outer::Outer::new(faces, x, found, edges, cut, target);
-    scratch.near.update(faces, edges, x, limit);
+    // The search left `x`'s data in `near`, for the wider limit.
+    scratch.near.limit = limit;
     // At its own pose the outer list always fills (every slack is at least `margin`); the direct search is the
     // fallback for a pose it cannot vouch for (non-finite coordinates).
     let (pt, ee) = outer.fill(faces, edges, x, &scratch.near).unwrap_or_else(|| {

@@ -185,26 +185,21 @@ impl Outer {
             return None;
         }
         // A pair of a patch pair that is still valid: out at once when the motion cannot have brought it within
-        // the limit, else by its exact distance (`None`: the patch pair is tested in full).
-        let keep = |k: u32, d: f64| match motion.get(k as usize) {
-            None => Some(true),
-            Some(m) if m.slack >= 0.0 => Some(m.lower(d) < limit),
-            Some(_) => None,
+        // the limit, else by its exact distance. The patch pairs tested in full give theirs below.
+        let maybe = |k: u32, d: f64| match motion.get(k as usize) {
+            None => true,
+            Some(m) => m.slack >= 0.0 && m.lower(d) < limit,
         };
-        let mut pt: Vec<[u32; 2]> = self
-            .pt
-            .par_iter()
-            .zip(&self.pt_at)
-            .filter(|&(&[v, f], &(k, d))| keep(k, d).is_some_and(|near_now| near_now && near.pt(x, faces, v, f)))
-            .map(|(p, _)| *p)
-            .collect();
-        let mut ee: Vec<[u32; 2]> = self
-            .ee
-            .par_iter()
-            .zip(&self.ee_at)
-            .filter(|&(&[a, b], &(k, d))| keep(k, d).is_some_and(|near_now| near_now && near.ee(x, edges, a, b)))
-            .map(|(p, _)| *p)
-            .collect();
+        let kept = |pairs: &[[u32; 2]], at: &[(u32, f64)], near_now: &(dyn Fn(u32, u32) -> bool + Sync)| -> Pairs {
+            pairs
+                .par_iter()
+                .zip(at)
+                .filter(|&(&[a, b], &(k, d))| maybe(k, d) && near_now(a, b))
+                .map(|(p, _)| *p)
+                .collect()
+        };
+        let mut pt = kept(&self.pt, &self.pt_at, &|v, f| near.pt(x, faces, v, f));
+        let mut ee = kept(&self.ee, &self.ee_at, &|a, b| near.ee(x, edges, a, b));
         let (more_pt, more_ee): (Vec<Pairs>, Vec<Pairs>) =
             full.par_iter().map(|&k| self.every_pair(faces, edges, x, near, pairs[k as usize])).unzip();
         pt.extend(more_pt.into_iter().flatten());
