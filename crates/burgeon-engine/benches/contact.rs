@@ -1,7 +1,8 @@
 //! Contact benchmarks: the share of growth-step time spent in self-contact on the crumpling disk at about 10k
 //! vertices (printed, measured on real steps: before the folds touch, and the first step in which they do), and
 //! criterion timings of the pieces at the touching state: energy + gradient with and without self-contact, the
-//! continuous collision check of one line search, and a rebuild of the candidate list.
+//! continuous collision check of one line search (and its validity bound, from a pose the list was not built at),
+//! and a rebuild of the candidate list.
 //!
 //! `cargo bench -p burgeon-engine --bench contact` (about eight minutes on two cores, five of them L-BFGS's).
 
@@ -97,6 +98,18 @@ fn self_contact(c: &mut Criterion) {
     group.bench_function("continuous_collision_check", |b| {
         b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0, 1.0, &mut cache)))
     });
+    // The same line search from a pose the list was not built at: the whole disk scaled by 0.3 % about its
+    // centre, an affine motion up to twice the plain rule's room, so that the patch bound decides (and keeps the
+    // list: the bench would time a rebuild otherwise). Before the folds touch, that bound is most of the
+    // contact's time.
+    let scaled: Vec<f64> = x.iter().map(|v| 1.003 * v).collect();
+    let mut off = contact::Cache::default();
+    off.rebuild(m, &t.faces, &t.edges, &x);
+    let kept = off.rebuilds;
+    group.bench_function("validity_bound_off_the_list_pose", |b| {
+        b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&scaled), &d, 1.0, 1.0, &mut off)))
+    });
+    assert_eq!(off.rebuilds, kept, "the scaled pose's line search rebuilt the list");
     // A rebuild fills the list from the outer list (`contact::outer`); a fresh cache searches for an outer list first.
     group.bench_function("candidate_list_rebuild", |b| b.iter(|| cache.rebuild(m, &t.faces, &t.edges, black_box(&x))));
     group.bench_function("outer_list_rebuild", |b| {

@@ -285,9 +285,12 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         let stem: Vec<[f64; 3]> = (0..p.len()).filter(|&v| (0.12..0.2).contains(&norm(m[v]))).map(|v| p[v]).collect();
         let (sx, sz) = extents(&stem);
         let stem_width = sx.max(sz);
-        // The dome's top: the matter within 0.03 (material) of the apex, which must stay above the stem's foot. A
-        // mushroom whose stem buckled under its growing brim tips over (b1 did, on one path of its snap-through,
-        // before its scene ended at t = 4).
+        // The dome's top: the matter within 0.03 (material) of the apex, which must stay high above the stem's
+        // foot. A mushroom whose stem buckled under its growing brim tips over (b1 did, on one path of its
+        // snap-through, before its scene ended at t = 4) or sinks: on the path of a tighter validity bound (tried
+        // 2026-12-24, not adopted) b1's stem gave way in the last quarter and its cap sank onto the triangle, the
+        // whole surface below 0.63, which a floor of 0.5 let pass. Measured: dome at 1.009 leaning 0.179 (b1),
+        // 1.306 leaning 0.008 (b2).
         let dome: Vec<[f64; 3]> = (0..p.len()).filter(|&v| norm(m[v]) < 0.03).map(|v| p[v]).collect();
         let k = dome.len() as f64;
         let (dx, dy, dz) = (
@@ -301,7 +304,7 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
              height {dy:.3} leaning {lean:.3}"
         );
         assert!(top > 0.5, "{name}: no stem grew ({top})");
-        assert!(dy > 0.5 && lean < 0.25, "{name}: the mushroom tipped over (dome at height {dy}, lean {lean})");
+        assert!(dy > 0.8 && lean < 0.25, "{name}: the mushroom tipped over or sank (dome at height {dy}, lean {lean})");
         // A cap that overhangs its stem. Measured: 1.216 over 0.684 (1.78×) without, 1.077 over 0.683 (1.58×)
         // with the normalisation (a trial run of the CLI with D_T = 1 and no normalisation, not repeated here, grew
         // no cap: the band only lengthened the stem).
