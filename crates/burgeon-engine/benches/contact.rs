@@ -99,7 +99,7 @@ fn self_contact(c: &mut Criterion) {
         b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0, 1.0, &mut cache)))
     });
     // The same line search from a pose the list was not built at: the whole disk scaled by 0.3 % about its
-    // centre, an affine motion up to twice the plain rule's room, so that the patch bound decides (and keeps the
+    // centre, an affine motion beyond the plain rule's room, so that the patch bound decides (and keeps the
     // list: the bench would time a rebuild otherwise). Before the folds touch, that bound is most of the
     // contact's time.
     let scaled: Vec<f64> = x.iter().map(|v| 1.003 * v).collect();
