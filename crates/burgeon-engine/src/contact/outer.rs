@@ -273,10 +273,31 @@ mod tests {
             .collect()
     }
 
+    /// Rebuilds the cache's list at `x` and asserts it is the set of pairs a grid search finds there (`at` names
+    /// the pose in the message); returns that set.
+    #[allow(clippy::too_many_arguments)]
+    fn rebuilt_as_the_grid_finds(
+        cache: &mut Cache,
+        grid: &mut Scratch,
+        faces: &[[u32; 3]],
+        edges: &[[u32; 2]],
+        x: &[f64],
+        reach: f64,
+        margin: f64,
+        at: &str,
+    ) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
+        refresh(cache, faces, edges, x, reach, margin, true, true);
+        let edge = super::super::mean_edge_length(edges, x);
+        let (mut pt, ee) = candidates(grid, faces, edges, x, edge, reach + margin);
+        pt.sort_unstable();
+        assert_eq!(cache.pt, pt, "vertex–triangle pairs at {at}");
+        assert_eq!(cache.ee, ee, "edge–edge pairs at {at}");
+        (pt, ee)
+    }
+
     #[test]
     fn a_list_filled_from_the_outer_list_is_what_the_grid_finds() {
         let (x0, faces, edges) = sheet(N);
-        let limit = REACH + MARGIN;
         let mut cache = Cache { outer_from: Some(0), ..Cache::default() };
         let mut grid = Scratch::default();
         let steps = 48;
@@ -284,12 +305,16 @@ mod tests {
         for k in 0..=steps {
             let t = k as f64 / steps as f64;
             let x = folded(&x0, 0.97 * std::f64::consts::PI * t, 0.01 * t);
-            refresh(&mut cache, &faces, &edges, &x, REACH, MARGIN, true, true);
-            let edge = super::super::mean_edge_length(&edges, &x);
-            let (mut pt, ee) = candidates(&mut grid, &faces, &edges, &x, edge, limit);
-            pt.sort_unstable();
-            assert_eq!(cache.pt, pt, "vertex–triangle pairs at step {k}");
-            assert_eq!(cache.ee, ee, "edge–edge pairs at step {k}");
+            let (pt, ee) = rebuilt_as_the_grid_finds(
+                &mut cache,
+                &mut grid,
+                &faces,
+                &edges,
+                &x,
+                REACH,
+                MARGIN,
+                &format!("step {k}"),
+            );
             closest = closest.max(pt.len() + ee.len());
         }
         assert!(closest > 100, "the fold brings the halves within the limit: {closest} pairs at most");
@@ -307,7 +332,6 @@ mod tests {
         // The upper half's normal towards the lower half; reach and margin scaled to the finer sheet.
         let normal = [-(0.9 * std::f64::consts::PI).sin(), 0.0, (0.9 * std::f64::consts::PI).cos()];
         let (reach, margin) = (0.5 * REACH, 0.5 * MARGIN);
-        let limit = reach + margin;
         let (mut cache, mut grid) = (Cache { outer_from: Some(0), ..Cache::default() }, Scratch::default());
         let mut found_new = false;
         for k in 0..=10 {
@@ -321,12 +345,16 @@ mod tests {
                     [p[0] + push * normal[0], p[1], p[2] + push * normal[2]]
                 })
                 .collect();
-            refresh(&mut cache, &faces, &edges, &x, reach, margin, true, true);
-            let edge = super::super::mean_edge_length(&edges, &x);
-            let (mut pt, ee) = candidates(&mut grid, &faces, &edges, &x, edge, limit);
-            pt.sort_unstable();
-            assert_eq!(cache.pt, pt, "vertex–triangle pairs at depth {depth}");
-            assert_eq!(cache.ee, ee, "edge–edge pairs at depth {depth}");
+            let (pt, ee) = rebuilt_as_the_grid_finds(
+                &mut cache,
+                &mut grid,
+                &faces,
+                &edges,
+                &x,
+                reach,
+                margin,
+                &format!("depth {depth}"),
+            );
             if cache.outer_rebuilds == 1 {
                 found_new |=
                     pt.iter().any(|p| !cache.outer.pt.contains(p)) || ee.iter().any(|p| !cache.outer.ee.contains(p));
