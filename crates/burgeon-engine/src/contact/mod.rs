@@ -1022,14 +1022,18 @@ fn refresh(
     let horizon = (HORIZON_EDGES * edge).max(limit);
     let wide = affine && x.len() / 3 >= cache.outer_from.unwrap_or(OUTER_MIN_VERTICES);
     let (scratch, outer) = (&mut cache.scratch, &mut cache.outer);
-    let ((pt, ee, searched), patches) = if wide {
+    let mut searched_outer = false;
+    let ((pt, ee), patches) = if wide {
         let found = if outer.covers(x, faces, limit) {
             scratch.near.update(faces, edges, x, limit);
-            outer.fill(faces, edges, x, &scratch.near).map(|(pt, ee)| (pt, ee, false))
+            outer.fill(faces, edges, x, &scratch.near)
         } else {
             None
         };
-        let found = found.unwrap_or_else(|| rebuild_outer(scratch, outer, faces, edges, x, edge, limit, margin));
+        let found = found.unwrap_or_else(|| {
+            searched_outer = true;
+            rebuild_outer(scratch, outer, faces, edges, x, edge, limit, margin)
+        });
         (found, outer.patches_at(x, horizon, limit, reach))
     } else {
         // Boxes widened by half the limit each overlap when their primitives are within it; the exact distance
@@ -1046,9 +1050,9 @@ fn refresh(
                 }
             },
         );
-        ((pt, ee, true), patches)
+        ((pt, ee), patches)
     };
-    cache.outer_rebuilds += usize::from(searched && wide);
+    cache.outer_rebuilds += usize::from(searched_outer);
     cache.patches = patches;
     cache.pt = pt;
     cache.ee = ee;
@@ -1065,7 +1069,7 @@ fn refresh(
 }
 
 /// Rebuilds the outer list at `x` (module `outer`: the pairs within `L₂`, by the grid, and its patches) and fills
-/// the list of limit `limit` from it: `(pt, ee, true)`.
+/// the list of limit `limit` from it.
 #[allow(clippy::too_many_arguments)]
 fn rebuild_outer(
     scratch: &mut Scratch,
@@ -1076,7 +1080,7 @@ fn rebuild_outer(
     edge: f64,
     limit: f64,
     margin: f64,
-) -> (Vec<[u32; 2]>, Vec<[u32; 2]>, bool) {
+) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
     let (target, wide) = outer::Outer::limits_for(limit, margin);
     // The patches (mostly sequential) are cut while the pairs are found.
     let (found, cut) = rayon::join(
@@ -1091,12 +1095,11 @@ fn rebuild_outer(
     scratch.near.limit = limit;
     // At its own pose the outer list always fills (every slack is at least `margin`); the direct search is the
     // fallback for a pose it cannot vouch for (non-finite coordinates).
-    let (pt, ee) = outer.fill(faces, edges, x, &scratch.near).unwrap_or_else(|| {
+    outer.fill(faces, edges, x, &scratch.near).unwrap_or_else(|| {
         let (mut pt, ee) = candidates(scratch, faces, edges, x, edge, limit);
         pt.par_sort_unstable();
         (pt, ee)
-    });
-    (pt, ee, true)
+    })
 }
 
 /// The share of its gap a pair keeps under the continuous collision check (conservative advancement stops there).
