@@ -59,14 +59,16 @@ fn steps(sim: &mut Simulation, ks: std::ops::RangeInclusive<u32>, label: &str) {
 
 fn self_contact(c: &mut Criterion) {
     // 58 rings: 10,267 vertices, self-contact on from the start. The rim buckles out of the plane without touching
-    // until t = 0.4 (the cost is then the candidate list's upkeep), and the folds meet during the step to t = 0.5.
+    // until t = 0.5 with `plbfgs` (the cost is then the candidate list's upkeep), and the folds meet during the
+    // step to t = 0.6. (Where they first meet depends on the path: before the validity bound forgave patches'
+    // turns, `plbfgs` took another and they met in the step to 0.5.) `lbfgs` is timed over the first four steps.
     let mut lbfgs = crumpling(58, SolverName::Lbfgs);
     println!("crumpling disk, {} vertices, lbfgs", lbfgs.mesh().vertex_count());
     steps(&mut lbfgs, 1..=4, "before touching");
     let mut sim = crumpling(58, SolverName::Plbfgs);
     println!("crumpling disk, {} vertices, plbfgs (the default solver)", sim.mesh().vertex_count());
-    steps(&mut sim, 1..=4, "before touching");
-    steps(&mut sim, 5..=5, "touching");
+    steps(&mut sim, 1..=5, "before touching");
+    steps(&mut sim, 6..=6, "touching");
 
     let x = sim.pose();
     let with = sim.model().clone();

@@ -290,7 +290,7 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         // snap-through, before its scene ended at t = 4) or sinks: with the pressure on to the end, on the path of
         // a tighter validity bound, b1's stem gave way in the last quarter and its cap sank onto the triangle, the
         // whole surface below 0.63, which a floor of 0.5 let pass (b1's header says why the pressure now stops at
-        // t = 3.5). Measured: dome at 1.053 leaning 0.028 (b1), 1.271 leaning 0.002 (b2).
+        // t = 3.5). Measured: dome at 1.048 leaning 0.035 (b1), 1.271 leaning 0.002 (b2).
         let dome: Vec<[f64; 3]> = (0..p.len()).filter(|&v| norm(m[v]) < 0.03).map(|v| p[v]).collect();
         let k = dome.len() as f64;
         let (dx, dy, dz) = (
@@ -305,7 +305,7 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         );
         assert!(top > 0.5, "{name}: no stem grew ({top})");
         assert!(dy > 0.8 && lean < 0.25, "{name}: the mushroom tipped over or sank (dome at height {dy}, lean {lean})");
-        // A cap that overhangs its stem. Measured: 1.257 over 0.741 (1.70×) without, 1.090 over 0.681 (1.60×)
+        // A cap that overhangs its stem. Measured: 1.262 over 0.743 (1.70×) without, 1.090 over 0.681 (1.60×)
         // with the normalisation (a trial run of the CLI with D_T = 1 and no normalisation, not repeated here, grew
         // no cap: the band only lengthened the stem).
         assert!(size > 1.4 * stem_width, "{name}: the cap ({size}) does not overhang the stem ({stem_width})");
@@ -317,8 +317,8 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         w
     };
     let results = crate::common::side_by_side(["b1-mushroom", "b2-mushroom-normalized"], cap);
-    // Measured: waviness 0.0709 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0379 with the normalisation
-    // (0.53×): the normalised brim is the smoother. (At t = 4.5, where the scenes used to end, with the pressure
+    // Measured: waviness 0.0688 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0379 with the normalisation
+    // (0.55×): the normalised brim is the smoother. (At t = 4.5, where the scenes used to end, with the pressure
     // on to the end: 0.0599 and 0.0405, but b1's stem buckled under its brim by then.)
     assert!(results[1] < 0.85 * results[0], "normalised cap not smoother: {results:?}");
 }

@@ -17,17 +17,23 @@
 //!
 //! ```text
 //! P' − Q' = (I + A_c)(P − Q) + (f_c − f_c')(Q) + r_P − r_Q,
-//! |P' − Q'| ≥ (1 − ‖A_c‖_F) |P − Q| − max_{Q ∈ B_c'} |(f_c − f_c')(Q)| − ρ_c − ρ_c'.
+//! |P' − Q'| ≥ (1 − ‖S_c‖_F) |P − Q| − max_{Q ∈ B_c'} |(f_c − f_c')(Q)| − ρ_c − ρ_c',
 //! ```
 //!
+//! with `S_c = (A_c + A_cᵀ)/2`: for any `v`, `|(I + A_c) v| |v| ≥ vᵀ(I + A_c) v = |v|² + vᵀ S_c v ≥ (1 −
+//! ‖S_c‖₂) |v|²`, and `‖S_c‖₂ ≤ ‖S_c‖_F`. A patch that turns keeps its distances, and the antisymmetric part
+//! of its fit, which a turn is to first order, costs the bound nothing (with `‖A_c‖_F` in place of `‖S_c‖_F`
+//! a patch turned by `θ` lost `√2 θ` of every distance; now `O(θ²)`).
+//!
 //! A pair missing from the list has `|P − Q| ≥ M_cc' = max(L, gap(B_c, B_c'))`, so it stays beyond the reach
-//! `ξ + ŝ` while, for every pair of patches, `(1 − ‖A_c‖) M_cc' − δ_cc' − ρ_c − ρ_c' ≥ ξ + ŝ` (the *slack* is
+//! `ξ + ŝ` while, for every pair of patches, `(1 − ‖S_c‖_F) M_cc' − δ_cc' − ρ_c − ρ_c' ≥ ξ + ŝ` (the *slack* is
 //! non-negative). Each patch pair may use either the least-squares affine fit of the motion or the zero map (the
 //! plain rule, `ρ_c = max |u_i|`), whichever gives more slack; the plain rule is the special case where every
 //! patch uses the zero map, so this never allows less than it. Patch pairs farther apart than a horizon `G` are
 //! covered by the zero map with the global largest motion `U`: `G − 2U ≥ ξ + ŝ`.
 //!
-//! Along a line search `u(α) = u_0 + α d` the fits are linear in `α` (`A = A_0 + α A_d`, residuals `r_0 + α r_d`),
+//! Along a line search `u(α) = u_0 + α d` the fits are linear in `α` (`A = A_0 + α A_d`, so `‖S‖_F ≤ ‖S_0‖_F +
+//! α ‖S_d‖_F`; residuals at most `r_0 + α r_d`),
 //! so each slack is bounded below by `s_0 − α s_1` and the largest safe step is a closed form per patch pair.
 
 use std::sync::Arc;
@@ -133,7 +139,8 @@ impl Partition {
 }
 
 /// One patch's fit of a displacement field `w`: the affine map (`a`, `b` at the patch centre), the largest
-/// residual of the members, their largest `|w|`, and `‖a‖_F`.
+/// residual of the members, their largest `|w|`, and `‖(a + aᵀ)/2‖_F` (module docs: the part of `a` that can
+/// shorten a distance).
 #[derive(Clone, Copy, Default)]
 struct Fit {
     a: DMat3,
@@ -144,7 +151,7 @@ struct Fit {
 }
 
 /// How a patch pair's primitives moved relative to each other since the reference pose: two of them `D` apart
-/// there are at least `max(D − zero, σ D − loss)` apart now, `σ = 1 − ‖A_c‖_F` (the zero map, and patch `c`'s fit; `loss` is
+/// there are at least `max(D − zero, σ D − loss)` apart now, `σ = 1 − ‖S_c‖_F` (the zero map, and patch `c`'s fit; `loss` is
 /// `δ_cc' + ρ_c + ρ_c'`, `+∞` when the zero map alone gave the pair its `slack`, which is that bound at
 /// `D = M_cc'` less the reach).
 #[derive(Clone, Copy, Debug)]
@@ -366,7 +373,14 @@ impl Patches {
                     residual = residual.max((wv - (a * d + b)).length_squared());
                     largest = largest.max(wv.length_squared());
                 }
-                let norm = (a.x_axis.length_squared() + a.y_axis.length_squared() + a.z_axis.length_squared()).sqrt();
+                // `‖(A + Aᵀ)/2‖_F`: diagonal terms, and each off-diagonal pair's mean twice.
+                let (xy, xz, yz) =
+                    (0.5 * (a.y_axis.x + a.x_axis.y), 0.5 * (a.z_axis.x + a.x_axis.z), 0.5 * (a.z_axis.y + a.y_axis.z));
+                let norm = (a.x_axis.x.powi(2)
+                    + a.y_axis.y.powi(2)
+                    + a.z_axis.z.powi(2)
+                    + 2.0 * (xy * xy + xz * xz + yz * yz))
+                    .sqrt();
                 Fit { a, b, residual: residual.sqrt(), largest: largest.sqrt(), norm }
             })
             .collect()
@@ -437,7 +451,7 @@ impl Patches {
                 let (cs, ds) = (&fd[c], &fd[d]);
                 let deltad = if c == d { 0.0 } else { self.delta(c, d, cs, ds) };
                 let s1 = cs.norm * m + deltad + cs.residual + ds.residual;
-                // `σ = 1 − ‖A‖` must stay non-negative along the step too.
+                // `σ = 1 − ‖S‖` must stay non-negative along the step too.
                 let fitted = step(s0, s1).min(step(1.0 - c0.norm, cs.norm));
                 (slack, step(z0, z1).max(fitted))
             })
@@ -548,6 +562,32 @@ pub(super) mod tests {
         assert_eq!(b.cap, 1.0, "the whole motion is allowed");
         assert!(p.bound(&x, &moved, None, 1.0).slack >= 0.0);
         assert!(closest_missing(&x, &moved, &faces, &edges, LIMIT) >= REACH);
+    }
+
+    #[test]
+    fn a_turned_patch_keeps_its_distances_in_the_bound() {
+        // The sheet turned by 40° about its centre (in its plane): every distance is kept, vertices move up to
+        // 0.48. Each patch's fit is about `R − I`, whose Frobenius norm is 0.97 (a bound with it keeps 3 % of a
+        // distance and fails); its symmetric part's is 0.33.
+        let (x, faces, edges) = sheet(N);
+        let p = Patches::new(&faces, &edges, &x, 3.0 / N as f64, 2.0, LIMIT, REACH);
+        let (c, s) = (0.7f64.cos(), 0.7f64.sin());
+        let turned: Vec<f64> = x
+            .chunks_exact(3)
+            .flat_map(|q| {
+                let (px, py) = (q[0] - 0.5, q[1] - 0.5);
+                [0.5 + c * px - s * py, 0.5 + s * px + c * py, q[2]]
+            })
+            .collect();
+        let u: Vec<f64> = turned.iter().zip(&x).map(|(a, b)| a - b).collect();
+        for f in p.fits(&u) {
+            let whole =
+                (f.a.x_axis.length_squared() + f.a.y_axis.length_squared() + f.a.z_axis.length_squared()).sqrt();
+            assert!(whole > 0.9 && f.norm < 0.35, "fitted map's norm {whole}, its symmetric part's {}", f.norm);
+        }
+        let slack = p.bound(&x, &turned, None, 1.0).slack;
+        assert!(slack > 0.0, "the turn keeps the list valid: slack {slack}");
+        assert!(closest_missing(&x, &turned, &faces, &edges, LIMIT) >= LIMIT - 1e-12);
     }
 
     #[test]
