@@ -69,9 +69,14 @@ fn bundled_example_produces_frames_meshes_and_summary() {
         "/timing/solve_s",
         "/timing/contact_s",
         "/timing/remesh_s",
+        "/contact/list_rebuilds",
+        "/contact/rebuild_s",
     ] {
         assert!(s.pointer(key).is_some(), "summary.json lacks {key}: {s}");
     }
+    // The bulge has no obstacle and no self-contact: no contact time, no list.
+    assert_eq!(s["timing"]["contact_s"], 0.0);
+    assert_eq!(s["contact"]["list_rebuilds"], 0);
     assert_eq!(s["frames"], 5);
     assert_eq!(s["steps"], 8);
     assert!(s["final"]["vertices"].as_u64().expect("count") >= 2562);
@@ -101,6 +106,30 @@ fn bundled_example_produces_frames_meshes_and_summary() {
         .output()
         .expect("node runs (install Node.js)");
     assert!(v.status.success(), "glTF validator: {}{}", String::from_utf8_lossy(&v.stdout), stderr(&v));
+}
+
+#[test]
+fn summary_says_where_the_self_contact_time_went() {
+    // The ruffle example folds with self-contact on: its candidate list is rebuilt as the rim waves, and the
+    // contact's parts add up to its seconds.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("out");
+    let scene = root().join("examples/ruffle.toml");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8")]);
+    assert!(o.status.success(), "run failed: {}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    let c = &s["contact"];
+    let secs = |k: &str| c[k].as_f64().unwrap_or_else(|| panic!("contact.{k} is not a number: {s}"));
+    let parts = ["rebuild_s", "energy_s", "validity_s", "ccd_s", "hessian_s"].map(secs);
+    let total = s["timing"]["contact_s"].as_f64().expect("contact_s");
+    assert!(total > 0.0 && total < s["timing"]["solve_s"].as_f64().expect("solve_s"), "{s}");
+    assert!((parts.iter().sum::<f64>() - total).abs() <= 1e-9 + 1e-9 * total, "{parts:?} against {total}");
+    assert!(parts[0] > 0.0 && parts[1] > 0.0, "rebuilds and barriers took no time: {parts:?}");
+    let rebuilds = c["list_rebuilds"].as_u64().expect("list_rebuilds");
+    assert!(rebuilds > 0, "{s}");
+    // 1,039 vertices: below the outer list's size, so every rebuild is a grid search of its own.
+    assert_eq!(c["outer_rebuilds"], 0);
 }
 
 #[test]
