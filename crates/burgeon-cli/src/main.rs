@@ -234,8 +234,13 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
         }
     }
     if !quiet {
+        // The contact's part of the solve, where there is one (its parts are in summary.json).
+        let contact = match summary.timing.contact_s {
+            c if c > 0.0 => format!(", contact {c:.2}s"),
+            _ => String::new(),
+        };
         say(format_args!(
-            "done: {} steps, {} frames, {} vertices, energy {:.6e}, {:.2}s (solve {:.2}s) → {}",
+            "done: {} steps, {} frames, {} vertices, energy {:.6e}, {:.2}s (solve {:.2}s{contact}) → {}",
             summary.steps,
             summary.frames,
             summary.final_state.vertices,

@@ -74,9 +74,10 @@ fn bundled_example_produces_frames_meshes_and_summary() {
     ] {
         assert!(s.pointer(key).is_some(), "summary.json lacks {key}: {s}");
     }
-    // The bulge has no obstacle and no self-contact: no contact time, no list.
+    // The bulge has no obstacle and no self-contact: no contact time, no list, and the last line says none.
     assert_eq!(s["timing"]["contact_s"], 0.0);
     assert_eq!(s["contact"]["list_rebuilds"], 0);
+    assert!(!String::from_utf8_lossy(&o.stdout).contains("contact"), "{}", String::from_utf8_lossy(&o.stdout));
     assert_eq!(s["frames"], 5);
     assert_eq!(s["steps"], 8);
     assert!(s["final"]["vertices"].as_u64().expect("count") >= 2562);
@@ -117,6 +118,8 @@ fn summary_says_where_the_self_contact_time_went() {
     let scene = root().join("examples/ruffle.toml");
     let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8")]);
     assert!(o.status.success(), "run failed: {}", stderr(&o));
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(said.contains("done:") && said.contains(", contact "), "the last line names the contact's seconds: {said}");
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
     let c = &s["contact"];

@@ -151,9 +151,9 @@ struct Fit {
 }
 
 /// How a patch pair's primitives moved relative to each other since the reference pose: two of them `D` apart
-/// there are at least `max(D − zero, σ D − loss)` apart now, `σ = 1 − ‖S_c‖_F` (the zero map, and patch `c`'s fit; `loss` is
-/// `δ_cc' + ρ_c + ρ_c'`, `+∞` when the zero map alone gave the pair its `slack`, which is that bound at
-/// `D = M_cc'` less the reach).
+/// there are at least `max(D − zero, σ D − loss)` apart now, `σ = 1 − ‖S_c‖_F` (the zero map, and patch `c`'s
+/// fit; `loss` is `δ_cc' + ρ_c + ρ_c'`, `+∞` when the zero map alone gave the pair its `slack`, which is that
+/// bound at `D = M_cc'` less the reach).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Motion {
     pub slack: f64,
