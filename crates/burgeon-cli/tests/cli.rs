@@ -19,6 +19,11 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A run's `summary.json`, parsed.
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json")
+}
+
 const SMALL: &str = r#"
 [shape]
 kind = "icosphere"
@@ -50,8 +55,7 @@ fn bundled_example_produces_frames_meshes_and_summary() {
     for f in ["frame_0000.ply", "frame_0004.ply", "final.obj", "final.glb", "summary.json"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    let s = summary(&out);
     for key in [
         "/steps",
         "/frames",
@@ -120,8 +124,7 @@ fn summary_says_where_the_self_contact_time_went() {
     assert!(o.status.success(), "run failed: {}", stderr(&o));
     let said = String::from_utf8_lossy(&o.stdout);
     assert!(said.contains("done:") && said.contains(", contact "), "the last line names the contact's seconds: {said}");
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    let s = summary(&out);
     let c = &s["contact"];
     let secs = |k: &str| c[k].as_f64().unwrap_or_else(|| panic!("contact.{k} is not a number: {s}"));
     let parts = ["rebuild_s", "energy_s", "validity_s", "ccd_s", "hessian_s"].map(secs);
@@ -228,14 +231,12 @@ fn solver_flag_overrides_the_scene() {
     let out = dir.path().join("out");
     let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "--solver", "ncg", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    let s = summary(&out);
     assert_eq!(s["solver"]["name"], "ncg");
     let ncg_energy = s["final"]["energy"]["total"].as_f64().expect("energy");
     let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "--solver", "newton", "-q"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    let s = summary(&out);
     assert_eq!(s["solver"]["name"], "newton");
     let newton_energy = s["final"]["energy"]["total"].as_f64().expect("energy");
     assert!((newton_energy - ncg_energy).abs() < 1e-3 * ncg_energy, "{newton_energy} vs {ncg_energy}");

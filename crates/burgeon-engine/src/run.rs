@@ -293,8 +293,8 @@ pub struct Summary {
     pub contact: ContactSummary,
 }
 
-/// The contact's share of the solves, part by part ([`crate::contact::ContactTimes`]; the parts sum to
-/// `timing.contact_s`), and the self-contact candidate list's rebuilds.
+/// The contact's share of the solves, part by part (the parts sum to `timing.contact_s`), and the self-contact
+/// candidate list's rebuilds.
 #[derive(Clone, Debug, Serialize)]
 pub struct ContactSummary {
     /// Candidate-list rebuilds (each a broad phase, or a fill from the outer list on large meshes).
@@ -302,16 +302,10 @@ pub struct ContactSummary {
     /// Of those, the searches of the whole surface for a new outer list (meshes of 8,000 vertices and more with
     /// `plbfgs` and `newton`; 0 elsewhere).
     pub outer_rebuilds: usize,
-    /// Seconds rebuilding the candidate list.
-    pub rebuild_s: f64,
-    /// Seconds in the barrier energies and gradients.
-    pub energy_s: f64,
-    /// Seconds in the list's validity bound and the line searches' rays.
-    pub validity_s: f64,
-    /// Seconds in the continuous collision checks.
-    pub ccd_s: f64,
-    /// Seconds in the Hessian's contact blocks (`newton`, `plbfgs`).
-    pub hessian_s: f64,
+    /// The seconds of each part (`rebuild_s`, `energy_s`, `validity_s`, `ccd_s`, `hessian_s`), at this level
+    /// of the JSON.
+    #[serde(flatten)]
+    pub times: crate::contact::ContactTimes,
 }
 
 /// Final mesh figures.
@@ -539,11 +533,7 @@ pub fn run(
         contact: ContactSummary {
             list_rebuilds: sim.contact_rebuilds(),
             outer_rebuilds: sim.contact_outer_rebuilds(),
-            rebuild_s: st.contact.rebuild_s,
-            energy_s: st.contact.energy_s,
-            validity_s: st.contact.validity_s,
-            ccd_s: st.contact.ccd_s,
-            hessian_s: st.contact.hessian_s,
+            times: st.contact,
         },
     };
     let json = serde_json::to_vec_pretty(&summary).unwrap_or_default();

@@ -446,7 +446,7 @@ pub struct Cache {
 
 /// Where the contact's time goes, in seconds (wall clock), so that a benchmark can say which part of the contact
 /// model to make cheaper.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct ContactTimes {
     /// Rebuilding the candidate list: the broad phase, the exact distances that keep a pair, and the patches
     /// of its validity bound.
