@@ -136,6 +136,13 @@ fn summary_says_where_the_self_contact_time_went() {
     assert!(rebuilds > 0, "{s}");
     // 1,039 vertices: below the outer list's size, so every rebuild is a grid search of its own.
     assert_eq!(c["outer_rebuilds"], 0);
+    // By cause: the first list and those after remeshes (the rim's edges split as it grows), and, with `plbfgs`'s
+    // long steps, rebuilds that give a line search room for its first trial.
+    let by = &c["rebuilds_by_cause"];
+    let count = |k: &str| by[k].as_u64().unwrap_or_else(|| panic!("rebuilds_by_cause.{k} is not a count: {s}"));
+    let causes = ["mesh", "moved", "room", "asked"].map(count);
+    assert_eq!(causes.iter().sum::<u64>(), rebuilds, "the causes do not add up to the rebuilds: {by}");
+    assert!(causes[0] > 0 && causes[2] > 0 && causes[3] == 0, "{by}");
 }
 
 #[test]

@@ -39,11 +39,12 @@ fn steps(sim: &mut Simulation, ks: std::ops::RangeInclusive<u32>, label: &str) {
     let contact_s = after.contact_s - before.contact_s;
     println!(
         "  {label}, to t = {t:.1}: solve {solve:.2} s, in contact {contact_s:.2} s ({:.0} %), {} iterations, {} \
-         list rebuilds so far ({} of them of the outer list)",
+         list rebuilds so far ({} of them of the outer list; by cause {:?})",
         100.0 * contact_s / solve,
         after.iterations_total - before.iterations_total,
         sim.contact_rebuilds(),
         sim.contact_outer_rebuilds(),
+        sim.contact_rebuild_causes(),
     );
     let (a, b) = (after.contact, before.contact);
     println!(

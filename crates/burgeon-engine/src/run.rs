@@ -302,6 +302,10 @@ pub struct ContactSummary {
     /// Of those, the searches of the whole surface for a new outer list (meshes of 8,000 vertices and more with
     /// `plbfgs` and `newton`; 0 elsewhere).
     pub outer_rebuilds: usize,
+    /// The rebuilds by cause (`mesh`: another mesh, after a remesh or at the start; `moved`: the surface moved
+    /// beyond what the list vouches for; `room`: room for a line search's first trial; `asked`), summing to
+    /// `list_rebuilds`.
+    pub rebuilds_by_cause: crate::contact::RebuildCauses,
     /// The seconds of each part (`rebuild_s`, `energy_s`, `validity_s`, `ccd_s`, `hessian_s`), at this level
     /// of the JSON.
     #[serde(flatten)]
@@ -533,6 +537,7 @@ pub fn run(
         contact: ContactSummary {
             list_rebuilds: sim.contact_rebuilds(),
             outer_rebuilds: sim.contact_outer_rebuilds(),
+            rebuilds_by_cause: sim.contact_rebuild_causes(),
             times: st.contact,
         },
     };

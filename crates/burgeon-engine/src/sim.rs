@@ -719,6 +719,11 @@ impl Simulation {
         self.scratch.contact.rebuilds
     }
 
+    /// Why those rebuilds happened, counted by cause (they sum to [`Simulation::contact_rebuilds`]).
+    pub fn contact_rebuild_causes(&self) -> crate::contact::RebuildCauses {
+        self.scratch.contact.causes
+    }
+
     /// How many of those rebuilds searched the whole surface (rebuilding the outer list of the contact cache);
     /// the others filled the list from it.
     pub fn contact_outer_rebuilds(&self) -> usize {

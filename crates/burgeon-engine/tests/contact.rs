@@ -7,7 +7,7 @@ use std::sync::Arc;
 use crate::common::crumple;
 use approx::assert_relative_eq;
 use burgeon_engine::attachments::{AttachmentSpec, Hold, Selection};
-use burgeon_engine::contact::{self, Cache, ContactModel, ContactOptions, Obstacle, ObstacleShape};
+use burgeon_engine::contact::{self, Cache, ContactModel, ContactOptions, Obstacle, ObstacleShape, RebuildCauses};
 use burgeon_engine::energy::Gravity;
 use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
 use burgeon_engine::material::Material;
@@ -494,6 +494,34 @@ fn a_list_is_rebuilt_only_when_it_caps_the_step_short_of_the_first_trial() {
     let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.1, f64::INFINITY, &mut cache);
     assert_eq!(cache.rebuilds, 2, "the cap falls short of the first trial: rebuilt at x1");
     assert_relative_eq!(alpha, 0.02, max_relative = 1e-9);
+    assert_eq!(cache.causes, RebuildCauses { asked: 1, room: 1, ..RebuildCauses::default() });
+}
+
+#[test]
+fn rebuilds_are_counted_by_cause() {
+    // The plain rule with m = 0.04 (the list vouches for motion up to 0.02 from its pose), the top sheet far from
+    // the bottom one.
+    let model = plain_sheet_model(0.02);
+    let (faces, edges, x) = two_sheets(8, 0.5, 5);
+    let half = x.len() / 2;
+    let down = |by: f64| -> Vec<f64> {
+        x.iter().enumerate().map(|(i, a)| if i >= half && i % 3 == 1 { a - by } else { *a }).collect()
+    };
+    let mut cache = Cache::default();
+    let count = |cache: &Cache| (cache.causes, cache.rebuilds);
+    // The first evaluation builds a list for the mesh; one within the room keeps it.
+    contact::energy(&model, &faces, &edges, &x, None, &mut cache);
+    contact::energy(&model, &faces, &edges, &down(0.015), None, &mut cache);
+    assert_eq!(count(&cache), (RebuildCauses { mesh: 1, ..RebuildCauses::default() }, 1));
+    // Beyond the room, off any line search's ray: the surface moved.
+    contact::energy(&model, &faces, &edges, &down(0.03), None, &mut cache);
+    assert_eq!(count(&cache), (RebuildCauses { mesh: 1, moved: 1, ..RebuildCauses::default() }, 2));
+    // Asked for, then another mesh (a face fewer).
+    cache.rebuild(&model, &faces, &edges, &down(0.03));
+    contact::energy(&model, &faces[1..], &edges, &down(0.03), None, &mut cache);
+    let want = RebuildCauses { mesh: 2, moved: 1, asked: 1, room: 0 };
+    assert_eq!(count(&cache), (want, 4));
+    assert_eq!(want.total(), 4);
 }
 
 /// A direction for the positions `x` of [`two_sheets`] that presses the top sheet down onto the bottom one while

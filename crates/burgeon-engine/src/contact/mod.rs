@@ -434,6 +434,8 @@ pub struct Cache {
     outer: outer::Outer,
     /// How many times the list was rebuilt (for the benchmarks).
     pub rebuilds: usize,
+    /// Why each of those rebuilds happened (the causes sum to `rebuilds`).
+    pub causes: RebuildCauses,
     /// How many of those rebuilds searched the whole surface by the grid for an outer list (meshes of at least
     /// `OUTER_MIN_VERTICES` with the patch bound); the others of those meshes filled the list from it.
     pub outer_rebuilds: usize,
@@ -478,6 +480,49 @@ impl ContactTimes {
     }
 }
 
+/// Why the self-contact candidate list was rebuilt, counted by cause, so that a run says what drives its
+/// rebuilds (each costs about a dozen energy evaluations on a small mesh: a broad phase over the whole surface).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct RebuildCauses {
+    /// The list was built for another mesh: the first list, a remesh, a new contact reach.
+    pub mesh: usize,
+    /// The surface moved beyond what the list vouches for: some vertex is more than half the margin from the
+    /// list's pose, off the last line search's ray, and the patch bound (module `patches`) does not cover the
+    /// motion either.
+    pub moved: usize,
+    /// Room for a line search's first trial: the list had used more than half its room and would have capped
+    /// the step below the trial, so [`max_step`] rebuilt it at the line search's start (see there).
+    pub room: usize,
+    /// Asked for ([`Cache::rebuild`]).
+    pub asked: usize,
+}
+
+impl RebuildCauses {
+    /// The sum over causes.
+    pub fn total(&self) -> usize {
+        self.mesh + self.moved + self.room + self.asked
+    }
+
+    /// Adds `other`'s counts to these.
+    pub fn add(&mut self, other: &RebuildCauses) {
+        self.mesh += other.mesh;
+        self.moved += other.moved;
+        self.room += other.room;
+        self.asked += other.asked;
+    }
+}
+
+/// When [`refresh`] rebuilds the list.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Rebuild {
+    /// Only when it is stale (another mesh, or moved beyond what it vouches for).
+    IfStale,
+    /// Always: room for a line search's first trial ([`RebuildCauses::room`]).
+    Room,
+    /// Always: asked for ([`RebuildCauses::asked`]).
+    Asked,
+}
+
 impl Cache {
     /// The list's length: `(vertex–triangle, edge–edge)` candidates (for the benchmarks).
     pub fn len(&self) -> (usize, usize) {
@@ -493,7 +538,11 @@ impl Cache {
     /// deterministic order. The energy and [`max_step`] do this themselves when needed.
     pub fn rebuild(&mut self, model: &ContactModel, faces: &[[u32; 3]], edges: &[[u32; 2]], x: &[f64]) {
         let (reach, margin, affine) = (model.thickness + model.band, margin_of(model), model.affine_validity);
-        timed(self, |t| &mut t.rebuild_s, |cache| refresh(cache, faces, edges, x, reach, margin, affine, true));
+        timed(
+            self,
+            |t| &mut t.rebuild_s,
+            |cache| refresh(cache, faces, edges, x, reach, margin, affine, Rebuild::Asked),
+        );
     }
 
     /// Seconds spent with this cache (the sum of [`Cache::times`]).
@@ -662,7 +711,7 @@ fn energy_inner(
         }
     }
     if model.self_contact {
-        refresh(cache, faces, edges, x, reach, margin_of(model), model.affine_validity, false);
+        refresh(cache, faces, edges, x, reach, margin_of(model), model.affine_validity, Rebuild::IfStale);
         let want = grad.is_some();
         // On the line search's ray, a pair that cannot have closed to the reach is skipped at once, and the others
         // go straight to the closest points (the bounding spheres of a pair the ray's bound did not clear nearly
@@ -987,10 +1036,10 @@ const OUTER_HORIZON_EDGES: f64 = 8.0;
 /// and 6.7 s without; on the 10k crumpling disk it saves about a fifth of the contact's time.
 const OUTER_MIN_VERTICES: usize = 8000;
 
-/// Rebuilds the Verlet list when it may have lost a pair (or the topology changed, or `force`): valid while every
-/// vertex is within half the margin of the reference pose, or, beyond that, while the motion relative to nearby
-/// surface keeps every missing pair beyond the reach (module `patches`, when `affine`). Returns whether it
-/// rebuilt.
+/// Rebuilds the Verlet list when it may have lost a pair (or the topology changed), or always (`when`): valid while
+/// every vertex is within half the margin of the reference pose, or, beyond that, while the motion relative to
+/// nearby surface keeps every missing pair beyond the reach (module `patches`, when `affine`). Counts the rebuild
+/// under its cause ([`Cache::causes`]). Returns whether it rebuilt.
 #[allow(clippy::too_many_arguments)]
 fn refresh(
     cache: &mut Cache,
@@ -1000,21 +1049,31 @@ fn refresh(
     reach: f64,
     margin: f64,
     affine: bool,
-    force: bool,
+    when: Rebuild,
 ) -> bool {
     // The list keeps the margin it was built with (the model's follows the mean edge length as the surface grows;
     // the next rebuild takes it up).
-    let stale = force || cache.x_ref.len() != x.len() || cache.faces_len != faces.len() || cache.reach != reach || {
-        let lim = 0.25 * cache.margin * cache.margin;
-        let moved = x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
-            let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
-        });
-        moved && on_ray(cache, x).is_none() && !(affine && cache.patches.bound(&cache.x_ref, x, None, 0.0).slack >= 0.0)
+    let mesh = cache.x_ref.len() != x.len() || cache.faces_len != faces.len() || cache.reach != reach;
+    let cause = match when {
+        Rebuild::Asked => &mut cache.causes.asked,
+        Rebuild::Room => &mut cache.causes.room,
+        Rebuild::IfStale if mesh => &mut cache.causes.mesh,
+        Rebuild::IfStale => {
+            let lim = 0.25 * cache.margin * cache.margin;
+            let moved = x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
+                let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+                d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
+            });
+            let kept = !moved
+                || on_ray(cache, x).is_some()
+                || (affine && cache.patches.bound(&cache.x_ref, x, None, 0.0).slack >= 0.0);
+            if kept {
+                return false;
+            }
+            &mut cache.causes.moved
+        }
     };
-    if !stale {
-        return false;
-    }
+    *cause += 1;
     let started = std::time::Instant::now();
     let limit = reach + margin;
     let edge = mean_edge_length(edges, x);
@@ -1315,7 +1374,7 @@ pub fn diagonal_blocks_cached(
                     model.thickness + model.band,
                     margin_of(model),
                     model.affine_validity,
-                    false,
+                    Rebuild::IfStale,
                 );
                 self_blocks(model, faces, edges, x, &cache.pt, &cache.ee, &mut blocks);
             }
@@ -1455,7 +1514,7 @@ fn max_step_inner(
         alpha = alpha.min(EXTRAPOLATION * alpha_first);
         let (reach, new_margin) = (xi + model.band, margin_of(model));
         let affine = model.affine_validity;
-        let rebuilt = refresh(cache, faces, edges, x, reach, new_margin, affine, false);
+        let rebuilt = refresh(cache, faces, edges, x, reach, new_margin, affine, Rebuild::IfStale);
         let margin = cache.margin;
         // The plain rule first (cheap); beyond it, the patch bound (never smaller, see [`patches`]). The slack is
         // the patch bound's, or the plain rule's `m − 2 max |x − x_ref|` (its slack for far patch pairs).
@@ -1473,7 +1532,7 @@ fn max_step_inner(
         let (mut capped, slack) = cap(cache);
         // Rebuild rather than take a step shorter than the first trial when the list has used up half its room.
         if capped < alpha_first.min(alpha) && !rebuilt && slack < 0.5 * margin {
-            refresh(cache, faces, edges, x, reach, new_margin, affine, true);
+            refresh(cache, faces, edges, x, reach, new_margin, affine, Rebuild::Room);
             capped = cap(cache).0;
         }
         alpha = capped;

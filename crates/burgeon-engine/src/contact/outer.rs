@@ -254,7 +254,7 @@ impl Outer {
 #[cfg(test)]
 mod tests {
     use super::super::patches::tests::{closest_missing, sheet};
-    use super::super::{Cache, Scratch, candidates, refresh};
+    use super::super::{Cache, Rebuild, Scratch, candidates, refresh};
 
     const N: u32 = 16;
     const REACH: f64 = 0.01;
@@ -286,7 +286,7 @@ mod tests {
         margin: f64,
         at: &str,
     ) -> (Vec<[u32; 2]>, Vec<[u32; 2]>) {
-        refresh(cache, faces, edges, x, reach, margin, true, true);
+        refresh(cache, faces, edges, x, reach, margin, true, Rebuild::Asked);
         let edge = super::super::mean_edge_length(edges, x);
         let (mut pt, ee) = candidates(grid, faces, edges, x, edge, reach + margin);
         pt.sort_unstable();
@@ -370,9 +370,9 @@ mod tests {
         let (reach, margin) = (0.01, 0.03);
         let mut cache = Cache { outer_from: Some(0), ..Cache::default() };
         let x1 = folded(&x0, 0.3, 0.0);
-        refresh(&mut cache, &faces, &edges, &x1, reach, margin, true, true);
+        refresh(&mut cache, &faces, &edges, &x1, reach, margin, true, Rebuild::Asked);
         let x2 = folded(&x0, 0.4, 0.002);
-        refresh(&mut cache, &faces, &edges, &x2, reach, margin, true, true);
+        refresh(&mut cache, &faces, &edges, &x2, reach, margin, true, Rebuild::Asked);
         assert_eq!(cache.outer_rebuilds, 1, "the second list is filled");
         for k in 1..=24 {
             let x = folded(&x0, 0.4 + 0.02 * k as f64, 0.002 + 0.0002 * k as f64);
