@@ -519,9 +519,8 @@ fn rebuilds_are_counted_by_cause() {
     // Asked for, then another mesh (a face fewer).
     cache.rebuild(&model, &faces, &edges, &down(0.03));
     contact::energy(&model, &faces[1..], &edges, &down(0.03), None, &mut cache);
-    let want = RebuildCauses { mesh: 2, moved: 1, asked: 1, room: 0 };
-    assert_eq!(count(&cache), (want, 4));
-    assert_eq!(want.total(), 4);
+    assert_eq!(count(&cache), (RebuildCauses { mesh: 2, moved: 1, asked: 1, room: 0 }, 4));
+    assert_eq!(cache.causes.total(), cache.rebuilds);
 }
 
 /// A direction for the positions `x` of [`two_sheets`] that presses the top sheet down onto the bottom one while

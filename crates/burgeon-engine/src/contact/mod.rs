@@ -502,14 +502,6 @@ impl RebuildCauses {
     pub fn total(&self) -> usize {
         self.mesh + self.moved + self.room + self.asked
     }
-
-    /// Adds `other`'s counts to these.
-    pub fn add(&mut self, other: &RebuildCauses) {
-        self.mesh += other.mesh;
-        self.moved += other.moved;
-        self.room += other.room;
-        self.asked += other.asked;
-    }
 }
 
 /// When [`refresh`] rebuilds the list.
