@@ -3,8 +3,8 @@
 //! (3,571 vertices, the size of the gallery's ruffled mushroom), grown with `plbfgs` until its folds press together
 //! (t = 0.7). Criterion times a rebuild of the list, one line search's validity bound from a pose other than the
 //! list's, and the energy + gradient with and without self-contact, in about 80 s (the growth included) instead
-//! of the 10k disk's eight, so that work on the rebuilds (every one of them on the folding examples is for a line
-//! search's room: `summary.json`'s `contact.rebuilds_by_cause`) can be measured quickly.
+//! of the 10k disk's eight minutes, so that work on the rebuilds (on the folding examples nearly all of them give a
+//! line search room for its first trial: `summary.json`'s `contact.rebuilds_by_cause`) can be measured quickly.
 //!
 //! `cargo bench -p burgeon-engine --bench contact_small`
 
