@@ -10,12 +10,13 @@ use std::hint::black_box;
 
 use burgeon_engine::Simulation;
 use burgeon_engine::contact::{self, ContactOptions};
-use burgeon_engine::energy::Scratch;
 use burgeon_engine::scene::SolverName;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 #[path = "../tests/common/crumple.rs"]
 mod crumple;
+#[path = "common/pieces.rs"]
+mod pieces;
 
 /// The crumpling test's disk ([`crumple::crumpling_disk`]) with `rings` rings, self-contact on.
 fn crumpling(rings: u32, method: SolverName) -> Simulation {
@@ -71,50 +72,13 @@ fn self_contact(c: &mut Criterion) {
     steps(&mut sim, 1..=5, "before touching");
     steps(&mut sim, 6..=6, "touching");
 
-    let x = sim.pose();
-    let with = sim.model().clone();
-    let mut without = with.clone();
-    without.contact = None;
-    let m = with.contact.as_ref().expect("contact on");
-    let t = &with.topology;
-    let mut cache = contact::Cache::default();
-    cache.rebuild(m, &t.faces, &t.edges, &x);
-    let (pt, ee) = cache.len();
-    println!("  candidate list when touching: {pt} vertex–triangle and {ee} edge–edge pairs");
-
-    let mut g = vec![0.0; x.len()];
     let mut group = c.benchmark_group("contact-10k-touching");
     group.sample_size(20);
-    let mut scratch = Scratch::default();
-    group.bench_function("energy_gradient_elastic", |b| {
-        b.iter(|| black_box(without.evaluate(black_box(&x), Some(&mut g), &mut scratch).total()))
-    });
-    let mut scratch = Scratch::default();
-    group.bench_function("energy_gradient_with_self_contact", |b| {
-        b.iter(|| black_box(with.evaluate(black_box(&x), Some(&mut g), &mut scratch).total()))
-    });
-    let e = with.evaluate(&x, Some(&mut g), &mut Scratch::default());
-    assert!(e.total().is_finite());
-    // A line search along the steepest descent, scaled so that its longest move is the list's whole room.
-    let longest = g.chunks(3).map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max);
-    let d: Vec<f64> = g.iter().map(|v| -m.max_step_length * v / longest).collect();
-    group.bench_function("continuous_collision_check", |b| {
-        b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&x), &d, 1.0, 1.0, &mut cache)))
-    });
-    // The same line search from a pose the list was not built at: the whole disk scaled by 0.3 % about its
-    // centre, an affine motion beyond the plain rule's room, so that the patch bound decides (and keeps the
-    // list: the bench would time a rebuild otherwise). Before the folds touch, that bound is most of the
-    // contact's time.
-    let scaled: Vec<f64> = x.iter().map(|v| 1.003 * v).collect();
-    let mut off = contact::Cache::default();
-    off.rebuild(m, &t.faces, &t.edges, &x);
-    let kept = off.rebuilds;
-    group.bench_function("validity_bound_off_the_list_pose", |b| {
-        b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&scaled), &d, 1.0, 1.0, &mut off)))
-    });
-    assert_eq!(off.rebuilds, kept, "the scaled pose's line search rebuilt the list");
-    // A rebuild fills the list from the outer list (`contact::outer`); a fresh cache searches for an outer list first.
-    group.bench_function("candidate_list_rebuild", |b| b.iter(|| cache.rebuild(m, &t.faces, &t.edges, black_box(&x))));
+    pieces::time_pieces(&mut group, &sim);
+    // `candidate_list_rebuild` filled the list from the outer list (`contact::outer`); a fresh cache searches for
+    // an outer list first.
+    let (x, model) = (sim.pose(), sim.model());
+    let (m, t) = (model.contact.as_ref().expect("contact on"), &model.topology);
     group.bench_function("outer_list_rebuild", |b| {
         b.iter(|| contact::Cache::default().rebuild(m, &t.faces, &t.edges, black_box(&x)))
     });
