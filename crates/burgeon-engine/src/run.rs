@@ -447,8 +447,28 @@ pub fn write_final(sim: &Simulation, scene: &Scene, dir: &Path) -> Result<Vec<Pa
     Ok(out)
 }
 
-/// Runs a prepared simulation to the scene's end time, writing frames into `dir` (which must exist), the final
-/// meshes and `summary.json`. `on_progress` is called after every step.
+/// One step of a batch run: steps `sim` to `schedule`'s next target ([`Schedule::target`]: `t + Δt`, cut at the
+/// next frame time and at the end), then applies the scene's `[[event]]` edits whose time the step reached (those
+/// in `(t, t_reached]`, within the schedule's tolerance, in their order); returns whether a frame is due
+/// ([`Schedule::frame_due`]). [`run`] is a loop over this until [`Schedule::finished`], so a caller that loops
+/// the same way from [`prepare`]'s simulation grows exactly the states `burgeon run` writes (the gallery tests
+/// do), events included.
+///
+/// # Errors
+/// The step's [`EngineError`], or [`RunError::Input`] naming the event that could not be applied.
+pub fn advance(sim: &mut Simulation, scene: &Scene, schedule: &mut Schedule) -> Result<bool, RunError> {
+    let (before, eps) = (sim.time(), schedule.eps);
+    sim.step_to(schedule.target(before))?;
+    let reached = sim.time() + eps;
+    for (i, ev) in scene.event.iter().enumerate().filter(|(_, e)| e.at > before + eps && e.at <= reached) {
+        apply_event(sim, &ev.action).map_err(|e| RunError::Input(format!("event[{i}] at t = {}: {e}", ev.at)))?;
+    }
+    Ok(schedule.frame_due(sim.time()))
+}
+
+/// Runs a prepared simulation to the scene's end time ([`advance`] until the schedule is finished), writing
+/// frames into `dir` (which must exist), the final meshes and `summary.json`. `on_progress` is called after every
+/// step.
 pub fn run(
     sim: &mut Simulation,
     scene: &Scene,
@@ -460,8 +480,6 @@ pub fn run(
     let mut output_s = 0.0;
     let (t0, t_end) = (scene.time.start, scene.time.end);
     let mut schedule = Schedule::new(scene);
-    let (t_now, eps) = (sim.time(), schedule.eps);
-    let mut events = scene.event.iter().enumerate().filter(|(_, e)| e.at > t_now + eps).peekable();
     let mut frames = 0usize;
     let write = |sim: &mut Simulation, frames: &mut usize, output_s: &mut f64| -> Result<(), RunError> {
         if scene.output.frames {
@@ -474,13 +492,7 @@ pub fn run(
     };
     write(sim, &mut frames, &mut output_s)?;
     while !schedule.finished(sim.time()) {
-        // Land exactly on frame times and the end time.
-        sim.step_to(schedule.target(sim.time()))?;
-        let reached = sim.time() + eps;
-        while let Some((i, ev)) = events.next_if(|(_, e)| e.at <= reached) {
-            apply_event(sim, &ev.action).map_err(|e| RunError::Input(format!("event[{i}] at t = {}: {e}", ev.at)))?;
-        }
-        if schedule.frame_due(sim.time()) {
+        if advance(sim, scene, &mut schedule)? {
             write(sim, &mut frames, &mut output_s)?;
         }
         let energy = sim.energy().total();

@@ -33,13 +33,13 @@ fn full(name: &str) -> (Scene, PathBuf) {
     (Scene::load(&file).unwrap_or_else(|e| panic!("{e}")), file)
 }
 
-/// Grows a scene to its end time with the step of [`run::run`] (no files written).
+/// Grows a scene to its end time by the steps of [`run::run`] (`run::advance`: `Δt` cut at every frame time, the
+/// scene's events applied), so the state measured is the one `burgeon run` writes as `final.obj`; no files written.
 fn grow(scene: &Scene, file: &Path) -> Simulation {
     let mut sim = run::prepare(scene, file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
-    let (end, dt) = (scene.time.end, scene.dt());
-    while sim.time() < end - 1e-9 {
-        let t = (sim.time() + dt).min(end);
-        sim.step_to(t).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    let mut schedule = run::Schedule::new(scene);
+    while !schedule.finished(sim.time()) {
+        run::advance(&mut sim, scene, &mut schedule).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
     }
     println!(
         "{}: {} vertices, {} unconverged solves",
@@ -109,7 +109,7 @@ fn a1_isotropic_spot_raises_a_round_bulge_on_the_spot_radius() {
     let raised: Vec<[f64; 3]> = p.iter().copied().filter(|q| norm(*q) - 1.0 > 0.2 * h).collect();
     let (ex, ez) = extents(&raised);
     println!("a1: bulge height {h:.4}, base radius {base:.4} (spot radius 0.5), aspect {:.3}", ex / ez);
-    // Measured (icosphere level 4): height 0.238, base 0.418, aspect 1.109 (the icosphere's facets; the
+    // Measured (icosphere level 4): height 0.238, base 0.420, aspect 1.109 (the icosphere's facets; the
     // anisotropic spot of a2 gives AAA).
     assert!(h > 0.15, "bulge height {h} ≤ 0.15");
     assert!((base - 0.5).abs() < 0.3 * 0.5, "base radius {base} not within 30 % of the spot radius 0.5");
@@ -148,7 +148,7 @@ fn a2_anisotropic_spot_bulge_is_elongated_and_folds_along_the_expanded_direction
         ex / ez
     );
     // The extra length along D1 buckles the crest up and down along D1 (folds across the expanded direction),
-    // while across D1 it is one arch. Measured (icosphere level 4): aspect 2.606, 4 crests along D1, 1 across.
+    // while across D1 it is one arch. Measured (icosphere level 4): aspect 2.515, 4 crests along D1, 1 across.
     assert!(ex / ez > 1.5, "aspect ratio {} ≤ 1.5", ex / ez);
     assert!(fx >= 3, "no folds along the expanded direction: {fx} crest(s) along D1");
     assert!(fz < fx, "as many crests across D1 ({fz}) as along it ({fx})");
@@ -290,7 +290,7 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         // snap-through, before its scene ended at t = 4) or sinks: with the pressure on to the end, on the path of
         // a tighter validity bound, b1's stem gave way in the last quarter and its cap sank onto the triangle, the
         // whole surface below 0.63, which a floor of 0.5 let pass (b1's header says why the pressure now stops at
-        // t = 3.5). Measured: dome at 1.048 leaning 0.035 (b1), 1.271 leaning 0.002 (b2).
+        // t = 3.5). Measured: dome at 1.100 leaning 0.029 (b1), 1.280 leaning 0.001 (b2).
         let dome: Vec<[f64; 3]> = (0..p.len()).filter(|&v| norm(m[v]) < 0.03).map(|v| p[v]).collect();
         let k = dome.len() as f64;
         let (dx, dy, dz) = (
@@ -305,7 +305,7 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         );
         assert!(top > 0.5, "{name}: no stem grew ({top})");
         assert!(dy > 0.8 && lean < 0.25, "{name}: the mushroom tipped over or sank (dome at height {dy}, lean {lean})");
-        // A cap that overhangs its stem. Measured: 1.262 over 0.743 (1.70×) without, 1.090 over 0.681 (1.60×)
+        // A cap that overhangs its stem. Measured: 1.245 over 0.737 (1.69×) without, 1.088 over 0.681 (1.60×)
         // with the normalisation (a trial run of the CLI with D_T = 1 and no normalisation, not repeated here, grew
         // no cap: the band only lengthened the stem).
         assert!(size > 1.4 * stem_width, "{name}: the cap ({size}) does not overhang the stem ({stem_width})");
@@ -317,8 +317,8 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
         w
     };
     let results = crate::common::side_by_side(["b1-mushroom", "b2-mushroom-normalized"], cap);
-    // Measured: waviness 0.0688 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0379 with the normalisation
-    // (0.55×): the normalised brim is the smoother. (At t = 4.5, where the scenes used to end, with the pressure
+    // Measured: waviness 0.0736 with b1's fixed D_T = 1.8 (the brim ruffles), 0.0388 with the normalisation
+    // (0.53×): the normalised brim is the smoother. (At t = 4.5, where the scenes used to end, with the pressure
     // on to the end: 0.0599 and 0.0405, but b1's stem buckled under its brim by then.)
     assert!(results[1] < 0.85 * results[0], "normalised cap not smoother: {results:?}");
 }
@@ -362,8 +362,8 @@ fn b3_leaf_blade_widens_flat_across_the_apex() {
     };
     let shapes = crate::common::side_by_side([true, false], shape);
     // The leaf's tip widens along one direction (its two largest extents part: a blade), and is thinner for its
-    // width than the bare tip, which stays round. Measured: extents 0.260 / 0.180 / 0.096 with the leaf curve,
-    // 0.168 / 0.166 / 0.080 without (widest 1.55×; second/widest 0.69 against 0.99; thinnest/widest 0.37
+    // width than the bare tip, which stays round. Measured: extents 0.259 / 0.180 / 0.102 with the leaf curve,
+    // 0.170 / 0.168 / 0.080 without (widest 1.53×; second/widest 0.69 against 0.99; thinnest/widest 0.40
     // against 0.47).
     let ((wide, second, thin), (wide0, second0, thin0)) = (shapes[0], shapes[1]);
     assert!(wide > 1.3 * wide0, "the blade did not widen: rms width {wide} against the bare tip's {wide0}");
@@ -473,7 +473,7 @@ fn c4_flower_corners_lift_into_petals() {
     }
     println!("c4: corner lifts over the centre {lifts:?}");
     // The petals rise to one side together (a cup of petals), each corner well out of the centre's plane.
-    // Measured with the saturating pressure (`travel = 0.002`): 0.82, 0.82, 0.82, 0.82, up as at full resolution
+    // Measured with the saturating pressure (`travel = 0.002`): 0.84, 0.84, 0.84, 0.84, up as at full resolution
     // (the start square's half-side is 1; with the linear load: −0.54, −0.82, −0.65, −0.52, and the centre folded
     // through itself).
     let side = lifts[0].signum();
@@ -600,8 +600,8 @@ fn d1_unmade_bed_folds_follow_the_strokes() {
         // Extra length along the strokes buckles the bands with crests across them: the wave (the direction of
         // largest curvature) is along the strokes, the crests (least curvature) across. Measured (48 × 36): gap to
         // the thickness 2.9e-3, 100 % of the flat cover resting, corners at −0.53 (top −0.05), folds up to 0.099;
-        // wave 53.5° against strokes at 60.0° (6.5° apart), eigenvalue ratio 9.5; turned: −25.2° against 150.0°
-        // (4.8° apart), ratio 8.2.
+        // wave 53.2° against strokes at 60.0° (6.8° apart), eigenvalue ratio 9.8; turned: −27.3° against 150.0°
+        // (2.7° apart), ratio 8.1.
         assert!(gap >= -1e-6, "a vertex is within the contact thickness of the bed: gap {gap}");
         assert!(resting > 0.8, "the cover does not rest on the bed: {:.0} % on its top", 100.0 * resting);
         assert!(corner_y < top - 0.2, "the cover does not hang over the sides: corners at {corner_y}");
@@ -660,8 +660,8 @@ fn f1_cabbage_leaf_ruffles_and_blisters_between_its_veins() {
         "f1: {n} rim waves, rim height range {amp:.3} of the radius; mean |H| {areoles:.3} on {na} areole vertices, \
          {veins:.3} on {nv} vein vertices"
     );
-    // Measured (the coarse blade, 1,201 vertices at the end): 4 rim waves, range 0.669; mean |H| 4.18 on 157 areole
-    // vertices, 0.63 on 106 vein vertices.
+    // Measured (the coarse blade, 1,202 vertices at the end): 4 rim waves, range 0.669; mean |H| 4.16 on 159 areole
+    // vertices, 0.64 on 105 vein vertices.
     assert!(n >= 4, "only {n} rim waves: not ruffled");
     assert!(amp > 0.5, "rim height range {amp} of the radius: not ruffled");
     assert!(na >= 50 && nv >= 50, "too few areole ({na}) or vein ({nv}) vertices to compare");
@@ -717,7 +717,7 @@ fn g1_procedural_plant_has_one_tip_per_apex_for_each_seed() {
     };
     let runs = crate::common::side_by_side([None, Some(5)], run);
     // Measured (with self-contact): seed 3, 4 apexes (born at 5.12, 5.12, 5.23, 5.23) and 4 tips, reaching
-    // 1.35–1.60 beyond the sphere's top; seed 5, 4 apexes (4.85, 4.85, 5.05, 5.05) and 4 tips (1.22–1.61); no
+    // 1.35–1.55 beyond the sphere's top; seed 5, 4 apexes (4.85, 4.85, 5.05, 5.05) and 4 tips (1.27–1.60); no
     // crossing triangle pairs. Every maximum was a branch's tip (none merged). The earlier splits (time 1.0, interval 0.8, end 4.5)
     // grew branches tangled over the sphere, also 4 tips (0.56–0.97 beyond the top).
     assert_ne!(runs[0], runs[1], "two seeds split at the same times");

@@ -312,3 +312,47 @@ fn event_tables_are_checked() {
     let err = run::run(&mut sim, &scene, file, dir.path(), |_| {}).expect_err("no spot 0");
     assert!(err.to_string().contains("event[0]"), "{err}");
 }
+
+#[test]
+fn advancing_by_the_schedule_grows_what_run_writes_events_included() {
+    // Steps of 0.15 with frames every 0.2: the schedule cuts them (0.15, 0.2, 0.35, 0.4, 0.55, 0.6), and the
+    // event at 0.3 is applied after the step that reaches 0.35.
+    let text = SCENE.replace("end = 1.0\ndt = 0.1", "end = 0.6\ndt = 0.15")
+        + "\n[[event]]\nat = 0.3\naction = { kind = \"add_spot\", spot = { position = [0.0, 1.0, 0.0], radius = 0.6, \
+           rate = 1.6 } }\n";
+    let file = Path::new("inline.toml");
+    let scene = Scene::parse(&text, file).expect("parse");
+    scene.check(&text, file).expect("check");
+    assert_eq!(scene.event.len(), 1);
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut by_run = run::prepare(&scene, file).expect("prepare");
+    let summary = run::run(&mut by_run, &scene, file, dir.path(), |_| {}).expect("run");
+
+    let mut sim = run::prepare(&scene, file).expect("prepare");
+    let mut schedule = run::Schedule::new(&scene);
+    let (mut times, mut frames) = (Vec::new(), 1);
+    while !schedule.finished(sim.time()) {
+        frames += usize::from(run::advance(&mut sim, &scene, &mut schedule).expect("advance"));
+        times.push(sim.time());
+        let spots = sim.spots().count();
+        assert_eq!(spots, usize::from(sim.time() > 0.3), "the event's spot at t = {}", sim.time());
+    }
+    let expected = [0.15, 0.2, 0.35, 0.4, 0.55, 0.6];
+    assert_eq!(times.len(), expected.len(), "steps at {times:?}");
+    for (t, e) in times.iter().zip(expected) {
+        assert!((t - e).abs() < 1e-12, "steps at {times:?}");
+    }
+    assert_eq!(frames, summary.frames, "frames due");
+    let pose = |s: &burgeon_engine::Simulation| s.pose().iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
+    assert_eq!(pose(&sim), pose(&by_run), "advance grows the states run writes");
+
+    // Plain steps of Δt apply no event and take another path.
+    let mut plain = run::prepare(&scene, file).expect("prepare");
+    while plain.time() < 0.6 - 1e-9 {
+        let t = (plain.time() + 0.15).min(0.6);
+        plain.step_to(t).expect("step");
+    }
+    assert_eq!(plain.spots().count(), 0);
+    assert_ne!(pose(&plain), pose(&by_run));
+}
