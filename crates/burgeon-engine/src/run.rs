@@ -457,13 +457,24 @@ pub fn write_final(sim: &Simulation, scene: &Scene, dir: &Path) -> Result<Vec<Pa
 /// # Errors
 /// The step's [`EngineError`], or [`RunError::Input`] naming the event that could not be applied.
 pub fn advance(sim: &mut Simulation, scene: &Scene, schedule: &mut Schedule) -> Result<bool, RunError> {
-    let (before, eps) = (sim.time(), schedule.eps);
+    let before = sim.time();
     sim.step_to(schedule.target(before))?;
+    apply_events_reached(sim, scene, before, schedule.eps)?;
+    Ok(schedule.frame_due(sim.time()))
+}
+
+/// Applies, in their order, the scene's `[[event]]` edits that a step from time `before` to `sim`'s time reached:
+/// those at `at` with `before + eps < at ≤ t + eps` (`eps` the schedule's tolerance). [`advance`] and the studio's
+/// session call it after each step, so both replay a scene's events at the same states.
+///
+/// # Errors
+/// [`RunError::Input`] naming the event that could not be applied.
+pub fn apply_events_reached(sim: &mut Simulation, scene: &Scene, before: f64, eps: f64) -> Result<(), RunError> {
     let reached = sim.time() + eps;
     for (i, ev) in scene.event.iter().enumerate().filter(|(_, e)| e.at > before + eps && e.at <= reached) {
         apply_event(sim, &ev.action).map_err(|e| RunError::Input(format!("event[{i}] at t = {}: {e}", ev.at)))?;
     }
-    Ok(schedule.frame_due(sim.time()))
+    Ok(())
 }
 
 /// Runs a prepared simulation to the scene's end time ([`advance`] until the schedule is finished), writing

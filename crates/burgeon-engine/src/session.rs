@@ -411,16 +411,12 @@ impl Session {
         let mut sim = st.sim.clone();
         sim.step_to(target)?;
         let t = sim.time();
-        let eps = st.schedule.eps;
-        // A loaded session replays its scene's events as it reaches their times (as a batch run does).
-        let start = st.scene.time.start;
-        for (i, ev) in st.scene.event.iter().enumerate() {
-            let prev = st.sim.time();
-            if ev.at > prev + eps && ev.at <= t + eps && ev.at > start {
-                run::apply_event(&mut sim, &ev.action)
-                    .map_err(|e| SessionError::Invalid(format!("event[{i}] at t = {}: {e}", ev.at)))?;
-            }
-        }
+        // A loaded session replays its scene's events as it reaches their times (as a batch run does). The clock
+        // never goes below the start, so the events at the start, applied by `run::prepare`, are not met again.
+        run::apply_events_reached(&mut sim, &st.scene, st.sim.time(), st.schedule.eps).map_err(|e| match e {
+            RunError::Input(m) => SessionError::Invalid(m),
+            other => SessionError::Run(other),
+        })?;
         let frame = st.schedule.frame_due(t);
         let after = *sim.stats();
         let energy = sim.energy().total();

@@ -716,7 +716,7 @@ impl Simulation {
     /// How many times the self-contact candidate list was rebuilt so far (for the benchmarks: each rebuild is a
     /// broad phase over the whole mesh).
     pub fn contact_rebuilds(&self) -> usize {
-        self.scratch.contact.rebuilds
+        self.scratch.contact.rebuilds()
     }
 
     /// Why those rebuilds happened, counted by cause (they sum to [`Simulation::contact_rebuilds`]).

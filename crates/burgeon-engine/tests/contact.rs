@@ -466,9 +466,9 @@ fn line_searches_through_a_sheet(model: &ContactModel) {
             }
         }
     }
-    println!("closest pair {closest}, {} list rebuilds", cache.rebuilds);
+    println!("closest pair {closest}, {} list rebuilds", cache.rebuilds());
     assert!(closest < model.thickness + model.band, "the sheets should have come into the band: {closest}");
-    assert!(cache.rebuilds > 1, "the list must have been rebuilt on the way down");
+    assert!(cache.rebuilds() > 1, "the list must have been rebuilt on the way down");
 }
 
 #[test]
@@ -486,13 +486,13 @@ fn a_list_is_rebuilt_only_when_it_caps_the_step_short_of_the_first_trial() {
     cache.rebuild(&model, &faces, &edges, &x);
     let x1: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + 0.015 * b).collect();
     let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.002, f64::INFINITY, &mut cache);
-    assert_eq!(cache.rebuilds, 1, "the cap reaches the first trial: no rebuild");
+    assert_eq!(cache.rebuilds(), 1, "the cap reaches the first trial: no rebuild");
     assert_relative_eq!(alpha, 0.005, max_relative = 1e-9);
     let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.001, f64::INFINITY, &mut cache);
-    assert_eq!(cache.rebuilds, 1);
+    assert_eq!(cache.rebuilds(), 1);
     assert_relative_eq!(alpha, 0.004, max_relative = 1e-9);
     let alpha = contact::max_step(&model, &faces, &edges, &x1, &d, 0.1, f64::INFINITY, &mut cache);
-    assert_eq!(cache.rebuilds, 2, "the cap falls short of the first trial: rebuilt at x1");
+    assert_eq!(cache.rebuilds(), 2, "the cap falls short of the first trial: rebuilt at x1");
     assert_relative_eq!(alpha, 0.02, max_relative = 1e-9);
     assert_eq!(cache.causes, RebuildCauses { asked: 1, room: 1, ..RebuildCauses::default() });
 }
@@ -508,7 +508,7 @@ fn rebuilds_are_counted_by_cause() {
         x.iter().enumerate().map(|(i, a)| if i >= half && i % 3 == 1 { a - by } else { *a }).collect()
     };
     let mut cache = Cache::default();
-    let count = |cache: &Cache| (cache.causes, cache.rebuilds);
+    let count = |cache: &Cache| (cache.causes, cache.rebuilds());
     // The first evaluation builds a list for the mesh; one within the room keeps it.
     contact::energy(&model, &faces, &edges, &x, None, &mut cache);
     contact::energy(&model, &faces, &edges, &down(0.015), None, &mut cache);
@@ -520,7 +520,6 @@ fn rebuilds_are_counted_by_cause() {
     cache.rebuild(&model, &faces, &edges, &down(0.03));
     contact::energy(&model, &faces[1..], &edges, &down(0.03), None, &mut cache);
     assert_eq!(count(&cache), (RebuildCauses { mesh: 2, moved: 1, asked: 1, room: 0 }, 4));
-    assert_eq!(cache.causes.total(), cache.rebuilds);
 }
 
 /// A direction for the positions `x` of [`two_sheets`] that presses the top sheet down onto the bottom one while
@@ -547,10 +546,11 @@ fn energy_along_a_checked_line_search_equals_the_energy_from_scratch() {
         let d2: Vec<f64> = (0..x.len())
             .map(|i| if i < half { 0.0 } else { [0.3, -0.2, 0.1][i % 3] * (1.0 + 0.1 * (i % 5) as f64) })
             .collect();
-        let rebuilds = cache.rebuilds;
+        let rebuilds = cache.rebuilds();
         let (_, active) = checked_line_search(&model, &faces, &edges, &x1, &d2, &mut cache);
         assert_eq!(
-            cache.rebuilds, rebuilds,
+            cache.rebuilds(),
+            rebuilds,
             "the second search should reuse the list (and its distance bounds); affine rule: {}",
             model.affine_validity
         );
@@ -625,12 +625,12 @@ fn hessian_blocks_from_the_candidate_list_equal_those_from_a_broad_phase() {
         // Far off the ray, beyond the list's room: the list is rebuilt there first.
         let moved: Vec<f64> =
             x.iter().enumerate().map(|(i, v)| if i >= half { v + [0.1, -0.01, 0.0][i % 3] } else { *v }).collect();
-        let rebuilds = cache.rebuilds;
+        let rebuilds = cache.rebuilds();
         let cached = contact::diagonal_blocks_cached(&model, &faces, &edges, &moved, &mut cache);
         let fresh = contact::diagonal_blocks(&model, &faces, &edges, &moved);
         assert!(fresh.iter().flatten().any(|v| *v != 0.0), "the moved sheets must still be inside the band");
         assert_same_blocks(&cached, &fresh);
-        assert!(cache.rebuilds > rebuilds, "a pose the list cannot vouch for rebuilds it");
+        assert!(cache.rebuilds() > rebuilds, "a pose the list cannot vouch for rebuilds it");
     }
 }
 

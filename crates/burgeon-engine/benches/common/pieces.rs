@@ -48,10 +48,10 @@ pub fn time_pieces(group: &mut BenchmarkGroup<'_, WallTime>, sim: &Simulation) {
     let scaled: Vec<f64> = x.iter().map(|v| 1.003 * v).collect();
     let mut off = contact::Cache::default();
     off.rebuild(m, &t.faces, &t.edges, &x);
-    let kept = off.rebuilds;
+    let kept = off.rebuilds();
     group.bench_function("validity_bound_off_the_list_pose", |b| {
         b.iter(|| black_box(contact::max_step(m, &t.faces, &t.edges, black_box(&scaled), &d, 1.0, 1.0, &mut off)))
     });
-    assert_eq!(off.rebuilds, kept, "the scaled pose's line search rebuilt the list");
+    assert_eq!(off.rebuilds(), kept, "the scaled pose's line search rebuilt the list");
     group.bench_function("candidate_list_rebuild", |b| b.iter(|| cache.rebuild(m, &t.faces, &t.edges, black_box(&x))));
 }

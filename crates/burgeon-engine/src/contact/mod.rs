@@ -432,9 +432,7 @@ pub struct Cache {
     scratch: Scratch,
     /// The wider list the list is rebuilt from (module `outer`), with the patch bound only.
     outer: outer::Outer,
-    /// How many times the list was rebuilt (for the benchmarks).
-    pub rebuilds: usize,
-    /// Why each of those rebuilds happened (the causes sum to `rebuilds`).
+    /// Why the list was rebuilt, each time it was ([`Cache::rebuilds`] is their sum).
     pub causes: RebuildCauses,
     /// How many of those rebuilds searched the whole surface by the grid for an outer list (meshes of at least
     /// `OUTER_MIN_VERTICES` with the patch bound); the others of those meshes filled the list from it.
@@ -516,6 +514,11 @@ enum Rebuild {
 }
 
 impl Cache {
+    /// How many times the list was rebuilt, whatever the cause (for the benchmarks).
+    pub fn rebuilds(&self) -> usize {
+        self.causes.total()
+    }
+
     /// The list's length: `(vertex–triangle, edge–edge)` candidates (for the benchmarks).
     pub fn len(&self) -> (usize, usize) {
         (self.pt.len(), self.ee.len())
@@ -1114,7 +1117,6 @@ fn refresh(
     cache.margin = margin;
     cache.reach = reach;
     cache.faces_len = faces.len();
-    cache.rebuilds += 1;
     cache.times.rebuild_s += started.elapsed().as_secs_f64();
     true
 }

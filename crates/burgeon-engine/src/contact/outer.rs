@@ -318,8 +318,8 @@ mod tests {
             closest = closest.max(pt.len() + ee.len());
         }
         assert!(closest > 100, "the fold brings the halves within the limit: {closest} pairs at most");
-        assert_eq!(cache.rebuilds, steps + 1);
-        let filled = cache.rebuilds - cache.outer_rebuilds;
+        assert_eq!(cache.rebuilds(), steps + 1);
+        let filled = cache.rebuilds() - cache.outer_rebuilds;
         assert!(filled > steps / 2 && cache.outer_rebuilds > 1, "{filled} filled, {} searched", cache.outer_rebuilds);
     }
 
