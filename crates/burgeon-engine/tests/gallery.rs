@@ -323,88 +323,97 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
     assert!(results[1] < 0.85 * results[0], "normalised cap not smoother: {results:?}");
 }
 
+/// The horizontal cross-section of the points within 0.025 of height `y`: its extents along its principal axes,
+/// `(widest, thinnest)`, or `None` with fewer than six points.
+fn section(p: &[[f64; 3]], y: f64) -> Option<(f64, f64)> {
+    let q: Vec<[f64; 2]> = p.iter().filter(|v| (v[1] - y).abs() < 0.025).map(|v| [v[0], v[2]]).collect();
+    if q.len() < 6 {
+        return None;
+    }
+    let k = q.len() as f64;
+    let c = [0, 1].map(|i| q.iter().map(|v| v[i]).sum::<f64>() / k);
+    let (mut sxx, mut sxz, mut szz) = (0.0, 0.0, 0.0);
+    for v in &q {
+        let (dx, dz) = (v[0] - c[0], v[1] - c[1]);
+        sxx += dx * dx;
+        sxz += dx * dz;
+        szz += dz * dz;
+    }
+    let angle = 0.5 * (2.0 * sxz).atan2(sxx - szz);
+    let (u, w) = ([angle.cos(), angle.sin()], [-angle.sin(), angle.cos()]);
+    let extent = |d: [f64; 2]| {
+        let t = q.iter().map(|v| (v[0] - c[0]) * d[0] + (v[1] - c[1]) * d[1]);
+        t.clone().fold(f64::MIN, f64::max) - t.fold(f64::MAX, f64::min)
+    };
+    let (a, b) = (extent(u), extent(w));
+    Some((a.max(b), a.min(b)))
+}
+
+/// What a leaf on a stem shows, from horizontal cross-sections every 0.05 of height.
+#[derive(Debug)]
+struct LeafShape {
+    /// Height of the top.
+    top: f64,
+    /// The blade's greatest width (the widest section above 0.4 of the height), and its height.
+    blade: (f64, f64),
+    /// The neck: the narrowest section from a quarter of the height up to the blade's widest, `(height, widest,
+    /// thinnest)`.
+    neck: (f64, f64, f64),
+    /// The greatest width-to-thickness ratio of the sections above the neck.
+    flatness: f64,
+    /// The width a tenth of the blade's length below the top, over the blade's greatest width.
+    tip: f64,
+    /// The blade's length (from the neck to the top) over its greatest width.
+    elongation: f64,
+}
+
+fn leaf_shape(p: &[[f64; 3]]) -> LeafShape {
+    let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
+    let sections: Vec<(f64, f64, f64)> = (1..)
+        .map(|i| 0.05 * f64::from(i))
+        .take_while(|&y| y < top)
+        .filter_map(|y| section(p, y).map(|(w, t)| (y, w, t)))
+        .collect();
+    let widest = |s: &&(f64, f64, f64), o: &&(f64, f64, f64)| s.1.total_cmp(&o.1);
+    let &(y_blade, blade, _) = sections.iter().filter(|s| s.0 > 0.4 * top).max_by(widest).expect("a blade");
+    let &neck = sections.iter().filter(|s| s.0 >= 0.25 * top && s.0 <= y_blade).min_by(widest).expect("a neck");
+    let flatness = sections.iter().filter(|s| s.0 > neck.0).map(|s| s.1 / s.2).fold(0.0, f64::max);
+    let length = top - neck.0;
+    let near_tip = top - 0.1 * length;
+    let tip = sections.iter().min_by(|a, b| (a.0 - near_tip).abs().total_cmp(&(b.0 - near_tip).abs())).expect("a tip");
+    LeafShape { top, blade: (blade, y_blade), neck, flatness, tip: tip.1 / blade, elongation: length / blade }
+}
+
 #[test]
-fn b3_leaf_blade_widens_flat_across_the_apex() {
-    // At full resolution, like the mushrooms; the same scene without its hot curve (the bare stem) is the control.
-    // The two runs grow side by side, each on its own thread.
+fn b3_leaf_grows_an_ovate_blade_on_a_round_stalk() {
+    // At full resolution, like the mushrooms; the same scene without its hot curve (the apex spot alone) is the
+    // control. The two runs grow side by side, each on its own thread.
     let shape = |leaf: bool| {
         let (mut scene, file) = full("b3-leaf");
         if !leaf {
             scene.curve.clear();
         }
         let sim = grow(&scene, &file);
-        let (p, m) = (positions(&sim), material(&sim));
-        // The tip: the matter that started within 0.15 of the apex (the half-circle and its neighbourhood).
-        let tip: Vec<[f64; 3]> = (0..p.len()).filter(|&v| norm(m[v]) < 0.15).map(|v| p[v]).collect();
-        let k = tip.len() as f64;
-        let c = [0, 1, 2].map(|i| tip.iter().map(|q| q[i]).sum::<f64>() / k);
-        let mut a = [[0.0; 3]; 3];
-        for q in &tip {
-            for i in 0..3 {
-                for j in 0..3 {
-                    a[i][j] += (q[i] - c[i]) * (q[j] - c[j]) / k;
-                }
-            }
-        }
-        // rms extents along the principal axes, thinnest first.
-        let e = jacobi_eigenvalues(a).map(f64::sqrt);
-        let top = p.iter().map(|q| q[1]).fold(f64::MIN, f64::max);
-        println!(
-            "b3 (leaf {leaf}): stem top {top:.3}; tip: {} vertices, rms extents {:.4} / {:.4} / {:.4}",
-            tip.len(),
-            e[2],
-            e[1],
-            e[0]
-        );
-        assert!(top > 0.5, "no stem grew ({top})");
-        assert_eq!(crossings(&sim), 0, "the stem or its tip passes through itself (leaf {leaf})");
-        (e[2], e[1] / e[2], e[0] / e[2])
+        let s = leaf_shape(&positions(&sim));
+        println!("b3 (leaf curve {leaf}): {s:?}");
+        assert!(s.top > 1.0, "no stem grew ({})", s.top);
+        assert_eq!(crossings(&sim), 0, "the stem or its blade passes through itself (leaf curve {leaf})");
+        s
     };
     let shapes = crate::common::side_by_side([true, false], shape);
-    // The leaf's tip widens along one direction (its two largest extents part: a blade), and is thinner for its
-    // width than the bare tip, which stays round. Measured: extents 0.259 / 0.180 / 0.102 with the leaf curve,
-    // 0.170 / 0.168 / 0.080 without (widest 1.53×; second/widest 0.69 against 0.99; thinnest/widest 0.40
-    // against 0.47).
-    let ((wide, second, thin), (wide0, second0, thin0)) = (shapes[0], shapes[1]);
-    assert!(wide > 1.3 * wide0, "the blade did not widen: rms width {wide} against the bare tip's {wide0}");
-    assert!(second < 0.8 && second0 > 0.9, "no blade across the apex: second/widest {second} (bare tip {second0})");
-    assert!(thin < 0.85 * thin0, "the blade is not flatter than the bare tip: {thin} against {thin0}");
-}
-
-/// Eigenvalues of a symmetric 3×3 matrix, ascending (cyclic Jacobi).
-fn jacobi_eigenvalues(mut a: [[f64; 3]; 3]) -> [f64; 3] {
-    for _ in 0..50 {
-        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
-            if a[p][q].abs() < 1e-300 {
-                continue;
-            }
-            let theta = 0.5 * (2.0 * a[p][q]).atan2(a[q][q] - a[p][p]);
-            let (c, s) = (theta.cos(), theta.sin());
-            let mut r = [[0.0; 3]; 3];
-            for i in 0..3 {
-                r[i][i] = 1.0;
-            }
-            r[p][p] = c;
-            r[q][q] = c;
-            r[p][q] = s;
-            r[q][p] = -s;
-            // a ← rᵀ a r
-            let mut t = [[0.0; 3]; 3];
-            for i in 0..3 {
-                for j in 0..3 {
-                    t[i][j] = (0..3).map(|k| a[i][k] * r[k][j]).sum();
-                }
-            }
-            for i in 0..3 {
-                for j in 0..3 {
-                    a[i][j] = (0..3).map(|k| r[k][i] * t[k][j]).sum();
-                }
-            }
-        }
-    }
-    let mut e = [a[0][0], a[1][1], a[2][2]];
-    e.sort_by(f64::total_cmp);
-    e
+    let (leaf, paddle) = (&shapes[0], &shapes[1]);
+    // Measured: the blade 0.84 wide at 0.95 over a neck of 0.67 x 0.67 at 0.6, up to 2.6 times wider than thick,
+    // 1.21 times longer than wide, 0.45 of its width a tenth of its length below the tip (top 1.62). Without the
+    // curve: a paddle 1.0 wide, 0.89 times as long as wide, still 0.75 of its width near its rounded top (1.28).
+    assert!(leaf.flatness > 2.0, "the blade is not flat: {leaf:?}");
+    assert!(leaf.neck.1 < 1.25 * leaf.neck.2, "the stalk under the blade is not round: {leaf:?}");
+    assert!(leaf.blade.0 > 1.15 * leaf.neck.1, "the blade is not wider than its stalk: {leaf:?}");
+    assert!(leaf.elongation > 1.1, "the blade is not longer than wide: {leaf:?}");
+    assert!(leaf.tip < 0.6, "the blade does not narrow to a point: {leaf:?}");
+    assert!(
+        paddle.tip > 0.6 && paddle.elongation < 1.0,
+        "without the hot curve the top should be a rounded paddle, wider than long: {paddle:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------------------------
