@@ -323,33 +323,8 @@ fn b1_b2_mushroom_cap_is_smoother_with_the_normalisation() {
     assert!(results[1] < 0.85 * results[0], "normalised cap not smoother: {results:?}");
 }
 
-/// The horizontal cross-section of the points within 0.025 of height `y`: its extents along its principal axes,
-/// `(widest, thinnest)`, or `None` with fewer than six points.
-fn section(p: &[[f64; 3]], y: f64) -> Option<(f64, f64)> {
-    let q: Vec<[f64; 2]> = p.iter().filter(|v| (v[1] - y).abs() < 0.025).map(|v| [v[0], v[2]]).collect();
-    if q.len() < 6 {
-        return None;
-    }
-    let k = q.len() as f64;
-    let c = [0, 1].map(|i| q.iter().map(|v| v[i]).sum::<f64>() / k);
-    let (mut sxx, mut sxz, mut szz) = (0.0, 0.0, 0.0);
-    for v in &q {
-        let (dx, dz) = (v[0] - c[0], v[1] - c[1]);
-        sxx += dx * dx;
-        sxz += dx * dz;
-        szz += dz * dz;
-    }
-    let angle = 0.5 * (2.0 * sxz).atan2(sxx - szz);
-    let (u, w) = ([angle.cos(), angle.sin()], [-angle.sin(), angle.cos()]);
-    let extent = |d: [f64; 2]| {
-        let t = q.iter().map(|v| (v[0] - c[0]) * d[0] + (v[1] - c[1]) * d[1]);
-        t.clone().fold(f64::MIN, f64::max) - t.fold(f64::MAX, f64::min)
-    };
-    let (a, b) = (extent(u), extent(w));
-    Some((a.max(b), a.min(b)))
-}
-
-/// What a leaf on a stem shows, from horizontal cross-sections every 0.05 of height.
+/// What a leaf on a stem shows, from horizontal cross-sections every 0.05 of height (each a [`Slab`] 0.05 thick,
+/// measured where it has at least six points).
 #[derive(Debug)]
 struct LeafShape {
     /// Height of the top.
@@ -372,7 +347,12 @@ fn leaf_shape(p: &[[f64; 3]]) -> LeafShape {
     let sections: Vec<(f64, f64, f64)> = (1..)
         .map(|i| 0.05 * f64::from(i))
         .take_while(|&y| y < top)
-        .filter_map(|y| section(p, y).map(|(w, t)| (y, w, t)))
+        .map(|y| (y, Slab::at(p, y, 0.025)))
+        .filter(|(_, s)| s.points.len() >= 6)
+        .map(|(y, s)| {
+            let (w, t) = s.extents();
+            (y, w, t)
+        })
         .collect();
     let widest = |s: &&(f64, f64, f64), o: &&(f64, f64, f64)| s.1.total_cmp(&o.1);
     let &(y_blade, blade, _) = sections.iter().filter(|s| s.0 > 0.4 * top).max_by(widest).expect("a blade");

@@ -143,6 +143,54 @@ pub fn branch_tips(sim: &Simulation, min_reach: f64, merge: f64) -> Vec<([f64; 3
     kept
 }
 
+/// The points of a horizontal slab `|y − y_0| < half`, as `(x, z)`, with their centroid and their (unnormalised)
+/// covariance `Σ (dx², dx dz, dz²)`: a cross-section of a grown branch or blade.
+pub struct Slab {
+    pub points: Vec<[f64; 2]>,
+    pub centre: [f64; 2],
+    pub cov: [f64; 3],
+}
+
+impl Slab {
+    pub fn at(p: &[[f64; 3]], y: f64, half: f64) -> Self {
+        let points: Vec<[f64; 2]> = p.iter().filter(|q| (q[1] - y).abs() < half).map(|q| [q[0], q[2]]).collect();
+        let m = points.len() as f64;
+        let centre = [0, 1].map(|i| points.iter().map(|q| q[i]).sum::<f64>() / m);
+        let mut cov = [0.0; 3];
+        for q in &points {
+            let (dx, dz) = (q[0] - centre[0], q[1] - centre[1]);
+            cov[0] += dx * dx;
+            cov[1] += dx * dz;
+            cov[2] += dz * dz;
+        }
+        Self { points, centre, cov }
+    }
+
+    /// The principal (long) axis of the covariance, as an angle from +x toward +z (clockwise about +y).
+    pub fn long_axis(&self) -> f64 {
+        let [cxx, cxz, czz] = self.cov;
+        0.5 * (2.0 * cxz).atan2(cxx - czz)
+    }
+
+    /// `√(λ_max / λ_min)` of the covariance: 1 for a round section.
+    pub fn axis_ratio(&self) -> f64 {
+        let [cxx, cxz, czz] = self.cov;
+        let disc = (0.25 * (cxx - czz) * (cxx - czz) + cxz * cxz).sqrt();
+        ((0.5 * (cxx + czz) + disc) / (0.5 * (cxx + czz) - disc).max(1e-30)).sqrt()
+    }
+
+    /// The section's extents (max − min) along its long axis and across it, the larger first.
+    pub fn extents(&self) -> (f64, f64) {
+        let a = self.long_axis();
+        let extent = |d: [f64; 2]| {
+            let t = self.points.iter().map(|q| (q[0] - self.centre[0]) * d[0] + (q[1] - self.centre[1]) * d[1]);
+            t.clone().fold(f64::MIN, f64::max) - t.fold(f64::MAX, f64::min)
+        };
+        let (u, w) = (extent([a.cos(), a.sin()]), extent([-a.sin(), a.cos()]));
+        (u.max(w), u.min(w))
+    }
+}
+
 /// Rotation of the long axis of a grown branch's cross-sections from its base to its tip: the branch above the
 /// sphere (`y > 1.1`, the junction excluded) and below the active zone at the tip (`r_zone`) is cut into
 /// `slices` slabs across y; each slab's long axis is the principal axis of its vertices' (x, z) covariance.
@@ -156,23 +204,11 @@ pub fn cross_section_rotation(p: &[[f64; 3]], slices: usize, r_zone: f64) -> (f6
     let mut angles = Vec::new();
     for k in 1..slices {
         let y = lo + (2 * k + 1) as f64 * half;
-        let s: Vec<[f64; 3]> = p.iter().copied().filter(|q| (q[1] - y).abs() < half).collect();
-        let m = s.len() as f64;
-        let (mx, mz) = (s.iter().map(|q| q[0]).sum::<f64>() / m, s.iter().map(|q| q[2]).sum::<f64>() / m);
-        let (mut cxx, mut cxz, mut czz) = (0.0, 0.0, 0.0);
-        for q in &s {
-            let (dx, dz) = (q[0] - mx, q[2] - mz);
-            cxx += dx * dx;
-            cxz += dx * dz;
-            czz += dz * dz;
-        }
-        let disc = (0.25 * (cxx - czz) * (cxx - czz) + cxz * cxz).sqrt();
-        let ratio = ((0.5 * (cxx + czz) + disc) / (0.5 * (cxx + czz) - disc).max(1e-30)).sqrt();
-        // From +x toward +z: a clockwise angle about +y.
-        let angle = 0.5 * (2.0 * cxz).atan2(cxx - czz);
+        let s = Slab::at(p, y, half);
+        let (angle, ratio) = (s.long_axis(), s.axis_ratio());
         println!(
             "  slab y = {y:.2}: {} vertices, long axis {:.0}°, axis ratio {ratio:.2}",
-            s.len(),
+            s.points.len(),
             angle.to_degrees()
         );
         if ratio >= 1.1 {
