@@ -182,6 +182,100 @@ fn closed_mesh_obstacle_knows_inside_from_outside() {
     assert!(Obstacle::new(&ObstacleShape::Mesh { path: "missing.obj".into(), scale: None, offset: None }).is_err());
 }
 
+/// `text` written to a fresh OBJ file of this test process (removed by the caller).
+fn obj_file(name: &str, text: &str) -> std::path::PathBuf {
+    let path = std::env::temp_dir().join(format!("burgeon-contact-{}-{name}.obj", std::process::id()));
+    std::fs::write(&path, text).expect("write obj");
+    path
+}
+
+/// The unit cube of `tests/assets/cube.obj`, with its faces rewritten by `f` (each line `f a b c`, 1-based).
+fn cube_with(f: impl Fn(&[u32; 3]) -> Vec<[u32; 3]>) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets/cube.obj");
+    let text = std::fs::read_to_string(path).expect("cube.obj");
+    let mut out = String::new();
+    for line in text.lines() {
+        match line.strip_prefix("f ") {
+            Some(rest) => {
+                let v: Vec<u32> = rest.split_whitespace().map(|t| t.parse().expect("index")).collect();
+                for t in f(&[v[0], v[1], v[2]]) {
+                    out.push_str(&format!("f {} {} {}\n", t[0], t[1], t[2]));
+                }
+            }
+            None => {
+                out.push_str(line);
+                out.push('\n');
+            }
+        }
+    }
+    out
+}
+
+fn mesh_obstacle(path: &std::path::Path) -> Result<Obstacle, burgeon_engine::contact::ObstacleError> {
+    Obstacle::new(&ObstacleShape::Mesh { path: path.to_path_buf(), scale: None, offset: None })
+}
+
+#[test]
+fn mesh_obstacles_that_enclose_no_solid_are_refused_saying_what_is_wrong() {
+    let flipped = std::sync::atomic::AtomicBool::new(false);
+    let cases = [
+        ("open", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".to_string(), "not closed"),
+        ("holed", cube_with(|t| if *t == [2, 7, 6] { vec![] } else { vec![*t] }), "not closed"),
+        (
+            "flipped",
+            cube_with(|t| {
+                if *t == [2, 7, 6] && !flipped.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                    vec![[2, 6, 7]]
+                } else {
+                    vec![*t]
+                }
+            }),
+            "not wound consistently",
+        ),
+        ("fin", cube_with(|t| if *t == [2, 7, 6] { vec![*t, [2, 7, 6], [2, 6, 7]] } else { vec![*t] }), "manifold"),
+        ("flat", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n".to_string(), "no volume"),
+        ("pinched", "v 0 0 0\nv 1 0 0\nv 1 0 0\nf 1 2 3\n".to_string(), "same point"),
+    ];
+    for (name, text, expected) in cases {
+        let path = obj_file(name, &text);
+        let result = mesh_obstacle(&path);
+        std::fs::remove_file(&path).ok();
+        let e = result.expect_err(name).to_string();
+        assert!(e.contains(expected) && e.contains(&path.display().to_string()), "{name}: {e}");
+    }
+}
+
+#[test]
+fn an_inward_wound_or_seam_split_mesh_obstacle_knows_inside_from_outside() {
+    let cube = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/assets/cube.obj");
+    let reference = mesh_obstacle(&cube).expect("cube");
+    // Every triangle wound the other way (normals inward): rewound.
+    let inverted = obj_file("inverted", &cube_with(|t| vec![[t[0], t[2], t[1]]]));
+    // Every triangle with corners of its own (as an exporter splitting vertices along seams writes them): welded.
+    let text = std::fs::read_to_string(&cube).expect("cube.obj");
+    let corners: Vec<&str> = text.lines().filter(|l| l.starts_with("v ")).collect();
+    let mut split = String::new();
+    let mut k = 0;
+    for line in text.lines().filter(|l| l.starts_with("f ")) {
+        for i in line[2..].split_whitespace() {
+            split.push_str(corners[i.parse::<usize>().expect("index") - 1]);
+            split.push('\n');
+        }
+        split.push_str(&format!("f {} {} {}\n", k + 1, k + 2, k + 3));
+        k += 3;
+    }
+    let split = obj_file("split", &split);
+    for path in [inverted, split] {
+        let o = mesh_obstacle(&path);
+        std::fs::remove_file(&path).ok();
+        let o = o.expect("a closed cube");
+        for p in [DVec3::new(0.0, 0.9, 0.1), DVec3::new(0.1, 0.2, -0.3), DVec3::new(-0.7, 0.0, 0.6)] {
+            let ((d, n), (d0, n0)) = (o.signed_distance(p), reference.signed_distance(p));
+            assert!((d - d0).abs() < 1e-12 && (n - n0).length() < 1e-12, "{}: {d} {n} vs {d0} {n0}", path.display());
+        }
+    }
+}
+
 #[test]
 fn bad_obstacle_parameters_are_refused_by_name() {
     let e = Obstacle::new(&ObstacleShape::Sphere { center: [0.0; 3], radius: -1.0 }).expect_err("negative radius");

@@ -110,7 +110,9 @@ pub enum ObstacleShape {
         radius: f64,
     },
     /// A closed, consistently oriented triangle mesh read from an OBJ or PLY file (inside decided by its
-    /// pseudo-normals), optionally scaled about the origin and then translated.
+    /// pseudo-normals), optionally scaled about the origin and then translated. Coincident vertices are welded
+    /// and an inward-wound mesh is rewound; an open, non-manifold or inconsistently wound one is refused, naming
+    /// an offending edge.
     Mesh {
         /// File path (relative paths are resolved against the scene file's folder by the scene loader).
         path: PathBuf,
@@ -165,11 +167,120 @@ fn finite(name: &str, a: &[f64]) -> Result<(), ObstacleError> {
     }
 }
 
+/// A mesh obstacle's surface made ready for inside/outside queries: exactly equal positions welded into one
+/// vertex (exporters split vertices along UV seams), then checked to be a *closed, consistently oriented
+/// 2-manifold* (every edge shared by exactly two triangles, which run along it in opposite directions) that
+/// encloses a volume, and wound so that its normals point outward (a mesh whose signed volume
+/// `V = Σ_t p_a · (p_b × p_c) / 6` is negative, all normals inward as some exporters write them, is rewound). An
+/// open, non-manifold or inconsistently wound surface has no inside, and a query would silently answer
+/// nonsense, so it is refused, naming the first offending edge by its end points.
+///
+/// # Errors
+/// A message saying what is wrong and where.
+fn closed_surface(positions: &[DVec3], triangles: &[[u32; 3]]) -> Result<(Vec<DVec3>, Vec<[u32; 3]>), String> {
+    use std::collections::HashMap;
+    let key = |p: DVec3| (p + DVec3::ZERO).to_array().map(f64::to_bits);
+    let mut welded: Vec<DVec3> = Vec::new();
+    let mut index: HashMap<[u64; 3], u32> = HashMap::new();
+    let mut remap = Vec::with_capacity(positions.len());
+    for (i, &p) in positions.iter().enumerate() {
+        if !p.is_finite() {
+            return Err(format!("vertex {} is not finite: {p}", i + 1));
+        }
+        let next = welded.len() as u32;
+        let id = *index.entry(key(p)).or_insert(next);
+        if id == next {
+            welded.push(p);
+        }
+        remap.push(id);
+    }
+    let mut tris = Vec::with_capacity(triangles.len());
+    for (t, tri) in triangles.iter().enumerate() {
+        let Some(&[a, b, c]) =
+            tri.iter().map(|&v| remap.get(v as usize).copied()).collect::<Option<Vec<_>>>().as_deref()
+        else {
+            return Err(format!("triangle {} names a vertex the file does not have", t + 1));
+        };
+        if a == b || b == c || a == c {
+            return Err(format!("triangle {} has two corners at the same point {}", t + 1, welded[a as usize]));
+        }
+        tris.push([a, b, c]);
+    }
+    // Each undirected edge: how many triangles run along it in each direction (low → high, high → low).
+    let mut edges: HashMap<(u32, u32), [u32; 2]> = HashMap::new();
+    for tri in &tris {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            edges.entry((a.min(b), a.max(b))).or_default()[usize::from(a > b)] += 1;
+        }
+    }
+    let mut kinds = [0usize; 3];
+    let mut first: [Option<(u32, u32)>; 3] = [None; 3];
+    for (&e, &[up, down]) in &edges {
+        let kind = match (up, down) {
+            (1, 1) => continue,
+            _ if up + down == 1 => 0,
+            _ if up + down > 2 => 1,
+            _ => 2,
+        };
+        kinds[kind] += 1;
+        // The smallest offending edge, so the message does not depend on hashing.
+        if first[kind].is_none_or(|f| e < f) {
+            first[kind] = Some(e);
+        }
+    }
+    let at = |e: Option<(u32, u32)>| {
+        e.map_or(String::new(), |(a, b)| {
+            format!(", e.g. the edge from {} to {}", welded[a as usize], welded[b as usize])
+        })
+    };
+    if kinds[1] > 0 {
+        return Err(format!(
+            "the surface is not a manifold: {} edge(s) are shared by more than two triangles{}",
+            kinds[1],
+            at(first[1])
+        ));
+    }
+    if kinds[0] > 0 {
+        return Err(format!(
+            "the surface is not closed (an obstacle mesh must enclose a solid): {} edge(s) belong to one triangle \
+             only{}",
+            kinds[0],
+            at(first[0])
+        ));
+    }
+    if kinds[2] > 0 {
+        return Err(format!(
+            "the triangles are not wound consistently: across {} edge(s) two neighbours run the same way{} \
+             (flip the odd ones, or recompute the normals outside, in the modelling tool)",
+            kinds[2],
+            at(first[2])
+        ));
+    }
+    let volume: f64 =
+        tris.iter().map(|t| welded[t[0] as usize].dot(welded[t[1] as usize].cross(welded[t[2] as usize])) / 6.0).sum();
+    let (lo, hi) = welded
+        .iter()
+        .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), p| (l.min(*p), h.max(*p)));
+    let span = hi - lo;
+    if !(volume.abs() > 1e-12 * span.x.max(span.y).max(span.z).powi(3)) {
+        return Err(format!("the surface encloses no volume (signed volume {volume:e})"));
+    }
+    if volume < 0.0 {
+        for t in &mut tris {
+            t.swap(1, 2);
+        }
+    }
+    Ok((welded, tris))
+}
+
 impl Obstacle {
-    /// Builds the obstacle, checking its parameters (and reading the mesh file for [`ObstacleShape::Mesh`]).
+    /// Builds the obstacle, checking its parameters (and reading the mesh file for [`ObstacleShape::Mesh`], whose
+    /// surface must be closed and consistently wound: `closed_surface`).
     ///
     /// # Errors
-    /// [`ObstacleError::Invalid`] naming the bad parameter; [`ObstacleError::Io`] for an unreadable mesh.
+    /// [`ObstacleError::Invalid`] naming the bad parameter or what is wrong with the mesh; [`ObstacleError::Io`]
+    /// for an unreadable mesh.
     pub fn new(spec: &ObstacleShape) -> Result<Self, ObstacleError> {
         let (shape, pose) = match spec {
             ObstacleShape::Plane { point, normal } => {
@@ -213,9 +324,11 @@ impl Obstacle {
                 if soup.triangles.is_empty() {
                     return Err(ObstacleError::Invalid(format!("{}: the mesh has no triangles", path.display())));
                 }
-                let vertices: Vec<DVec3> = soup.positions.iter().map(|p| *p * s + o).collect();
+                let (positions, triangles) = closed_surface(&soup.positions, &soup.triangles)
+                    .map_err(|e| ObstacleError::Invalid(format!("{}: {e}", path.display())))?;
+                let vertices: Vec<DVec3> = positions.iter().map(|p| *p * s + o).collect();
                 let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES;
-                let mesh = TriMesh::with_flags(vertices, soup.triangles.clone(), flags).map_err(|e| {
+                let mesh = TriMesh::with_flags(vertices, triangles, flags).map_err(|e| {
                     ObstacleError::Invalid(format!("{}: not a usable closed mesh: {e}", path.display()))
                 })?;
                 (SharedShape::new(mesh), Pose::IDENTITY)
