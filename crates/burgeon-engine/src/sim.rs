@@ -379,6 +379,19 @@ impl Simulation {
         if sim.config.contact.self_contact {
             let mut cache = crate::contact::Cache::default();
             let t = &sim.model.topology;
+            // Within the barrier's reach of each other, a flat patch's neighbouring triangles would push apart
+            // (on a regular mesh the nearest primitives that share no vertex are about 0.6 mean edges apart).
+            let (reach, edge) = (
+                sim.config.contact.thickness + sim.config.contact.band,
+                crate::contact::mean_edge_length(&t.edges, &x),
+            );
+            if edge > 0.0 && reach >= 0.5 * edge {
+                return Err(EngineError::Config(format!(
+                    "contact: with self-contact on, thickness + band ({reach}) must be under half the start shape's \
+                     mean edge length ({edge:.6}), or neighbouring triangles of a flat patch push each other \
+                     apart; lower `band` or `thickness`, or start from a coarser mesh"
+                )));
+            }
             if let Some(c) = &sim.model.contact
                 && !crate::contact::energy(c, &t.faces, &t.edges, &x, None, &mut cache).is_finite()
             {

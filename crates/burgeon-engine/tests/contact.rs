@@ -365,6 +365,23 @@ fn a_start_inside_an_obstacle_is_refused() {
     assert!(e.to_string().contains("obstacle 0") && e.to_string().contains("inside"), "{e}");
 }
 
+#[test]
+fn a_self_contact_reach_near_the_edge_length_is_refused() {
+    // Edges of 0.25 and 0.35 (mean about 0.28): a reach of 0.13 is accepted, 0.15 is not.
+    let sheet = || burgeon_mesh::shapes::sheet(1.0, 1.0, 4, 4).expect("sheet");
+    let with = |thickness: f64, band: f64| SimConfig {
+        contact: ContactOptions { self_contact: true, thickness, band, ..ContactOptions::default() },
+        ..SimConfig::default()
+    };
+    Simulation::new(sheet(), Vec::new(), with(0.03, 0.1)).expect("a reach under half the mean edge");
+    let e = Simulation::new(sheet(), Vec::new(), with(0.05, 0.1)).err().expect("refused");
+    assert!(e.to_string().contains("thickness + band (0.15") && e.to_string().contains("mean edge length"), "{e}");
+    // Without self-contact the reach concerns obstacles only, not the mesh's own triangles.
+    let off =
+        SimConfig { contact: ContactOptions { self_contact: false, ..with(0.05, 0.1).contact }, ..with(0.0, 0.0) };
+    Simulation::new(sheet(), Vec::new(), off).expect("no self-contact");
+}
+
 const CONTACT_SCENE: &str = r#"
 [shape]
 kind = "sheet"

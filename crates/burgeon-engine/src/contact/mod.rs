@@ -419,7 +419,8 @@ pub struct ContactOptions {
     pub thickness: f64,
     /// Width `ŝ` of the barrier's band beyond the thickness: pairs farther than `ξ + ŝ` feel nothing. Default
     /// `0.005`. Keep `ξ + ŝ` well below the shortest edge of the mesh, or neighbouring triangles of a flat patch
-    /// start repelling each other.
+    /// start repelling each other: with self-contact on, a start shape whose mean edge length is not more than
+    /// twice `ξ + ŝ` is refused.
     pub band: f64,
     /// Multiplier of the barrier stiffness `κ` derived from the material (see [`ContactModel::kappa_for`]).
     /// Default `1`.
