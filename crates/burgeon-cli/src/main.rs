@@ -47,6 +47,10 @@ enum Command {
         /// [render] table says.
         #[arg(long)]
         render: bool,
+        /// Worker threads (default: one per core, or RAYON_NUM_THREADS). The output is the same, bit for bit,
+        /// whatever the number; only the time changes.
+        #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+        threads: Option<u16>,
     },
     /// Render a mesh file (OBJ or PLY) to a PNG image, optionally coloured by a per-vertex property.
     Render(render::RenderArgs),
@@ -80,8 +84,8 @@ const EXIT_INPUT: u8 = 2;
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scene, output, solver, quiet, preview, render } => {
-            cmd_run(&scene, &output, solver, quiet, preview, render)
+        Command::Run { scene, output, solver, quiet, preview, render, threads } => {
+            set_threads(threads).and_then(|()| cmd_run(&scene, &output, solver, quiet, preview, render))
         }
         Command::Render(args) => render::cmd_render(&args),
         Command::Validate { scene } => cmd_validate(&scene),
@@ -96,6 +100,17 @@ fn main() -> ExitCode {
             ExitCode::from(if input { EXIT_INPUT } else { 1 })
         }
     }
+}
+
+/// Sizes rayon's global pool to `threads` workers when given (before any parallel work starts).
+fn set_threads(threads: Option<u16>) -> Result<()> {
+    if let Some(n) = threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(usize::from(n))
+            .build_global()
+            .with_context(|| format!("cannot start {n} worker threads"))?;
+    }
+    Ok(())
 }
 
 /// Writes one line to standard output. A reader that closed the pipe early (`burgeon info mesh.obj | head -3`) is
@@ -134,9 +149,16 @@ fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
     Ok(scene)
 }
 
+/// The scene's simulation ([`run::prepare`]); what stops it (a mesh, an attachment selecting nothing, a start
+/// shape inside an obstacle) is reported as bad input naming the scene file.
+fn prepare(scene: &Scene, path: &Path) -> Result<burgeon_engine::Simulation> {
+    run::prepare(scene, path)
+        .map_err(|e| InputError(format!("{}: {}", path.display(), burgeon_engine::error_text(&e))).into())
+}
+
 fn cmd_validate(path: &Path) -> Result<()> {
     let scene = load_scene(path, None)?;
-    let sim = run::prepare(&scene, path).map_err(|e| InputError(burgeon_engine::error_text(&e)))?;
+    let sim = prepare(&scene, path)?;
     say(format_args!(
         "{}: ok ({} vertices, {} faces; {} growth region(s), {} hot spot(s), {} hot curve(s), {} paint stroke(s); \
          t = {} .. {})",
@@ -187,7 +209,7 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
     if preview {
         scene.preview();
     }
-    let mut sim = run::prepare(&scene, path).map_err(|e| InputError(burgeon_engine::error_text(&e)))?;
+    let mut sim = prepare(&scene, path)?;
     let mut renderer = if draw {
         let props = sim.vertex_properties();
         let names: Vec<&str> = props.iter().map(|(n, _)| *n).collect();

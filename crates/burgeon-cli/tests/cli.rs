@@ -215,6 +215,39 @@ fn one_and_two_threads_give_identical_output_bytes() {
 }
 
 #[test]
+fn the_threads_flag_sizes_the_pool_without_changing_the_output() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scene = write(dir.path(), "bulge.toml", &small_bulge());
+    let mut runs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.path().join(format!("out{threads}"));
+        let o = bin()
+            .args(["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q", "--threads", threads])
+            .env_remove("RAYON_NUM_THREADS")
+            .output()
+            .expect("burgeon runs");
+        assert!(o.status.success(), "--threads {threads}: {}", stderr(&o));
+        runs.push(outputs(&out));
+    }
+    assert!(runs[0].contains_key("final.obj"), "final.obj missing");
+    assert!(runs[0] == runs[1], "the output differs between --threads 1 and 2");
+    let o = bin()
+        .args([
+            "run",
+            scene.to_str().expect("utf8"),
+            "-o",
+            dir.path().join("zero").to_str().expect("utf8"),
+            "--threads",
+            "0",
+        ])
+        .output()
+        .expect("burgeon runs");
+    assert_eq!(o.status.code(), Some(2), "--threads 0: {}", stderr(&o));
+    assert!(stderr(&o).contains("--threads"), "{}", stderr(&o));
+    assert!(!dir.path().join("zero").exists(), "a refused run made its output folder");
+}
+
+#[test]
 fn progress_is_plain_lines_when_not_a_terminal() {
     let dir = tempfile::tempdir().expect("tempdir");
     let scene = write(dir.path(), "s.toml", SMALL);
