@@ -73,6 +73,7 @@ fn bundled_example_produces_frames_meshes_and_summary() {
         "/timing/solve_s",
         "/timing/contact_s",
         "/timing/remesh_s",
+        "/timing/threads",
         "/contact/list_rebuilds",
         "/contact/rebuild_s",
     ] {
@@ -190,61 +191,53 @@ fn outputs(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     out
 }
 
+/// Runs `scene` into `dir/out{tag}` with `RAYON_NUM_THREADS=env` and, when given, `--threads flag`: the outputs
+/// ([`outputs`]) and the thread count `summary.json` reports.
+fn run_with_threads(
+    dir: &Path,
+    scene: &Path,
+    tag: &str,
+    env: &str,
+    flag: Option<&str>,
+) -> (std::collections::BTreeMap<String, Vec<u8>>, u64) {
+    let out = dir.join(format!("out{tag}"));
+    let mut args = vec!["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q"];
+    args.extend(flag.map(|n| ["--threads", n]).iter().flatten());
+    let o = bin().args(&args).env("RAYON_NUM_THREADS", env).output().expect("burgeon runs");
+    assert!(o.status.success(), "{args:?} with RAYON_NUM_THREADS={env}: {}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary")).expect("json");
+    (outputs(&out), summary["timing"]["threads"].as_u64().expect("timing.threads"))
+}
+
 #[test]
 fn one_and_two_threads_give_identical_output_bytes() {
     let dir = tempfile::tempdir().expect("tempdir");
     let scene = write(dir.path(), "bulge.toml", &small_bulge());
-    let mut runs = Vec::new();
-    for threads in ["1", "2"] {
-        let out = dir.path().join(format!("out{threads}"));
-        let o = bin()
-            .args(["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q"])
-            .env("RAYON_NUM_THREADS", threads)
-            .output()
-            .expect("burgeon runs");
-        assert!(o.status.success(), "{threads} threads: {}", stderr(&o));
-        runs.push(outputs(&out));
-    }
+    // The pool sized by the environment, then by `--threads` (which wins over it).
+    let runs = [("1", "1", None, 1), ("2", "2", None, 2), ("flag1", "2", Some("1"), 1), ("flag2", "1", Some("2"), 2)]
+        .map(|(tag, env, flag, threads)| {
+            let (files, reported) = run_with_threads(dir.path(), &scene, tag, env, flag);
+            assert_eq!(reported, threads, "run {tag}: summary.json's timing.threads");
+            files
+        });
     for f in ["final.obj", "final.glb", "summary.json", "frame_0000.ply", "frame_0002.ply"] {
         assert!(runs[0].contains_key(f), "{f} missing");
     }
-    assert_eq!(runs[0].keys().collect::<Vec<_>>(), runs[1].keys().collect::<Vec<_>>(), "different files");
-    for (name, a) in &runs[0] {
-        assert!(a == &runs[1][name], "{name} differs between RAYON_NUM_THREADS=1 and 2");
+    for run in &runs[1..] {
+        assert_eq!(runs[0].keys().collect::<Vec<_>>(), run.keys().collect::<Vec<_>>(), "different files");
+        for (name, a) in &runs[0] {
+            assert!(a == &run[name], "{name} differs between 1 and 2 threads");
+        }
     }
-}
-
-#[test]
-fn the_threads_flag_sizes_the_pool_without_changing_the_output() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let scene = write(dir.path(), "bulge.toml", &small_bulge());
-    let mut runs = Vec::new();
-    for threads in ["1", "2"] {
-        let out = dir.path().join(format!("out{threads}"));
-        let o = bin()
-            .args(["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q", "--threads", threads])
-            .env_remove("RAYON_NUM_THREADS")
-            .output()
-            .expect("burgeon runs");
-        assert!(o.status.success(), "--threads {threads}: {}", stderr(&o));
-        runs.push(outputs(&out));
-    }
-    assert!(runs[0].contains_key("final.obj"), "final.obj missing");
-    assert!(runs[0] == runs[1], "the output differs between --threads 1 and 2");
+    let zero = dir.path().join("zero");
     let o = bin()
-        .args([
-            "run",
-            scene.to_str().expect("utf8"),
-            "-o",
-            dir.path().join("zero").to_str().expect("utf8"),
-            "--threads",
-            "0",
-        ])
+        .args(["run", scene.to_str().expect("utf8"), "-o", zero.to_str().expect("utf8"), "--threads", "0"])
         .output()
         .expect("burgeon runs");
     assert_eq!(o.status.code(), Some(2), "--threads 0: {}", stderr(&o));
     assert!(stderr(&o).contains("--threads"), "{}", stderr(&o));
-    assert!(!dir.path().join("zero").exists(), "a refused run made its output folder");
+    assert!(!zero.exists(), "a refused run made its output folder");
 }
 
 #[test]

@@ -412,6 +412,10 @@ pub struct Timing {
     pub growth_s: f64,
     /// Writing files.
     pub output_s: f64,
+    /// Worker threads of the pool the run ran on (rayon's current pool: `burgeon run --threads`, else
+    /// `RAYON_NUM_THREADS`, else one per core): what the seconds above were measured with. Nothing else in the
+    /// output depends on it.
+    pub threads: usize,
 }
 
 /// Writes the current state as a binary PLY frame with the per-vertex properties.
@@ -556,6 +560,7 @@ pub fn run(
             remesh_s: st.remesh_s,
             growth_s: st.growth_s,
             output_s,
+            threads: rayon::current_num_threads(),
         },
         contact: ContactSummary {
             list_rebuilds: sim.contact_rebuilds(),
