@@ -798,10 +798,14 @@ impl Scene {
     /// Parses scene text (`file` is only used in messages).
     pub fn parse(text: &str, file: &Path) -> Result<Scene, SceneError> {
         toml::from_str::<Scene>(text).map_err(|e| {
-            let start = e.span().map(|s| s.start);
-            let line = start.map(|s| line_of(text, s));
             let mut message = e.message().trim().to_string();
-            let key = start.and_then(|s| key_at(text, s)).or_else(|| key_in_message(&message)).unwrap_or_default();
+            let inner = e.span().and_then(|s| key_inside(text, s, &message));
+            let start = inner.as_ref().map(|(at, _)| *at).or_else(|| e.span().map(|s| s.start));
+            let line = start.map(|s| line_of(text, s));
+            let key = match inner {
+                Some((_, key)) => key,
+                None => start.and_then(|s| key_at(text, s)).or_else(|| key_in_message(&message)).unwrap_or_default(),
+            };
             if !key.is_empty() && !message.contains(&format!("`{key}`")) {
                 message = format!("{key}: {message}");
             }
@@ -1136,7 +1140,8 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
-/// The dotted key written on the line containing byte `offset` (`table.key`), if that line is `key = …`.
+/// The dotted key written on the line containing byte `offset` (`table.key`, `growth[1].key` in the second
+/// `[[growth]]`), if that line is `key = …`.
 fn key_at(text: &str, offset: usize) -> Option<String> {
     let offset = offset.min(text.len());
     let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
@@ -1146,16 +1151,159 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
     if k.starts_with('[') {
         return None;
     }
-    let table = text[..line_start]
-        .lines()
-        .rev()
-        .map(str::trim)
-        .find(|l| l.starts_with('['))
-        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    let before = &text[..line_start];
+    let table = before.lines().rev().map(str::trim).find(|l| l.starts_with('[')).map(|l| {
+        let name = l.trim_matches(|c| c == '[' || c == ']').trim();
+        if l.starts_with("[[") {
+            // The n-th table of an array of tables, written `name[n]` as the value checks write it.
+            let n = before
+                .lines()
+                .filter(|h| h.trim().strip_prefix("[[").is_some_and(|h| h.trim_end_matches(']').trim() == name))
+                .count();
+            format!("{name}[{}]", n.saturating_sub(1))
+        } else {
+            name.to_string()
+        }
+    });
     Some(match table {
         Some(t) => format!("{t}.{k}"),
         None => k.to_string(),
     })
+}
+
+/// The one key inside the table an error is reported at (the table whose span starts where `span` does) that a
+/// deserialisation `message` is about, with where it is written:
+/// `(byte offset, dotted path such as obstacle[0].half_extents)`. A table chosen by `kind = …` is read whole before
+/// its fields (serde buffers internally tagged enums), so an error in one of its values is reported at the whole
+/// table; the message still describes the value ("invalid length 2", "invalid type: string \"wide\"", "unknown
+/// variant `cone`") or names the key ("unknown field `radiu`"). `None` unless exactly one key of that table (or of
+/// tables inside it) fits, so there is no guessing between two, and when the message is of another kind ("missing
+/// field" belongs at the table).
+fn key_inside(text: &str, span: std::ops::Range<usize>, message: &str) -> Option<(usize, String)> {
+    use toml::de::{DeTable, DeValue};
+    let fits = Fit::of(message)?;
+    let doc = DeTable::parse(text).ok()?;
+    /// Calls `f(key offset, path, key, value)` for every key under `v` (through tables and arrays of tables) and
+    /// stops where `f` returns true.
+    fn walk<'a>(
+        v: &'a toml::Spanned<DeValue<'a>>,
+        path: &str,
+        f: &mut impl FnMut(usize, &str, &str, &'a toml::Spanned<DeValue<'a>>) -> bool,
+    ) {
+        match v.get_ref() {
+            DeValue::Table(t) => {
+                for (k, v) in t.iter() {
+                    let name: &str = k.get_ref();
+                    let sub = if path.is_empty() { name.to_string() } else { format!("{path}.{name}") };
+                    if !f(k.span().start, &sub, name, v) {
+                        walk(v, &sub, f);
+                    }
+                }
+            }
+            // Arrays of tables (`[[obstacle]]`) are indexed as the other errors write them; plain arrays are
+            // values, not keys.
+            DeValue::Array(a) if a.iter().all(|e| e.get_ref().is_table()) => {
+                for (i, e) in a.iter().enumerate() {
+                    let sub = format!("{path}[{i}]");
+                    if !f(e.span().start, &sub, "", e) {
+                        walk(e, &sub, f);
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    let whole = doc.span();
+    let doc = toml::Spanned::new(whole, DeValue::Table(doc.into_inner()));
+    // The table the error is reported at: its value's span starts where the error's does (a `[[obstacle]]`
+    // element's span is its header, an inline table's its braces).
+    let mut table = None;
+    walk(&doc, "", &mut |_, path, _, v| {
+        let hit = table.is_none() && v.get_ref().is_table() && v.span().start == span.start;
+        if hit {
+            table = Some((path.to_string(), v));
+        }
+        hit || table.is_some()
+    });
+    let (path, table) = table?;
+    let mut found: Vec<(usize, String)> = Vec::new();
+    walk(table, &path, &mut |at, sub, name, v| {
+        if !name.is_empty() && fits.matches(name, v.get_ref()) {
+            found.push((at, sub.to_string()));
+        }
+        false
+    });
+    match found.as_slice() {
+        [one] => Some(one.clone()),
+        _ => None,
+    }
+}
+
+/// What a serde message says about the value (or key) it refuses.
+enum Fit {
+    /// `unknown field `k``: the key named `k`.
+    Key(String),
+    /// An array of this length.
+    Length(usize),
+    /// A string with this text (a wrong type, or an unknown variant of a `kind`).
+    Str(String),
+    /// A number written so (compared as numbers).
+    Number(f64),
+    /// A boolean.
+    Bool(bool),
+    /// Any array.
+    Array,
+    /// Any table.
+    Table,
+}
+
+impl Fit {
+    fn of(message: &str) -> Option<Fit> {
+        let quoted = |m: &str| key_in_message(m);
+        if let Some(rest) = message.strip_prefix("unknown field ") {
+            return quoted(rest).map(Fit::Key);
+        }
+        if let Some(rest) = message.strip_prefix("unknown variant ") {
+            return quoted(rest).map(Fit::Str);
+        }
+        if let Some(rest) = message.strip_prefix("invalid length ") {
+            return rest.split(|c: char| !c.is_ascii_digit()).next()?.parse().ok().map(Fit::Length);
+        }
+        let what = message.strip_prefix("invalid type: ").or_else(|| message.strip_prefix("invalid value: "))?;
+        let what = &what[..what.find(", expected")?];
+        if let Some(s) = what.strip_prefix("string \"") {
+            return Some(Fit::Str(s.strip_suffix('"')?.to_string()));
+        }
+        for number in ["integer ", "floating point "] {
+            if let Some(n) = what.strip_prefix(number) {
+                return quoted(n)?.parse().ok().map(Fit::Number);
+            }
+        }
+        match what {
+            "boolean `true`" => Some(Fit::Bool(true)),
+            "boolean `false`" => Some(Fit::Bool(false)),
+            "sequence" => Some(Fit::Array),
+            "map" => Some(Fit::Table),
+            _ => None,
+        }
+    }
+
+    fn matches(&self, key: &str, v: &toml::de::DeValue<'_>) -> bool {
+        use toml::de::DeValue;
+        match (self, v) {
+            (Fit::Key(k), _) => k == key,
+            (Fit::Length(n), DeValue::Array(a)) => a.len() == *n,
+            (Fit::Str(s), DeValue::String(t)) => s == t.as_ref(),
+            (Fit::Number(x), DeValue::Integer(i)) => {
+                i64::from_str_radix(&i.as_str().replace('_', ""), i.radix()).is_ok_and(|i| i as f64 == *x)
+            }
+            (Fit::Number(x), DeValue::Float(f)) => f.as_str().replace('_', "").parse::<f64>().is_ok_and(|f| f == *x),
+            (Fit::Bool(b), DeValue::Boolean(c)) => b == c,
+            (Fit::Array, DeValue::Array(_)) => true,
+            (Fit::Table, DeValue::Table(_)) => true,
+            _ => false,
+        }
+    }
 }
 
 fn key_in_message(msg: &str) -> Option<String> {

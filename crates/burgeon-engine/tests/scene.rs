@@ -113,3 +113,35 @@ fn pressure_travel_is_a_positive_length() {
         assert_eq!(e.line, Some(11), "{bad}: {e}");
     }
 }
+
+/// Tables chosen by `kind = …` (obstacles, regions, attachments, shapes, events) are read whole before their
+/// fields, so serde reports a wrong value there at the table rather than at its key: the parser finds the key.
+#[test]
+fn errors_inside_kind_tables_name_the_key_and_its_line() {
+    let obstacle = "\n[[obstacle]]\nkind = \"box\"\ncenter = [0.0, -0.35, 0.0]\nhalf_extents = [0.9, 0.3]\n";
+    let e = error_of(&format!("{BASE}{obstacle}"));
+    assert_eq!((e.key.as_str(), e.line), ("obstacle[0].half_extents", Some(12)), "{e}");
+    assert!(e.message.contains("invalid length 2") && e.message.contains("half_extents = [0.9, 0.3]"), "{e}");
+    // A string where a number goes, in a region nested in an inline table of the second attachment.
+    let attach = "\n[[attach]]\nselect = { kind = \"boundary\" }\n\n[[attach]]\nselect = { kind = \"region\", \
+                  region = { kind = \"sphere\", center = [0.0, 0.0, 0.0], radius = \"wide\" } }\n";
+    let e = error_of(&format!("{BASE}{attach}"));
+    assert_eq!((e.key.as_str(), e.line), ("attach[1].select.region.radius", Some(13)), "{e}");
+    assert!(e.message.contains("\"wide\""), "{e}");
+    // An unknown field in a tagged table is pointed at, not its header.
+    let e = error_of(&format!(
+        "{BASE}\n[[obstacle]]\nkind = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = 1.0\nradiu = 2.0\n"
+    ));
+    assert_eq!((e.key.as_str(), e.line), ("obstacle[0].radiu", Some(13)), "{e}");
+    // An unknown kind.
+    let e = error_of(&format!("{BASE}\n[[obstacle]]\ncenter = [0.0, 0.0, 0.0]\nkind = \"cone\"\n"));
+    assert_eq!((e.key.as_str(), e.line), ("obstacle[0].kind", Some(11)), "{e}");
+    // A missing field stays at the table's header, where it would go.
+    let e = error_of(&format!("{BASE}\n[[obstacle]]\nkind = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\n"));
+    assert_eq!(e.line, Some(9), "{e}");
+    assert!(e.message.contains("missing field `radius`"), "{e}");
+    // Two keys that would fit the message: the parser does not guess, the error stays at the table.
+    let e =
+        error_of(&format!("{BASE}\n[[obstacle]]\nkind = \"box\"\ncenter = [0.0, 0.0]\nhalf_extents = [1.0, 1.0]\n"));
+    assert_eq!(e.line, Some(9), "{e}");
+}
