@@ -299,6 +299,52 @@ pub enum Region {
 }
 
 impl Region {
+    /// Checks the values; errors are `(key, message)` relative to the region's table: a sphere's centre finite and
+    /// radius positive, a box's corners finite with `min ≤ max`, a falloff `≥ 0`, a property's scale finite. (A
+    /// region that selects nothing is not an error here: that depends on the shape.)
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let e = |k: &str, m: String| Err((k.to_string(), m));
+        let finite = |v: &[f64; 3]| v.iter().all(|c| c.is_finite());
+        let falloff_ok = |f: f64| f.is_finite() && f >= 0.0;
+        match self {
+            Region::Everywhere => Ok(()),
+            Region::Sphere { center, radius, falloff } => {
+                if !finite(center) {
+                    return e("center", format!("must be finite, got {center:?}"));
+                }
+                if !(radius.is_finite() && *radius > 0.0) {
+                    return e("radius", format!("must be a positive number, got {radius}"));
+                }
+                if !falloff_ok(*falloff) {
+                    return e("falloff", format!("must be ≥ 0, got {falloff}"));
+                }
+                Ok(())
+            }
+            Region::Box { min, max, falloff } => {
+                if !finite(min) {
+                    return e("min", format!("must be finite, got {min:?}"));
+                }
+                if !finite(max) {
+                    return e("max", format!("must be finite, got {max:?}"));
+                }
+                if (0..3).any(|k| min[k] > max[k]) {
+                    return e("min", "min must be ≤ max on every axis".into());
+                }
+                if !falloff_ok(*falloff) {
+                    return e("falloff", format!("must be ≥ 0, got {falloff}"));
+                }
+                Ok(())
+            }
+            Region::Property { scale, .. } => {
+                if scale.is_finite() {
+                    Ok(())
+                } else {
+                    e("scale", format!("must be finite, got {scale}"))
+                }
+            }
+        }
+    }
+
     /// Weight at material point `p` given an outside distance `d` (0 inside) and a falloff width.
     fn fade(d: f64, falloff: f64) -> f64 {
         if d <= 0.0 {

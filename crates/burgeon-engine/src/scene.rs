@@ -846,6 +846,16 @@ impl Scene {
                 Err(fail(key, format!("must be a positive number, got {v}")))
             }
         };
+        // A region's values, and a property region only where the shape has properties (one read from a file).
+        let region = |key: &str, r: &Region| -> Result<(), SceneError> {
+            r.check().map_err(|(k, m)| fail(&format!("{key}.{k}"), m))?;
+            if let Region::Property { name, .. } = r
+                && self.shape.kind != Some(ShapeKind::File)
+            {
+                return Err(fail(&format!("{key}.name"), format!("property `{name}` needs a shape read from a file")));
+            }
+            Ok(())
+        };
         let sh = &self.shape;
         let Some(kind) = sh.kind else {
             return Err(fail("shape.kind", "missing: one of icosphere, disk, sheet, triangle, cylinder, file".into()));
@@ -907,31 +917,7 @@ impl Scene {
             let key = |k: &str| format!("growth[{i}].{k}");
             Tensor::check_keys(g.rate, g.d1, g.d2, g.angle_deg).map_err(|(k, m)| fail(&key(&k), m))?;
             g.activation.check().map_err(|m| fail(&key("activation"), m))?;
-            match &g.region {
-                Region::Sphere { radius, falloff, .. } => {
-                    pos(&key("region.radius"), *radius)?;
-                    if *falloff < 0.0 {
-                        return Err(fail(&key("region.falloff"), "must be ≥ 0".into()));
-                    }
-                }
-                Region::Box { min, max, falloff } => {
-                    if (0..3).any(|k| min[k] > max[k]) {
-                        return Err(fail(&key("region.min"), "min must be ≤ max on every axis".into()));
-                    }
-                    if *falloff < 0.0 {
-                        return Err(fail(&key("region.falloff"), "must be ≥ 0".into()));
-                    }
-                }
-                Region::Property { name, .. } => {
-                    if self.shape.kind != Some(ShapeKind::File) {
-                        return Err(fail(
-                            &key("region.name"),
-                            format!("property `{name}` needs a shape read from a file"),
-                        ));
-                    }
-                }
-                Region::Everywhere => {}
-            }
+            region(&key("region"), &g.region)?;
         }
         for (i, sp) in self.spot.iter().enumerate() {
             sp.check().map_err(|(k, m)| fail(&format!("spot[{i}].{k}"), m))?;
@@ -941,6 +927,9 @@ impl Scene {
         }
         for (i, a) in self.attach.iter().enumerate() {
             a.check(None).map_err(|(k, m)| fail(&format!("attach[{i}].{k}"), m))?;
+            if let crate::attachments::Selection::Region { region: r } = &a.select {
+                region(&format!("attach[{i}].select.region"), r)?;
+            }
         }
         for (i, t) in self.texture.iter().enumerate() {
             let key = |k: &str| format!("texture[{i}].{k}");
@@ -949,6 +938,9 @@ impl Scene {
                 return Err(fail(&key("path"), not_a_file("texture", &full)));
             }
             t.projection.check().map_err(|m| fail(&key("projection"), m))?;
+            if let Some(r) = &t.region {
+                region(&key("region"), r)?;
+            }
             if t.maps.is_empty() {
                 return Err(fail(&key("maps"), "give at least one channel map".into()));
             }
@@ -958,6 +950,11 @@ impl Scene {
         }
         for (i, p) in self.paint.iter().enumerate() {
             p.check().map_err(|m| fail(&format!("paint[{i}].samples"), m))?;
+        }
+        for (i, p) in self.interpolate.iter().enumerate() {
+            if let Some(r) = &p.region {
+                region(&format!("interpolate[{i}].region"), r)?;
+            }
         }
         let mut last_event = self.time.start;
         for (i, ev) in self.event.iter().enumerate() {
@@ -976,6 +973,9 @@ impl Scene {
             }
             last_event = ev.at;
             ev.action.check().map_err(|(k, m)| fail(&format!("event[{i}].action.{k}"), m))?;
+            if let EventAction::Interpolate { region: Some(r) } = &ev.action {
+                region(&format!("event[{i}].action.region"), r)?;
+            }
         }
         self.contact.check().map_err(|m| fail(&format!("contact.{}", m.split(' ').next().unwrap_or("")), m))?;
         if let Some(g) = &self.gravity {
@@ -997,7 +997,18 @@ impl Scene {
                 }
                 other => other.clone(),
             };
-            crate::contact::Obstacle::new(&o).map_err(|e| fail(&format!("obstacle[{i}]"), e.to_string()))?;
+            crate::contact::Obstacle::new(&o).map_err(|e| {
+                // A parameter at its key (a component `half_extents[1]` at its array's); a mesh at its file.
+                let (field, message) = match &e {
+                    crate::contact::ObstacleError::Parameter { name, message } => {
+                        let field = name.split('[').next().unwrap_or(name).to_string();
+                        let message = if field == *name { message.clone() } else { format!("{name} {message}") };
+                        (field, message)
+                    }
+                    _ => ("path".to_string(), e.to_string()),
+                };
+                fail(&format!("obstacle[{i}].{field}"), message)
+            })?;
         }
         if !(self.pressure.strength.is_finite() && self.pressure.strength >= 0.0) {
             return Err(fail("pressure.strength", "must be ≥ 0".into()));

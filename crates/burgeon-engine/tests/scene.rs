@@ -145,3 +145,37 @@ fn errors_inside_kind_tables_name_the_key_and_its_line() {
         error_of(&format!("{BASE}\n[[obstacle]]\nkind = \"box\"\ncenter = [0.0, 0.0]\nhalf_extents = [1.0, 1.0]\n"));
     assert_eq!(e.line, Some(9), "{e}");
 }
+
+/// Every region is checked where it is written (growth, attachments, textures, interpolations, events), and an
+/// obstacle's bad parameter is reported at its key: before, a negative radius in an attachment's region passed
+/// the check and the run stopped at "attachment 0: select: selects no vertex", and an obstacle's error had no line.
+#[test]
+fn regions_and_obstacle_parameters_are_checked_at_their_keys() {
+    let e = error_of(&format!(
+        "{BASE}\n[[attach]]\nselect = {{ kind = \"region\", region = {{ kind = \"sphere\", center = [0.0, 0.0, 0.0], \
+         radius = -0.5 }} }}\n"
+    ));
+    assert_eq!((e.key.as_str(), e.line), ("attach[0].select.region.radius", Some(10)), "{e}");
+    assert!(e.message.contains("must be a positive number, got -0.5"), "{e}");
+    let e = error_of(&format!(
+        "{BASE}\n[[interpolate]]\nregion = {{ kind = \"box\", min = [0.0, 0.0, 0.0], max = [1.0, -1.0, 1.0] }}\n"
+    ));
+    assert_eq!((e.key.as_str(), e.line), ("interpolate[0].region.min", Some(10)), "{e}");
+    let e = error_of(&format!(
+        "{BASE}\n[[event]]\nat = 0.5\naction = {{ kind = \"interpolate\", region = {{ kind = \"sphere\", center = \
+         [0.0, 0.0, 0.0], radius = 0.5, falloff = -1.0 }} }}\n"
+    ));
+    assert_eq!(e.key, "event[0].action.region.falloff", "{e}");
+    let e = error_of(&format!("{BASE}\n[[growth]]\nregion = {{ kind = \"property\", name = \"w\" }}\nrate = 1.1\n"));
+    assert_eq!(e.key, "growth[0].region.name", "{e}");
+    // Obstacles: the parameter's key and line, a component named in the message.
+    let e = error_of(&format!("{BASE}\n[[obstacle]]\nkind = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = -1.0\n"));
+    assert_eq!((e.key.as_str(), e.line), ("obstacle[0].radius", Some(12)), "{e}");
+    assert!(e.message.contains("must be > 0, got -1"), "{e}");
+    let e = error_of(&format!(
+        "{BASE}\n[[obstacle]]\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n\n[[obstacle]]\n\
+         kind = \"box\"\ncenter = [0.0, 0.0, 0.0]\nhalf_extents = [1.0, 0.0, 1.0]\n"
+    ));
+    assert_eq!((e.key.as_str(), e.line), ("obstacle[1].half_extents", Some(17)), "{e}");
+    assert!(e.message.contains("half_extents[1] must be > 0"), "{e}");
+}

@@ -128,7 +128,16 @@ pub enum ObstacleShape {
 /// Why an obstacle could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum ObstacleError {
-    /// A parameter is out of range.
+    /// A parameter is out of range: its field `name` (as in the scene, `half_extents[1]` for a component) and what
+    /// is wrong with it.
+    #[error("{name} {message}")]
+    Parameter {
+        /// The field.
+        name: String,
+        /// What is wrong ("must be > 0, got -1").
+        message: String,
+    },
+    /// The mesh is not a usable closed surface (the message names the file and what is wrong).
     #[error("{0}")]
     Invalid(String),
     /// The mesh file could not be read.
@@ -155,16 +164,16 @@ fn v3(a: [f64; 3]) -> DVec3 {
     DVec3::from_array(a)
 }
 
+fn parameter(name: &str, message: String) -> ObstacleError {
+    ObstacleError::Parameter { name: name.to_string(), message }
+}
+
 fn positive(name: &str, v: f64) -> Result<(), ObstacleError> {
-    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(ObstacleError::Invalid(format!("{name} must be > 0, got {v}"))) }
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(parameter(name, format!("must be > 0, got {v}"))) }
 }
 
 fn finite(name: &str, a: &[f64]) -> Result<(), ObstacleError> {
-    if a.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(ObstacleError::Invalid(format!("{name} must be finite, got {a:?}")))
-    }
+    if a.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(parameter(name, format!("must be finite, got {a:?}"))) }
 }
 
 /// A mesh obstacle's surface made ready for inside/outside queries: exactly equal positions welded into one
@@ -279,8 +288,8 @@ impl Obstacle {
     /// surface must be closed and consistently wound: `closed_surface`).
     ///
     /// # Errors
-    /// [`ObstacleError::Invalid`] naming the bad parameter or what is wrong with the mesh; [`ObstacleError::Io`]
-    /// for an unreadable mesh.
+    /// [`ObstacleError::Parameter`] naming the bad parameter, [`ObstacleError::Invalid`] saying what is wrong with
+    /// the mesh, [`ObstacleError::Io`] for an unreadable mesh.
     pub fn new(spec: &ObstacleShape) -> Result<Self, ObstacleError> {
         let (shape, pose) = match spec {
             ObstacleShape::Plane { point, normal } => {
@@ -288,7 +297,7 @@ impl Obstacle {
                 finite("normal", normal)?;
                 let n = v3(*normal);
                 if !(n.length() > 0.0) {
-                    return Err(ObstacleError::Invalid("normal must not be zero".into()));
+                    return Err(parameter("normal", "must not be zero".into()));
                 }
                 (SharedShape::new(HalfSpace::new(n.normalize())), Pose::from_translation(v3(*point)))
             }
