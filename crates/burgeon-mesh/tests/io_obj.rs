@@ -210,8 +210,8 @@ fn empty_file_is_degenerate_no_faces() {
 fn nan_coordinate_is_degenerate() {
     let err = read_obj(&asset("nan.obj")).expect_err("NaN");
     match err {
-        IoError::Degenerate { message, .. } => {
-            assert!(message.contains("line 4"), "{message}");
+        IoError::Degenerate { line, message, .. } => {
+            assert_eq!(line, Some(4), "{message}");
             assert!(message.contains("non-finite"), "{message}");
         }
         other => panic!("expected IoError::Degenerate, got {other:?}"),
@@ -224,8 +224,8 @@ fn nan_coordinate_is_degenerate() {
 fn face_with_repeated_vertex_is_degenerate() {
     let err = read_obj(&asset("degenerate.obj")).expect_err("repeated vertex");
     match err {
-        IoError::Degenerate { message, .. } => {
-            assert!(message.contains("line 7"), "{message}");
+        IoError::Degenerate { line, message, .. } => {
+            assert_eq!(line, Some(7), "{message}");
             assert!(message.contains("fewer than 3 distinct"), "{message}");
         }
         other => panic!("expected IoError::Degenerate, got {other:?}"),

@@ -206,7 +206,11 @@ fn nan_coordinate_and_repeated_vertex_are_rejected() {
         "{err:?}"
     );
     let err = read_bytes(format!("{header}0 0 0\n1 0 0\n0 1 0\n3 0 1 1\n").as_bytes()).expect_err("repeated vertex");
-    assert!(matches!(&err, IoError::Degenerate { message, .. } if message.contains("line 13: face 0")), "{err:?}");
+    assert!(
+        matches!(&err, IoError::Degenerate { line: Some(13), message, .. } if message.starts_with("face 0")),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains(".ply:13: face 0 has fewer than 3 distinct vertices"), "{err}");
 }
 
 #[test]

@@ -75,11 +75,14 @@ pub enum IoError {
     /// infinite) coordinate, a file without faces; when writing, also arrays
     /// that do not fit together (an index out of range, a per-vertex array of
     /// the wrong length).
-    #[error("{}: {message}", .path.display())]
+    #[error("{}{}: {message}", .path.display(), LineSuffix(*.line))]
     Degenerate {
         /// The file being read or written.
         path: PathBuf,
-        /// What is wrong, with the line or face it was found at where known.
+        /// 1-based line of a text file where the offending vertex or face is written, when known (as for
+        /// [`IoError::Parse`], shown as `file:line:`).
+        line: Option<usize>,
+        /// What is wrong, with the vertex or face it was found at where known.
         message: String,
     },
 }
@@ -120,7 +123,11 @@ impl IoError {
     }
 
     pub(crate) fn degenerate(path: &Path, message: impl Into<String>) -> Self {
-        IoError::Degenerate { path: path.to_path_buf(), message: message.into() }
+        Self::degenerate_at(path, None, message)
+    }
+
+    pub(crate) fn degenerate_at(path: &Path, line: Option<usize>, message: impl Into<String>) -> Self {
+        IoError::Degenerate { path: path.to_path_buf(), line, message: message.into() }
     }
 }
 

@@ -75,9 +75,10 @@ fn parse_obj(path: &Path, text: &str) -> Result<TriangleSoup, IoError> {
                 }
                 let p = DVec3::from_array(coordinates);
                 if !p.is_finite() {
-                    return Err(IoError::degenerate(
+                    return Err(IoError::degenerate_at(
                         path,
-                        format!("line {line}: vertex {} has a non-finite coordinate ({p})", positions.len() + 1),
+                        Some(line),
+                        format!("vertex {} has a non-finite coordinate ({p})", positions.len() + 1),
                     ));
                 }
                 positions.push(p);
@@ -91,9 +92,10 @@ fn parse_obj(path: &Path, text: &str) -> Result<TriangleSoup, IoError> {
                 }
                 let count = indices.len() - start;
                 if count < 3 {
-                    return Err(IoError::degenerate(
+                    return Err(IoError::degenerate_at(
                         path,
-                        format!("line {line}: face has {count} vertices, a polygon needs 3"),
+                        Some(line),
+                        format!("face has {count} vertices, a polygon needs 3"),
                     ));
                 }
                 faces.push(FaceRecord { line, start });
@@ -122,13 +124,14 @@ fn parse_obj(path: &Path, text: &str) -> Result<TriangleSoup, IoError> {
             let line = face.line;
             match e {
                 PolygonError::TooFewVertices { .. } => {
-                    IoError::degenerate(path, format!("line {line}: face has fewer than 3 distinct vertices"))
+                    IoError::degenerate_at(path, Some(line), "face has fewer than 3 distinct vertices")
                 }
-                PolygonError::RepeatedVertex(v) => IoError::degenerate(
+                PolygonError::RepeatedVertex(v) => IoError::degenerate_at(
                     path,
-                    format!("line {line}: face visits vertex {} more than once", u64::from(v) + 1),
+                    Some(line),
+                    format!("face visits vertex {} more than once", u64::from(v) + 1),
                 ),
-                other => IoError::degenerate(path, format!("line {line}: face: {other}")),
+                other => IoError::degenerate_at(path, Some(line), format!("face: {other}")),
             }
         })?;
     }

@@ -94,16 +94,16 @@ pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
         line = line.saturating_add(def.count);
     }
     let line_of = |first: usize, i: usize| ascii.then(|| first.saturating_add(i));
-    let at = |first: usize, i: usize| line_of(first, i).map_or_else(String::new, |l| format!("line {l}: "));
 
     let mut positions = Vec::with_capacity(vertices.len());
     let mut columns: Vec<Vec<f64>> = vec![Vec::with_capacity(vertices.len()); extra_names.len()];
     for (i, v) in vertices.into_iter().enumerate() {
         let p = DVec3::from_array(v.xyz);
         if !p.is_finite() {
-            return Err(IoError::degenerate(
+            return Err(IoError::degenerate_at(
                 path,
-                format!("{}vertex {i} has a non-finite coordinate ({p})", at(vertex_line, i)),
+                line_of(vertex_line, i),
+                format!("vertex {i} has a non-finite coordinate ({p})"),
             ));
         }
         positions.push(p);
@@ -135,7 +135,7 @@ pub fn read_ply(path: &Path) -> Result<TriangleSoup, IoError> {
                 PolygonError::RepeatedVertex(v) => format!("visits vertex {v} more than once"),
                 other => other.to_string(),
             };
-            IoError::degenerate(path, format!("{}face {f} {message}", at(face_line, f)))
+            IoError::degenerate_at(path, line_of(face_line, f), format!("face {f} {message}"))
         })?;
     }
 
