@@ -152,8 +152,18 @@ fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
 /// The scene's simulation ([`run::prepare`]); what stops it (a mesh, an attachment selecting nothing, a start
 /// shape inside an obstacle) is reported as bad input naming the scene file.
 fn prepare(scene: &Scene, path: &Path) -> Result<burgeon_engine::Simulation> {
-    run::prepare(scene, path)
-        .map_err(|e| InputError(format!("{}: {}", path.display(), burgeon_engine::error_text(&e))).into())
+    run::prepare(scene, path).map_err(|e| {
+        // An item of the scene at fault (an attachment selecting nothing, a texture that cannot be applied): its
+        // line, found in the file's text as the scene's own errors are.
+        let line = match &e {
+            run::RunError::Input { key, .. } => std::fs::read_to_string(path)
+                .ok()
+                .and_then(|text| burgeon_engine::scene::locate_key(&text, key))
+                .map(|l| format!(":{l}")),
+            _ => None,
+        };
+        InputError(format!("{}{}: {}", path.display(), line.unwrap_or_default(), burgeon_engine::error_text(&e))).into()
+    })
 }
 
 fn cmd_validate(path: &Path) -> Result<()> {

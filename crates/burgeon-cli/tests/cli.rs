@@ -306,6 +306,23 @@ fn wrong_type_is_rejected_with_line() {
     assert_bad_scene(&text, &["shape.subdivisions", "bad.toml:5", "invalid type"]);
 }
 
+/// What only the built shape can tell (an attachment whose region holds no vertex of it, a vertex index beyond
+/// it) is reported at the item's line of the scene file, as the file's own errors are.
+#[test]
+fn an_item_the_start_shape_refuses_is_reported_at_its_line() {
+    let hold = "\n[[attach]]\nselect = { kind = \"boundary\" }\n\n[[attach]]\nhold = { kind = \"point\" }\n\
+                select = { kind = \"region\", region = { kind = \"sphere\", center = [5.0, 0.0, 0.0], radius = 0.1 } }\n";
+    // An icosphere has no boundary: the first attachment selects nothing.
+    assert_bad_scene(&format!("{SMALL}{hold}"), &["bad.toml:16: attach[0].select", "selects no vertex"]);
+    let hold = hold.replace("kind = \"boundary\"", "kind = \"vertices\", indices = [0, 1]");
+    assert_bad_scene(&format!("{SMALL}{hold}"), &["bad.toml:20: attach[1].select", "selects no vertex"]);
+    let hold = hold.replace("indices = [0, 1]", "indices = [0, 100000]");
+    assert_bad_scene(
+        &format!("{SMALL}{hold}"),
+        &["bad.toml:16: attach[0].select.indices", "vertex 100000 does not exist"],
+    );
+}
+
 #[test]
 fn missing_mesh_file_is_rejected() {
     let text = r#"

@@ -34,9 +34,16 @@ pub enum RunError {
     /// The simulation failed.
     #[error(transparent)]
     Engine(#[from] EngineError),
-    /// A texture, stroke or interpolation of the scene could not be applied to the start shape.
-    #[error("{0}")]
-    Input(String),
+    /// An item of the scene (a texture, stroke, interpolation, event or attachment) could not be applied to the
+    /// start shape: its scene key (`texture[0]`, `attach[1].select`), with which a caller holding the scene's text
+    /// finds its line ([`crate::scene::locate_key`]), and what is wrong.
+    #[error("{key}: {message}")]
+    Input {
+        /// The item's key in the scene.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// Extra per-vertex scalar properties of an input mesh, by name.
@@ -103,6 +110,11 @@ pub fn perturb(mesh: &mut Mesh, amplitude: f64, seed: u64) {
     }
 }
 
+/// A [`RunError::Input`] of the scene item `key`.
+fn input(key: String, message: impl std::fmt::Display) -> RunError {
+    RunError::Input { key, message: message.to_string() }
+}
+
 /// Turns a checked scene into a ready simulation (mesh built, perturbed, reference state initialised).
 pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError> {
     let (mut mesh, props) = build_mesh(scene, scene_file)?;
@@ -146,24 +158,29 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
             .collect(),
         contact: scene.contact.clone(),
     };
-    let mut sim = Simulation::new(mesh, props, config)?;
+    let mut sim = Simulation::new(mesh, props, config).map_err(|e| match e {
+        EngineError::Attachment { index, key, message } => {
+            RunError::Input { key: format!("attach[{index}].{key}"), message }
+        }
+        other => RunError::Engine(other),
+    })?;
     sim.set_time(scene.time.start);
     for (i, t) in scene.texture.iter().enumerate() {
         let path = crate::scene::resolve(scene_file, &t.path);
-        let tex = crate::texture::Texture::load(&path).map_err(|e| RunError::Input(format!("texture[{i}]: {e}")))?;
+        let tex = crate::texture::Texture::load(&path).map_err(|e| input(format!("texture[{i}]"), e))?;
         sim.apply_texture(&tex, &t.projection, &t.maps, t.region.as_ref())
-            .map_err(|e| RunError::Input(format!("texture[{i}]: {e}")))?;
+            .map_err(|e| input(format!("texture[{i}]"), e))?;
     }
     for (i, stroke) in scene.paint.iter().enumerate() {
-        sim.apply_stroke(stroke).map_err(|e| RunError::Input(format!("paint[{i}]: {e}")))?;
+        sim.apply_stroke(stroke).map_err(|e| input(format!("paint[{i}]"), e))?;
     }
     for (i, it) in scene.interpolate.iter().enumerate() {
-        sim.interpolate_region(it.region.as_ref()).map_err(|e| RunError::Input(format!("interpolate[{i}]: {e}")))?;
+        sim.interpolate_region(it.region.as_ref()).map_err(|e| input(format!("interpolate[{i}]"), e))?;
     }
     // Events at the start time itself (a scene written by hand; the studio writes those edits into the lists).
     let eps = Schedule::new(scene).eps;
     for (i, ev) in scene.event.iter().enumerate().filter(|(_, e)| e.at <= scene.time.start + eps) {
-        apply_event(&mut sim, &ev.action).map_err(|e| RunError::Input(format!("event[{i}]: {e}")))?;
+        apply_event(&mut sim, &ev.action).map_err(|e| input(format!("event[{i}]"), e))?;
     }
     Ok(sim)
 }
@@ -476,7 +493,7 @@ pub fn advance(sim: &mut Simulation, scene: &Scene, schedule: &mut Schedule) -> 
 pub fn apply_events_reached(sim: &mut Simulation, scene: &Scene, before: f64, eps: f64) -> Result<(), RunError> {
     let reached = sim.time() + eps;
     for (i, ev) in scene.event.iter().enumerate().filter(|(_, e)| e.at > before + eps && e.at <= reached) {
-        apply_event(sim, &ev.action).map_err(|e| RunError::Input(format!("event[{i}] at t = {}: {e}", ev.at)))?;
+        apply_event(sim, &ev.action).map_err(|e| input(format!("event[{i}]"), format!("at t = {}: {e}", ev.at)))?;
     }
     Ok(())
 }

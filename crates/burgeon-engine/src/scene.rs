@@ -1323,11 +1323,14 @@ fn key_in_message(msg: &str) -> Option<String> {
     Some(msg[start..end].to_string())
 }
 
-/// Finds the line of a dotted key such as `material.thickness` or `growth[1].d1` by scanning table headers;
+/// Finds the line of a dotted key such as `material.thickness` or `growth[1].d1` (or of the header of the table
+/// `texture[0]`) by scanning table headers;
 /// `None` when the key is not written explicitly (a default) or sits in an inline table.
 pub fn locate_key(text: &str, key: &str) -> Option<usize> {
     let (table, leaf) = match key.rsplit_once('.') {
         Some((t, l)) => (t.to_string(), l.to_string()),
+        // `texture[0]`: the header of that table.
+        None if key.ends_with(']') => (key.to_string(), String::new()),
         None => (String::new(), key.to_string()),
     };
     // growth[1].region.radius → table "growth", index 1, leaf "region" (inline table line).

@@ -414,7 +414,7 @@ impl Session {
         // A loaded session replays its scene's events as it reaches their times (as a batch run does). The clock
         // never goes below the start, so the events at the start, applied by `run::prepare`, are not met again.
         run::apply_events_reached(&mut sim, &st.scene, st.sim.time(), st.schedule.eps).map_err(|e| match e {
-            RunError::Input(m) => SessionError::Invalid(m),
+            e @ RunError::Input { .. } => SessionError::Invalid(e.to_string()),
             other => SessionError::Run(other),
         })?;
         let frame = st.schedule.frame_due(t);

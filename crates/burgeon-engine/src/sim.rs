@@ -56,6 +56,16 @@ pub enum EngineError {
         /// What is wrong.
         message: String,
     },
+    /// An attachment cannot be set up on this mesh (a vertex index out of range, a selection of no vertex).
+    #[error("attachment {index}: {key}: {message}")]
+    Attachment {
+        /// Its index in [`SimConfig::attachments`].
+        index: usize,
+        /// The key of its spec at fault, e.g. `select`.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A brush stroke was refused.
     #[error("paint stroke: {0}")]
     Stroke(String),
@@ -402,8 +412,7 @@ impl Simulation {
             }
         }
         for (i, spec) in sim.config.attachments.clone().iter().enumerate() {
-            spec.check(Some(n))
-                .map_err(|(k, m)| EngineError::Tool { what: format!("attachment {i}: {k}"), message: m })?;
+            spec.check(Some(n)).map_err(|(key, message)| EngineError::Attachment { index: i, key, message })?;
             let sel = sim.mesh.add_vertex_attr(&format!("attach:{i}"), 1, VertexTransfer::Interpolate, &[0.0]);
             let tgt =
                 sim.mesh.add_vertex_attr(&format!("attach:{i}:target"), 3, VertexTransfer::Interpolate, &[0.0; 3]);
@@ -429,8 +438,9 @@ impl Simulation {
                 }
             };
             if !chosen.iter().any(|&c| c) {
-                return Err(EngineError::Tool {
-                    what: format!("attachment {i}: select"),
+                return Err(EngineError::Attachment {
+                    index: i,
+                    key: "select".into(),
                     message: "selects no vertex".into(),
                 });
             }
