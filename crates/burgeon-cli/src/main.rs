@@ -152,18 +152,21 @@ fn load_scene(path: &Path, solver: Option<SolverArg>) -> Result<Scene> {
 /// The scene's simulation ([`run::prepare`]); what stops it (a mesh, an attachment selecting nothing, a start
 /// shape inside an obstacle) is reported as bad input naming the scene file.
 fn prepare(scene: &Scene, path: &Path) -> Result<burgeon_engine::Simulation> {
-    run::prepare(scene, path).map_err(|e| {
-        // An item of the scene at fault (an attachment selecting nothing, a texture that cannot be applied): its
-        // line, found in the file's text as the scene's own errors are.
-        let line = match &e {
-            run::RunError::Input { key, .. } => std::fs::read_to_string(path)
-                .ok()
-                .and_then(|text| burgeon_engine::scene::locate_key(&text, key))
-                .map(|l| format!(":{l}")),
-            _ => None,
-        };
-        InputError(format!("{}{}: {}", path.display(), line.unwrap_or_default(), burgeon_engine::error_text(&e))).into()
-    })
+    run::prepare(scene, path).map_err(|e| item_error(path, &e))
+}
+
+/// `e` as bad input in the scene file `path`; an item of the scene at fault (an attachment selecting nothing, a
+/// texture that cannot be applied, an event naming no tool) at its line, found in the file's text as the scene's
+/// own errors are.
+fn item_error(path: &Path, e: &run::RunError) -> anyhow::Error {
+    let line = match e {
+        run::RunError::Input { key, .. } => std::fs::read_to_string(path)
+            .ok()
+            .and_then(|text| burgeon_engine::scene::locate_key(&text, key))
+            .map(|l| format!(":{l}")),
+        _ => None,
+    };
+    InputError(format!("{}{}: {}", path.display(), line.unwrap_or_default(), burgeon_engine::error_text(e))).into()
 }
 
 fn cmd_validate(path: &Path) -> Result<()> {
@@ -254,7 +257,12 @@ fn cmd_run(path: &Path, out: &Path, solver: Option<SolverArg>, quiet: bool, prev
             eprintln!("t={line} elapsed {elapsed:.1}s eta {eta:.1}s");
         }
     };
-    let summary = run::run(&mut sim, &scene, path, out, report)?;
+    // An event that cannot be applied when its time comes is bad input too; the rest (a failed solve, a frame
+    // that cannot be written) is not.
+    let summary = run::run(&mut sim, &scene, path, out, report).map_err(|e| match e {
+        run::RunError::Input { .. } => item_error(path, &e),
+        other => other.into(),
+    })?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }

@@ -323,6 +323,22 @@ fn an_item_the_start_shape_refuses_is_reported_at_its_line() {
     );
 }
 
+/// An event that cannot be applied when its time comes (it names a spot that does not exist) stops the run as bad
+/// input (exit 2), at the event's line; the frames written before it stay.
+#[test]
+fn an_event_that_cannot_be_applied_stops_the_run_at_its_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = format!("{SMALL}\n[[event]]\nat = 0.25\naction = {{ kind = \"remove_spot\", id = 7 }}\n");
+    let scene = write(dir.path(), "bad.toml", &text);
+    let out = dir.path().join("out");
+    let o = run(&["run", scene.to_str().expect("utf8"), "-o", out.to_str().expect("utf8"), "-q"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("bad.toml:15: event[0]: at t = 0.25: "), "{err}");
+    assert!(err.contains("no hot spot with this handle"), "{err}");
+    assert!(out.join("frame_0000.ply").is_file(), "the start frame was written before the event");
+}
+
 #[test]
 fn missing_mesh_file_is_rejected() {
     let text = r#"
