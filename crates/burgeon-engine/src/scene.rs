@@ -1163,14 +1163,10 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
         return None;
     }
     let before = &text[..line_start];
-    let table = before.lines().rev().map(str::trim).find(|l| l.starts_with('[')).map(|l| {
-        let name = l.trim_matches(|c| c == '[' || c == ']').trim();
-        if l.starts_with("[[") {
+    let table = before.lines().rev().find_map(header).map(|(name, array)| {
+        if array {
             // The n-th table of an array of tables, written `name[n]` as the value checks write it.
-            let n = before
-                .lines()
-                .filter(|h| h.trim().strip_prefix("[[").is_some_and(|h| h.trim_end_matches(']').trim() == name))
-                .count();
+            let n = before.lines().filter_map(header).filter(|&(h, a)| a && h == name).count();
             format!("{name}[{}]", n.saturating_sub(1))
         } else {
             name.to_string()
@@ -1180,6 +1176,20 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
         Some(t) => format!("{t}.{k}"),
         None => k.to_string(),
     })
+}
+
+/// The table a header line opens, `(name, whether it is an array of tables)`: `[[obstacle]]  # the bed` →
+/// `("obstacle", true)`; `None` for any other line.
+fn header(line: &str) -> Option<(&str, bool)> {
+    let line = line.trim();
+    let (name, array) = match line.strip_prefix("[[") {
+        Some(rest) => (rest.split("]]").next()?, true),
+        None => (line.strip_prefix('[')?.split(']').next()?, false),
+    };
+    // A table name (dotted bare or quoted keys), not a line of a multi-line array (`[1.0, 0.0],`).
+    let name = name.trim();
+    let key_like = |c: char| c.is_alphanumeric() || "_-.\"' ".contains(c);
+    (!name.is_empty() && name.chars().all(key_like)).then_some((name, array))
 }
 
 /// The one key inside the table an error is reported at (the table whose span starts where `span` does) that a
@@ -1344,24 +1354,19 @@ pub fn locate_key(text: &str, key: &str) -> Option<usize> {
     let mut current = String::new();
     let mut counts: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     let mut current_index = None;
-    let mut header_line = None;
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
-        if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
-            current = name.trim().to_string();
-            let c = counts.entry(current.clone()).or_insert(0);
-            current_index = Some(*c);
-            *c += 1;
-            if current == head_name && current_index == index && leaf.is_empty() {
-                return Some(i + 1);
-            }
-            header_line = Some(i + 1);
-            continue;
-        }
-        if let Some(name) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
-            current = name.trim().to_string();
+        if let Some((name, array)) = header(line) {
+            current = name.to_string();
             current_index = None;
-            header_line = Some(i + 1);
+            if array {
+                let c = counts.entry(current.clone()).or_insert(0);
+                current_index = Some(*c);
+                *c += 1;
+                if current == head_name && current_index == index && leaf.is_empty() {
+                    return Some(i + 1);
+                }
+            }
             continue;
         }
         if current == head_name
@@ -1372,6 +1377,5 @@ pub fn locate_key(text: &str, key: &str) -> Option<usize> {
             return Some(i + 1);
         }
     }
-    let _ = header_line;
     None
 }

@@ -179,3 +179,19 @@ fn regions_and_obstacle_parameters_are_checked_at_their_keys() {
     assert_eq!((e.key.as_str(), e.line), ("obstacle[1].half_extents", Some(17)), "{e}");
     assert!(e.message.contains("half_extents[1] must be > 0"), "{e}");
 }
+
+/// Table headers are recognised as TOML writes them, with a comment after them, and not confused with the rows
+/// of a multi-line array (which also start with `[`).
+#[test]
+fn keys_are_found_past_header_comments_and_multi_line_arrays() {
+    let e = error_of(&format!(
+        "{BASE}\n[[obstacle]]  # the floor\nkind = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n\n\
+         [[obstacle]] # the bed\ncenter = [0.0, 0.0, 0.0]\nkind = \"cone\"\n"
+    ));
+    assert_eq!((e.key.as_str(), e.line), ("obstacle[1].kind", Some(16)), "{e}");
+    let e = error_of(&format!(
+        "{BASE}\n[[attach]]\nselect = {{ kind = \"boundary\" }}\nmotion = [\n  [0.0, 0.0, 0.0, 0.0],\n  \
+         [1.0, 0.0, 0.1, 0.0],\n]\nstiffness = -1.0\n"
+    ));
+    assert_eq!((e.key.as_str(), e.line), ("attach[0].stiffness", Some(15)), "{e}");
+}
