@@ -159,9 +159,7 @@ pub fn prepare(scene: &Scene, scene_file: &Path) -> Result<Simulation, RunError>
         contact: scene.contact.clone(),
     };
     let mut sim = Simulation::new(mesh, props, config).map_err(|e| match e {
-        EngineError::Attachment { index, key, message } => {
-            RunError::Input { key: format!("attach[{index}].{key}"), message }
-        }
+        EngineError::Attachment { index, key, message } => input(format!("attach[{index}].{key}"), message),
         other => RunError::Engine(other),
     })?;
     sim.set_time(scene.time.start);

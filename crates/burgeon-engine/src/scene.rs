@@ -1280,12 +1280,11 @@ enum Fit {
 
 impl Fit {
     fn of(message: &str) -> Option<Fit> {
-        let quoted = |m: &str| key_in_message(m);
         if let Some(rest) = message.strip_prefix("unknown field ") {
-            return quoted(rest).map(Fit::Key);
+            return key_in_message(rest).map(Fit::Key);
         }
         if let Some(rest) = message.strip_prefix("unknown variant ") {
-            return quoted(rest).map(Fit::Str);
+            return key_in_message(rest).map(Fit::Str);
         }
         if let Some(rest) = message.strip_prefix("invalid length ") {
             return rest.split(|c: char| !c.is_ascii_digit()).next()?.parse().ok().map(Fit::Length);
@@ -1297,7 +1296,7 @@ impl Fit {
         }
         for number in ["integer ", "floating point "] {
             if let Some(n) = what.strip_prefix(number) {
-                return quoted(n)?.parse().ok().map(Fit::Number);
+                return key_in_message(n)?.parse().ok().map(Fit::Number);
             }
         }
         match what {
