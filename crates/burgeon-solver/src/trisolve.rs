@@ -8,7 +8,10 @@
 //! faer's symbolic structure once per factorization ([`SupernodalSolve::new`]) and then solves with two plain
 //! sweeps over the values, in the same fixed order every time, so the result does not depend on the thread count.
 //! A large factor's elimination tree is split into a top and two independent halves, swept on two threads (a
-//! solve at 10k vertices: 2.8 ms instead of 5.2 ms); the split is fixed by the structure, not by the pool.
+//! solve at 10k vertices: 2.8 ms instead of 5.2 ms); the split is fixed by the structure, not by the pool. The
+//! inner products run on explicit AVX2 vectors where the processor has them ([`Kernels`]): LLVM vectorised the
+//! plain loops across the four columns instead of along them, with shuffles and half-width registers (the 10k
+//! benchmark's factor, best of 200 solves: 1.25–1.30 ms against 1.64–2.13 ms).
 //!
 //! Layout (faer's): supernode `s` holds columns `start..start + w` of `L`; its values are a column-major
 //! `(w + m) × w` block, the dense lower triangle of the diagonal block on top and the `m` rows of its off-diagonal
@@ -21,6 +24,10 @@ use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 pub(crate) trait Value: Copy {
     /// The value widened to `f64` (every sum is done in `f64`).
     fn f64(self) -> f64;
+
+    /// Four values widened to `f64`, in one AVX register.
+    #[cfg(target_arch = "x86_64")]
+    fn f64x4(v: &[Self; 4], simd: pulp::x86::V3) -> pulp::f64x4;
 }
 
 impl Value for f64 {
@@ -28,12 +35,24 @@ impl Value for f64 {
     fn f64(self) -> f64 {
         self
     }
+
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn f64x4(v: &[Self; 4], _simd: pulp::x86::V3) -> pulp::f64x4 {
+        pulp::cast(*v)
+    }
 }
 
 impl Value for f32 {
     #[inline(always)]
     fn f64(self) -> f64 {
         f64::from(self)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn f64x4(v: &[Self; 4], simd: pulp::x86::V3) -> pulp::f64x4 {
+        simd.convert_f32x4_to_f64x4(pulp::cast(*v))
     }
 }
 
@@ -177,8 +196,13 @@ impl SupernodalSolve {
     /// # Panics
     /// If `v` or `l` do not have the sizes of the structure (a caller's bug, not an input error).
     pub(crate) fn solve_in_place<T: Value + Sync>(&mut self, l: &[T], v: &mut [f64]) {
-        // Compiled for the widest vector unit found at run time (AVX2 and wider on x86-64). Rust never fuses a
-        // multiply and an add, and the loops fix every sum's order, so each version gives the same bits.
+        // On x86-64 with AVX2 (checked at run time) the inner loops run on explicit four-lane vectors, elsewhere
+        // as plain loops compiled for the widest vector unit found. Rust never fuses a multiply and an add, and
+        // the loops fix every sum's order, so each version gives the same bits.
+        #[cfg(target_arch = "x86_64")]
+        if let Some(simd) = pulp::x86::V3::try_new() {
+            return self.solve_with(l, v, |sweep| pulp::Simd::vectorize(simd, SweepV3 { simd, sweep }));
+        }
         self.solve_with(l, v, |op| pulp::Arch::new().dispatch(op));
     }
 
@@ -353,12 +377,39 @@ impl<T: Value> pulp::WithSimd for Sweep<'_, T> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.run(Plain);
+    }
+}
+
+impl<T: Value> Sweep<'_, T> {
+    /// The sweep, its inner products computed by `k`.
+    #[inline(always)]
+    fn run(self, k: impl Kernels) {
         let Self { nodes, order, pattern, l, x, tmp, backward, top } = self;
         if backward {
-            backward_sweep(order.iter().rev().map(|&s| &nodes[s as usize]), pattern, l, x, tmp);
+            backward_sweep(k, order.iter().rev().map(|&s| &nodes[s as usize]), pattern, l, x, tmp);
         } else {
-            forward_sweep(order.iter().map(|&s| &nodes[s as usize]), pattern, l, x, tmp, top);
+            forward_sweep(k, order.iter().map(|&s| &nodes[s as usize]), pattern, l, x, tmp, top);
         }
+    }
+}
+
+/// A [`Sweep`] whose inner products run on explicit AVX2 vectors ([`Kernels`] for [`pulp::x86::V3`]), under the
+/// target features that `Simd::vectorize` enables for `V3`. Left to itself, LLVM vectorises the four columns of
+/// [`Plain::dot4x4`] *across* the columns, with lane shuffles and 128-bit halves, at a third of the speed.
+#[cfg(target_arch = "x86_64")]
+struct SweepV3<'a, T> {
+    simd: pulp::x86::V3,
+    sweep: Sweep<'a, T>,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl<T: Value> pulp::WithSimd for SweepV3<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.sweep.run(self.simd);
     }
 }
 
@@ -368,6 +419,7 @@ impl<T: Value> pulp::WithSimd for Sweep<'_, T> {
 /// the rows `top.0` marks).
 #[inline(always)]
 fn forward_sweep<'n, T: Value>(
+    k: impl Kernels,
     nodes: impl Iterator<Item = &'n Node>,
     pattern: &[u32],
     l: &[T],
@@ -391,11 +443,7 @@ fn forward_sweep<'n, T: Value>(
         let mut j = 0;
         while j + 4 <= w {
             let c = |k: usize| &block[(j + k) * ld + w..(j + k + 1) * ld];
-            let (c0, c1, c2, c3) = (c(0), c(1), c(2), c(3));
-            let (x0, x1, x2, x3) = (xs[j], xs[j + 1], xs[j + 2], xs[j + 3]);
-            for i in 0..m {
-                tmp[i] += (c0[i].f64() * x0 + c1[i].f64() * x1) + (c2[i].f64() * x2 + c3[i].f64() * x3);
-            }
+            k.update4(tmp, [c(0), c(1), c(2), c(3)], [xs[j], xs[j + 1], xs[j + 2], xs[j + 3]]);
             j += 4;
         }
         for (j, &xj) in xs.iter().enumerate().skip(j) {
@@ -426,6 +474,7 @@ fn forward_sweep<'n, T: Value>(
 /// dot products), then the diagonal block's back substitution.
 #[inline(always)]
 fn backward_sweep<'n, T: Value>(
+    k: impl Kernels,
     nodes: impl Iterator<Item = &'n Node>,
     pattern: &[u32],
     l: &[T],
@@ -443,63 +492,155 @@ fn backward_sweep<'n, T: Value>(
         let mut j = 0;
         while j + 4 <= w {
             let c = |k: usize| &block[(j + k) * ld + w..(j + k + 1) * ld];
-            let d = dot4x4([c(0), c(1), c(2), c(3)], tmp);
+            let d = k.dot4x4([c(0), c(1), c(2), c(3)], tmp);
             for k in 0..4 {
                 xs[j + k] -= d[k];
             }
             j += 4;
         }
         for j in j..w {
-            xs[j] -= dot4(&block[j * ld + w..(j + 1) * ld], tmp);
+            xs[j] -= k.dot4(&block[j * ld + w..(j + 1) * ld], tmp);
         }
         for (j, col) in block.chunks_exact(ld).enumerate().rev() {
-            xs[j] = (xs[j] - dot4(&col[j + 1..w], &xs[j + 1..])) / col[j].f64();
+            xs[j] = (xs[j] - k.dot4(&col[j + 1..w], &xs[j + 1..])) / col[j].f64();
         }
     }
 }
 
-/// Four dot products `c_k · b` at once (one load of `b` for four columns), each summed as [`dot4`] sums.
-#[inline(always)]
-fn dot4x4<T: Value>(c: [&[T]; 4], b: &[f64]) -> [f64; 4] {
-    let m = b.len();
-    let mut s = [[0.0; 4]; 4];
-    let body = m - m % 4;
-    let mut i = 0;
-    while i < body {
+/// The inner loops of the sweeps. Every implementation computes each sum from the same products in the same
+/// order (Rust never fuses a multiply and an add), so all give the same bits: [`Plain`] in scalar code that the
+/// compiler may vectorise, [`pulp::x86::V3`] on explicit four-lane `f64` vectors.
+trait Kernels: Copy {
+    /// Four dot products `c_k · b` at once (one load of `b` for four columns), each summed in four partial sums
+    /// `s_l = Σ_i c_k[4i + l] b[4i + l]`, then `(s_0 + s_2) + (s_1 + s_3) + tail`, as [`Kernels::dot4`].
+    fn dot4x4<T: Value>(self, c: [&[T]; 4], b: &[f64]) -> [f64; 4];
+
+    /// `a · b` (of equal lengths) with four partial sums in a fixed order, as [`Kernels::dot4x4`] sums.
+    fn dot4<T: Value>(self, a: &[T], b: &[f64]) -> f64;
+
+    /// `t_i += (c_0[i] x_0 + c_1[i] x_1) + (c_2[i] x_2 + c_3[i] x_3)` for every `i` of `t` (each `c_k` at least
+    /// as long as `t`).
+    fn update4<T: Value>(self, t: &mut [f64], c: [&[T]; 4], x: [f64; 4]);
+}
+
+/// [`Kernels`] in plain scalar code (any target, and the reference of the bit-equality test).
+#[derive(Clone, Copy)]
+struct Plain;
+
+impl Kernels for Plain {
+    #[inline(always)]
+    fn dot4x4<T: Value>(self, c: [&[T]; 4], b: &[f64]) -> [f64; 4] {
+        let m = b.len();
+        let mut s = [[0.0; 4]; 4];
+        let body = m - m % 4;
+        let mut i = 0;
+        while i < body {
+            for k in 0..4 {
+                for l in 0..4 {
+                    s[k][l] += c[k][i + l].f64() * b[i + l];
+                }
+            }
+            i += 4;
+        }
+        let mut out = [0.0; 4];
         for k in 0..4 {
-            for l in 0..4 {
-                s[k][l] += c[k][i + l].f64() * b[i + l];
+            let mut tail = 0.0;
+            for i in body..m {
+                tail += c[k][i].f64() * b[i];
+            }
+            out[k] = (s[k][0] + s[k][2]) + (s[k][1] + s[k][3]) + tail;
+        }
+        out
+    }
+
+    #[inline(always)]
+    fn dot4<T: Value>(self, a: &[T], b: &[f64]) -> f64 {
+        let mut s = [0.0; 4];
+        let (a4, ar) = a.as_chunks::<4>();
+        let (b4, br) = b.as_chunks::<4>();
+        for (a, b) in a4.iter().zip(b4) {
+            for k in 0..4 {
+                s[k] += a[k].f64() * b[k];
             }
         }
-        i += 4;
-    }
-    let mut out = [0.0; 4];
-    for k in 0..4 {
         let mut tail = 0.0;
-        for i in body..m {
-            tail += c[k][i].f64() * b[i];
+        for (a, b) in ar.iter().zip(br) {
+            tail += a.f64() * b;
         }
-        out[k] = (s[k][0] + s[k][2]) + (s[k][1] + s[k][3]) + tail;
+        (s[0] + s[2]) + (s[1] + s[3]) + tail
     }
-    out
+
+    #[inline(always)]
+    fn update4<T: Value>(self, t: &mut [f64], c: [&[T]; 4], [x0, x1, x2, x3]: [f64; 4]) {
+        for ((((t, a), b), c), d) in t.iter_mut().zip(c[0]).zip(c[1]).zip(c[2]).zip(c[3]) {
+            *t += (a.f64() * x0 + b.f64() * x1) + (c.f64() * x2 + d.f64() * x3);
+        }
+    }
 }
 
-/// `a · b` with four partial sums in a fixed order (the same bits on every run), so the loop vectorises.
-#[inline(always)]
-fn dot4<T: Value>(a: &[T], b: &[f64]) -> f64 {
-    let mut s = [0.0; 4];
-    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ar, br) = (a4.remainder(), b4.remainder());
-    for (a, b) in a4.zip(b4) {
-        for k in 0..4 {
-            s[k] += a[k].f64() * b[k];
+#[cfg(target_arch = "x86_64")]
+impl Kernels for pulp::x86::V3 {
+    #[inline(always)]
+    fn dot4x4<T: Value>(self, c: [&[T]; 4], b: &[f64]) -> [f64; 4] {
+        use pulp::Simd;
+        let m = b.len();
+        let (b4, br) = b.as_chunks::<4>();
+        let body = m - br.len();
+        let [c0, c1, c2, c3] = c.map(|c| c[..body].as_chunks::<4>().0);
+        let zero = self.splat_f64s(0.0);
+        let mut s = [zero; 4];
+        for ((((b, a0), a1), a2), a3) in b4.iter().zip(c0).zip(c1).zip(c2).zip(c3) {
+            let b: pulp::f64x4 = pulp::cast(*b);
+            s[0] = self.add_f64s(s[0], self.mul_f64s(T::f64x4(a0, self), b));
+            s[1] = self.add_f64s(s[1], self.mul_f64s(T::f64x4(a1, self), b));
+            s[2] = self.add_f64s(s[2], self.mul_f64s(T::f64x4(a2, self), b));
+            s[3] = self.add_f64s(s[3], self.mul_f64s(T::f64x4(a3, self), b));
         }
+        let mut out = [0.0; 4];
+        for k in 0..4 {
+            let mut tail = 0.0;
+            for (a, b) in c[k][body..m].iter().zip(br) {
+                tail += a.f64() * b;
+            }
+            let p: [f64; 4] = pulp::cast(s[k]);
+            out[k] = (p[0] + p[2]) + (p[1] + p[3]) + tail;
+        }
+        out
     }
-    let mut tail = 0.0;
-    for (a, b) in ar.iter().zip(br) {
-        tail += a.f64() * b;
+
+    #[inline(always)]
+    fn dot4<T: Value>(self, a: &[T], b: &[f64]) -> f64 {
+        use pulp::Simd;
+        let (a4, ar) = a.as_chunks::<4>();
+        let (b4, br) = b.as_chunks::<4>();
+        let mut s = self.splat_f64s(0.0);
+        for (a, b) in a4.iter().zip(b4) {
+            s = self.add_f64s(s, self.mul_f64s(T::f64x4(a, self), pulp::cast(*b)));
+        }
+        let mut tail = 0.0;
+        for (a, b) in ar.iter().zip(br) {
+            tail += a.f64() * b;
+        }
+        let p: [f64; 4] = pulp::cast(s);
+        (p[0] + p[2]) + (p[1] + p[3]) + tail
     }
-    (s[0] + s[2]) + (s[1] + s[3]) + tail
+
+    #[inline(always)]
+    fn update4<T: Value>(self, t: &mut [f64], c: [&[T]; 4], x: [f64; 4]) {
+        use pulp::Simd;
+        let m = t.len();
+        let (t4, tr) = t.as_chunks_mut::<4>();
+        let body = 4 * t4.len();
+        let [c0, c1, c2, c3] = c.map(|c| c[..body].as_chunks::<4>().0);
+        let [x0, x1, x2, x3] = x.map(|v| self.splat_f64s(v));
+        for ((((t, a), b), c), d) in t4.iter_mut().zip(c0).zip(c1).zip(c2).zip(c3) {
+            let ab = self.add_f64s(self.mul_f64s(T::f64x4(a, self), x0), self.mul_f64s(T::f64x4(b, self), x1));
+            let cd = self.add_f64s(self.mul_f64s(T::f64x4(c, self), x2), self.mul_f64s(T::f64x4(d, self), x3));
+            *t = pulp::cast(self.add_f64s(pulp::cast(*t), self.add_f64s(ab, cd)));
+        }
+        let rest = c.map(|c| &c[body..m]);
+        Plain.update4(tr, rest, x);
+    }
 }
 
 #[cfg(test)]
@@ -772,7 +913,37 @@ mod tests {
     fn dot4_sums_every_entry() {
         let a: Vec<f64> = (0..11).map(f64::from).collect();
         let b = vec![2.0; 11];
-        assert_eq!(dot4(&a, &b), 110.0);
-        assert_eq!(dot4::<f64>(&[], &[]), 0.0);
+        assert_eq!(Plain.dot4(&a, &b), 110.0);
+        assert_eq!(Plain.dot4::<f64>(&[], &[]), 0.0);
+    }
+
+    /// The explicit AVX2 kernels against the plain ones, on every length around the four-lane body and its tail,
+    /// in `f64` and `f32`, with values whose sums round (so a changed order would show): the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_kernels_give_the_plain_kernels_bits() {
+        let Some(simd) = pulp::x86::V3::try_new() else {
+            return;
+        };
+        fn check<T: Value>(simd: pulp::x86::V3, value: impl Fn(usize) -> T) {
+            for m in 0..23 {
+                let c: Vec<Vec<T>> = (0..4).map(|k| (0..m).map(|i| value(31 * k + i)).collect()).collect();
+                let b: Vec<f64> = (0..m).map(|i| 1.0 / (i as f64 + 0.7)).collect();
+                let cs = [&c[0][..], &c[1][..], &c[2][..], &c[3][..]];
+                let x = [0.3, -1.7, 2.9, 1e-3];
+                let (plain, avx) = (Plain.dot4x4(cs, &b), simd.vectorize(|| simd.dot4x4(cs, &b)));
+                assert_eq!(plain.map(f64::to_bits), avx.map(f64::to_bits), "dot4x4, m = {m}");
+                let (plain, avx) = (Plain.dot4(cs[1], &b), simd.vectorize(|| simd.dot4(cs[1], &b)));
+                assert_eq!(plain.to_bits(), avx.to_bits(), "dot4, m = {m}");
+                let (mut tp, mut ta) = (b.clone(), b.clone());
+                Plain.update4(&mut tp, cs, x);
+                simd.vectorize(|| simd.update4(&mut ta, cs, x));
+                let bits = |t: &[f64]| t.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&tp), bits(&ta), "update4, m = {m}");
+                assert!(m == 0 || tp != b, "update4 changed nothing");
+            }
+        }
+        check(simd, |i| ((i * 7919 % 101) as f64 - 50.0) / 3.0);
+        check(simd, |i| (((i * 7919 % 101) as f64 - 50.0) / 3.0) as f32);
     }
 }
