@@ -546,11 +546,13 @@ pub struct SolverSpec {
     /// Which positive semi-definite Hessian the Newton method factorizes (default `gauss_newton`, which measured
     /// fastest at equal final energy).
     pub newton_hessian: NewtonHessian,
-    /// `plbfgs` only: solve through the preconditioner's factor rounded to `f32` (the factorization and every
-    /// sum stay `f64`; see `PreconditionedLbfgsOptions::single_precision_solves`). Default `true`: 18 % less
-    /// solve time on `examples/bench/hotspot-10k.toml`, in 510 iterations against 519, to the same final energy
-    /// (2e-10 relative). It changes the rounding of the path to an equilibrium, so a scene whose shape hangs on a
-    /// bifurcation (the gallery's twisted branch, a3) can settle differently with it on or off.
+    /// `plbfgs` only: factorize the preconditioner and solve through it in `f32` (every sum of a solve stays
+    /// `f64`, and a matrix that `f32` cannot factorize is factorized in `f64` and rounded; see
+    /// `PreconditionedLbfgsOptions::single_precision_solves`). Default `true`: on
+    /// `examples/bench/hotspot-10k.toml` the factorizations take 60 % of the `f64` time and the solves stream half
+    /// the memory, in 495 iterations against 519, to the same final energy. It changes the rounding of the path to
+    /// an equilibrium, so a scene whose shape hangs on a bifurcation (the gallery's twisted branch, a3) can settle
+    /// differently with it on or off.
     pub single_precision: bool,
 }
 

@@ -225,10 +225,15 @@ pub(crate) struct Factor {
     pub(crate) supernodal: Option<SupernodalSolve>,
     /// The factor in `l_values` is a successful factorization.
     pub(crate) valid: bool,
-    /// `l_values` rounded to `f32`, which the solves then read instead, when `single` is set and the factor is
-    /// supernodal and valid (empty otherwise).
+    /// The factor in `f32`, which the solves then read instead, when `single` is set and the factor is
+    /// supernodal and valid (empty otherwise): faer's `f32` factorization of the shifted matrix, or `l_values`
+    /// rounded where that failed ([`factorize`]).
     pub(crate) l32: Vec<f32>,
-    /// Solve through the factor rounded to `f32` (see [`Factor::set_single`]).
+    /// `l32` is the `f32` factorization's own, and `l_values` is stale.
+    pub(crate) l32_only: bool,
+    /// The shifted matrix rounded to `f32`, for the `f32` factorization.
+    shifted32: Vec<f32>,
+    /// Factorize in `f32` and solve through the `f32` factor (see [`Factor::set_single`]).
     single: bool,
 }
 
@@ -269,12 +274,17 @@ pub struct NewtonWorkspace {
 }
 
 impl Factor {
-    /// Whether the solves read the factor rounded to `f32` (the factorization itself stays `f64`, and every sum
-    /// of a solve is done in `f64`): half the memory a solve streams through, for a preconditioner, which only
-    /// needs to approximate the Hessian's inverse. Rounds the current factor when it is switched on.
+    /// Whether a supernodal factor is computed and read in `f32` (every sum of a solve is still done in `f64`):
+    /// for a preconditioner, which only needs to approximate the Hessian's inverse, a factorization in about
+    /// 60 % of the time and solves streaming half the memory. Switched on, the current factor is rounded; switched
+    /// off, a factor that exists only in `f32` is dropped (the next solve refactors).
     pub(crate) fn set_single(&mut self, single: bool) {
         if single != self.single {
             self.single = single;
+            if self.l32_only {
+                self.valid = false;
+                self.l32_only = false;
+            }
             self.round();
         }
     }
@@ -301,6 +311,8 @@ impl Factor {
             l_values: self.l_values.clone(),
             valid: self.valid,
             l32: self.l32.clone(),
+            l32_only: self.l32_only,
+            shifted32: Vec::new(),
             single: self.single,
         })
     }
@@ -374,6 +386,8 @@ impl NewtonWorkspace {
                     supernodal,
                     valid: false,
                     l32: Vec::new(),
+                    l32_only: false,
+                    shifted32: Vec::new(),
                     single: false,
                 }
             }
@@ -383,6 +397,7 @@ impl NewtonWorkspace {
         let req = factor
             .symbolic
             .factorize_numeric_llt_scratch::<f64>(par, Default::default())
+            .or(factor.symbolic.factorize_numeric_llt_scratch::<f32>(par, Default::default()))
             .or(factor.symbolic.solve_in_place_scratch::<f64>(1, par));
         match &self.stack {
             Some((_, have)) if have.or(req) == *have => {}
@@ -400,6 +415,11 @@ impl NewtonWorkspace {
     }
 }
 
+/// `true` when every entry is finite.
+fn all_finite32(a: &[f32]) -> bool {
+    a.iter().all(|v| v.is_finite())
+}
+
 /// Result of one attempt sequence of [`factorize`].
 pub(crate) struct Factorized {
     /// Relative shift of the successful attempt, `None` if all failed.
@@ -408,7 +428,12 @@ pub(crate) struct Factorized {
 }
 
 /// Factorizes `H + τ s I` for the shifts of [`NewtonOptions::shift`] until
-/// one is positive definite (see [`NewtonOptions`]).
+/// one is positive definite (see [`NewtonOptions`]). With the factor's
+/// single precision on (and a supernodal factor), each shift is factorized in
+/// `f32` first (faer's supernodal Cholesky in single precision: 39–41 ms
+/// against 64–67 ms on the 10k benchmark's preconditioner), and in `f64`
+/// (then rounded) only where that finds the rounded matrix not positive
+/// definite; both count as attempts.
 pub(crate) fn factorize(
     factor: &mut Factor,
     hessian: &[f64],
@@ -430,6 +455,29 @@ pub(crate) fn factorize(
             shifted[pattern.diagonal_index(j)] += tau * scale;
         }
         attempts += 1;
+        if factor.single && factor.supernodal.is_some() {
+            factor.shifted32.clear();
+            factor.shifted32.extend(shifted.iter().map(|&v| v as f32));
+            factor.l32.resize(factor.l_values.len(), 0.0);
+            let matrix = SparseColMatRef::new(pattern.as_faer(), &factor.shifted32[..]);
+            let result = factor.symbolic.factorize_numeric_llt::<f32>(
+                &mut factor.l32,
+                matrix,
+                Side::Lower,
+                LltRegularization::default(),
+                par,
+                stack,
+                Default::default(),
+            );
+            if result.is_ok() && all_finite32(&factor.l32) {
+                factor.valid = true;
+                factor.l32_only = true;
+                return Factorized { shift: Some(tau), attempts };
+            }
+            // Not positive definite in `f32` (or out of its range): the `f64` factorization at the same shift,
+            // rounded, decides.
+            attempts += 1;
+        }
         let matrix = SparseColMatRef::new(pattern.as_faer(), shifted);
         let result = factor.symbolic.factorize_numeric_llt::<f64>(
             &mut factor.l_values,
@@ -442,6 +490,7 @@ pub(crate) fn factorize(
         );
         if result.is_ok() {
             factor.valid = true;
+            factor.l32_only = false;
             factor.round();
             return Factorized { shift: Some(tau), attempts };
         }

@@ -31,13 +31,16 @@ pub struct PreconditionedLbfgsOptions {
     /// every solve since it was computed, and it is refreshed when that age reaches `reuse_factorization_every`
     /// or when a step along its direction finds no decrease. Default `false`.
     pub keep_factor: bool,
-    /// Solve through the factor rounded to `f32`: the factorization is computed in `f64` and every sum of a solve
-    /// is done in `f64`, but the solves stream half the memory (the factor of a 10k-vertex mesh's Hessian is
-    /// 4.2 million values, 34 MB in `f64`, more than the 32 MB last-level cache of the machine Burgeon is
-    /// measured on). The rounding perturbs `L` by a relative `2⁻²⁴` per entry: the iterate still converges to the
+    /// Factorize and solve in `f32`: faer's supernodal Cholesky factorizes the shifted Hessian rounded to `f32`
+    /// (39–41 ms against 64–67 ms in `f64` for the preconditioner of Burgeon's 10k benchmark scene), and the
+    /// solves stream that factor, half the memory of the `f64` one (4.2 million values, 34 MB in `f64`, more than
+    /// the 32 MB last-level cache of the machine Burgeon is measured on); every sum of a solve is still done in
+    /// `f64`. Where the rounded matrix is not positive definite in `f32` (a condition number near `2²⁴`), the
+    /// `f64` factorization at the same shift is computed and rounded instead. The factor is then `L + δL` with
+    /// `δL` of the order of `f32`'s precision times the matrix's condition: the iterate still converges to the
     /// minimum (the line search and the stopping tests see the exact energy and gradient), and the
-    /// preconditioner is about as good (510 against 519 iterations on Burgeon's 10k benchmark scene). Applies
-    /// to supernodal factors (faer's simplicial ones, for small problems, are solved by faer in `f64`).
+    /// preconditioner is about as good (495 iterations against 519 in `f64` on the benchmark scene, to the same
+    /// stopping rules). Applies to supernodal factors (faer's simplicial ones, for small problems, stay `f64`).
     /// Default `true`.
     pub single_precision_solves: bool,
 }
@@ -307,6 +310,7 @@ mod tests {
             let factor = ws.factor.as_ref().expect("a factor");
             assert!(factor.supernodal.is_some(), "the test problem must get a supernodal factor");
             assert_eq!(factor.l32.is_empty(), !single, "the f32 copy is kept exactly when asked for");
+            assert_eq!(factor.l32_only, single, "a well-conditioned matrix is factorized in f32 when asked for");
             (r, x)
         };
         let (r64, x64) = run(false);
@@ -319,5 +323,69 @@ mod tests {
         assert!((r32.energy - r64.energy).abs() <= 1e-12 * r64.energy.abs(), "{} vs {}", r32.energy, r64.energy);
         // The preconditioner is as good: no more than a couple of extra iterations.
         assert!(r32.iterations <= r64.iterations + 2, "{} against {} iterations", r32.iterations, r64.iterations);
+    }
+
+    /// A matrix positive definite in `f64` whose rounding to `f32` is not (one unknown, coupled to nothing, has
+    /// the diagonal 10⁻⁵⁰, which `f32` flushes to zero): the `f32` factorization fails, the `f64` one at the same
+    /// shift decides and is rounded, and the solve through it is the `f64` solve to single precision. Switching
+    /// single precision off drops a factor that exists only in `f32`.
+    #[test]
+    fn a_matrix_singular_in_f32_is_factorized_in_f64_and_rounded() {
+        use crate::newton::{factorize, solve_in_place};
+        let grid = Grid::new(40);
+        let pattern = grid.pattern.clone();
+        let n = pattern.dim();
+        let (col_ptr, row_idx) = (pattern.col_ptr(), pattern.row_idx());
+        let values = |tiny: bool| -> Vec<f64> {
+            let mut h = vec![0.0; pattern.nnz()];
+            for j in 0..n {
+                for k in col_ptr[j]..col_ptr[j + 1] {
+                    let i = row_idx[k];
+                    h[k] = if i == j {
+                        if tiny && j == 7 { 1e-50 } else { 9.0 }
+                    } else if tiny && (i == 7 || j == 7) {
+                        0.0
+                    } else {
+                        -0.1
+                    };
+                }
+            }
+            h
+        };
+        let options = NewtonOptions { regularization_floor: 0.0, ..NewtonOptions::default() };
+        let mut ws = NewtonWorkspace::new();
+        ws.prepare(&pattern, faer::Par::Seq).expect("prepare");
+        let NewtonWorkspace { factor, stack, shifted, .. } = &mut ws;
+        let (Some(factor), Some((buffer, _))) = (factor.as_mut(), stack.as_mut()) else {
+            panic!("prepare sets the factor and the stack");
+        };
+        let stack = MemStack::new(buffer);
+        assert!(factor.supernodal.is_some(), "the test matrix must get a supernodal factor");
+        factor.set_single(true);
+        let b: Vec<f64> = (0..n).map(|i| ((i * 31 % 17) as f64 - 8.0) / 5.0).collect();
+        let solve = |factor: &mut crate::newton::Factor, stack: &mut MemStack| {
+            let mut v = b.clone();
+            solve_in_place(factor, &mut v, stack, faer::Par::Seq);
+            v
+        };
+        for tiny in [false, true] {
+            let h = values(tiny);
+            let r = factorize(factor, &h, shifted, stack, faer::Par::Seq, &options);
+            assert_eq!(r.shift, Some(0.0), "tiny = {tiny}: no shift is needed");
+            assert!(factor.valid && !factor.l32.is_empty());
+            assert_eq!(factor.l32_only, !tiny, "tiny = {tiny}: factorized in f32 only where f32 can");
+            assert_eq!(r.attempts, if tiny { 2 } else { 1 }, "tiny = {tiny}: the f32 try counts");
+            let v32 = solve(factor, stack);
+            factor.set_single(false);
+            assert!(factor.valid == tiny, "tiny = {tiny}: a factor only in f32 is dropped when f64 is asked for");
+            if tiny {
+                let v64 = solve(factor, stack);
+                let rel = (v64[7] / (b[7] * 1e50) - 1.0).abs();
+                assert!(rel < 1e-15, "the decoupled unknown is solved in f64 ({rel})");
+                let far = (0..n).filter(|&i| i != 7).fold(0.0f64, |m, i| m.max((v32[i] - v64[i]).abs()));
+                assert!(far > 0.0 && far < 1e-6, "the rounded factor solves to single precision ({far})");
+            }
+            factor.set_single(true);
+        }
     }
 }
