@@ -223,7 +223,7 @@ pub(crate) struct Factor {
     l_values: Vec<f64>,
     /// Burgeon's own triangular solves when faer chose a supernodal factorization (see [`crate::trisolve`]).
     pub(crate) supernodal: Option<SupernodalSolve>,
-    /// The factor in `l_values` is a successful factorization.
+    /// The factor the solves read (`l_values`, or `l32` when `single`) is a successful factorization.
     pub(crate) valid: bool,
     /// The factor in `f32`, which the solves then read instead, when `single` is set and the factor is
     /// supernodal and valid (empty otherwise): faer's `f32` factorization of the shifted matrix, or `l_values`
@@ -415,11 +415,6 @@ impl NewtonWorkspace {
     }
 }
 
-/// `true` when every entry is finite.
-fn all_finite32(a: &[f32]) -> bool {
-    a.iter().all(|v| v.is_finite())
-}
-
 /// Result of one attempt sequence of [`factorize`].
 pub(crate) struct Factorized {
     /// Relative shift of the successful attempt, `None` if all failed.
@@ -459,17 +454,8 @@ pub(crate) fn factorize(
             factor.shifted32.clear();
             factor.shifted32.extend(shifted.iter().map(|&v| v as f32));
             factor.l32.resize(factor.l_values.len(), 0.0);
-            let matrix = SparseColMatRef::new(pattern.as_faer(), &factor.shifted32[..]);
-            let result = factor.symbolic.factorize_numeric_llt::<f32>(
-                &mut factor.l32,
-                matrix,
-                Side::Lower,
-                LltRegularization::default(),
-                par,
-                stack,
-                Default::default(),
-            );
-            if result.is_ok() && all_finite32(&factor.l32) {
+            let ok = llt(&factor.symbolic, pattern, &factor.shifted32, &mut factor.l32, par, stack);
+            if ok && factor.l32.iter().all(|v| v.is_finite()) {
                 factor.valid = true;
                 factor.l32_only = true;
                 return Factorized { shift: Some(tau), attempts };
@@ -478,17 +464,7 @@ pub(crate) fn factorize(
             // rounded, decides.
             attempts += 1;
         }
-        let matrix = SparseColMatRef::new(pattern.as_faer(), shifted);
-        let result = factor.symbolic.factorize_numeric_llt::<f64>(
-            &mut factor.l_values,
-            matrix,
-            Side::Lower,
-            LltRegularization::default(),
-            par,
-            stack,
-            Default::default(),
-        );
-        if result.is_ok() {
+        if llt(&factor.symbolic, pattern, shifted, &mut factor.l_values, par, stack) {
             factor.valid = true;
             factor.l32_only = false;
             factor.round();
@@ -496,6 +472,30 @@ pub(crate) fn factorize(
         }
     }
     Factorized { shift: None, attempts }
+}
+
+/// faer's numeric Cholesky factorization of `values` (on `pattern`, lower triangle) into `l`, in `f64` or `f32`;
+/// `false` where the matrix is not positive definite in that precision.
+fn llt<T: faer::traits::ComplexField>(
+    symbolic: &SymbolicCholesky<usize>,
+    pattern: &SparsePattern,
+    values: &[T],
+    l: &mut [T],
+    par: Par,
+    stack: &mut MemStack,
+) -> bool {
+    let matrix = SparseColMatRef::new(pattern.as_faer(), values);
+    symbolic
+        .factorize_numeric_llt::<T>(
+            l,
+            matrix,
+            Side::Lower,
+            LltRegularization::default(),
+            par,
+            stack,
+            Default::default(),
+        )
+        .is_ok()
 }
 
 /// `d ← −(H + τ s I)⁻¹ g` with the factor in `factor` (which must be valid).
