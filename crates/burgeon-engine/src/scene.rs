@@ -550,9 +550,9 @@ pub struct SolverSpec {
     /// `f64`, and a matrix that `f32` cannot factorize is factorized in `f64` and rounded; see
     /// `PreconditionedLbfgsOptions::single_precision_solves`). Default `true`: on
     /// `examples/bench/hotspot-10k.toml` the factorizations take 60 % of the `f64` time and the solves stream half
-    /// the memory, in 495 iterations against 510 in `f64`, to the same final energy (2.5 × 10⁻¹⁰ relative). It changes the rounding of the path to
-    /// an equilibrium, so a scene whose shape hangs on a bifurcation (the gallery's twisted branch, a3) can settle
-    /// differently with it on or off.
+    /// the memory, in 495 iterations against 510 in `f64`, to the same final energy (2.5 × 10⁻¹⁰ relative). It
+    /// changes the rounding of the path to an equilibrium, so a scene whose shape hangs on a bifurcation (the
+    /// gallery's twisted branch, a3) can settle differently with it on or off.
     pub single_precision: bool,
 }
 

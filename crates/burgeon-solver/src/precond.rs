@@ -39,8 +39,9 @@ pub struct PreconditionedLbfgsOptions {
     /// `f64` factorization at the same shift is computed and rounded instead. The factor is then `L + δL` with
     /// `δL` of the order of `f32`'s precision times the matrix's condition: the iterate still converges to the
     /// minimum (the line search and the stopping tests see the exact energy and gradient), and the
-    /// preconditioner is about as good (on the benchmark scene, to the same stopping rules: 495 iterations, against
-    /// 510 with this off and 519 with the `f64` factor rounded for the solves, the previous default). Applies to supernodal factors (faer's simplicial ones, for small problems, stay `f64`).
+    /// preconditioner is about as good (on the benchmark scene, to the same stopping rules: 495 iterations,
+    /// against 510 with this off and 519 with the `f64` factor rounded for the solves, the previous default).
+    /// Applies to supernodal factors (faer's simplicial ones, for small problems, stay `f64`).
     /// Default `true`.
     pub single_precision_solves: bool,
 }
