@@ -102,15 +102,15 @@ fn main() -> ExitCode {
     }
 }
 
-/// Sizes rayon's global pool to `threads` workers when given (before any parallel work starts).
+/// Starts rayon's global pool (before any parallel work starts) with `threads` workers when given, else one per
+/// core. The simulation runs on its workers (`burgeon_engine::sim::on_worker`), so they get the main thread's
+/// stack size (8 MiB, where a spawned thread's default is 2 MiB).
 fn set_threads(threads: Option<u16>) -> Result<()> {
-    if let Some(n) = threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(usize::from(n))
-            .build_global()
-            .with_context(|| format!("cannot start {n} worker threads"))?;
-    }
-    Ok(())
+    let n = threads.map_or(0, usize::from);
+    rayon::ThreadPoolBuilder::new().num_threads(n).stack_size(8 << 20).build_global().with_context(|| match threads {
+        Some(n) => format!("cannot start {n} worker threads"),
+        None => "cannot start the worker threads".to_string(),
+    })
 }
 
 /// Writes one line to standard output. A reader that closed the pipe early (`burgeon info mesh.obj | head -3`) is

@@ -251,6 +251,19 @@ pub struct Simulation {
     obstacles: Arc<Vec<Obstacle>>,
 }
 
+/// Runs `f` on a worker thread of rayon's pool: the current thread when it is one (the studio's worker, a test's
+/// `ThreadPool::install`), else one of the global pool's (sized by `burgeon run --threads`), the caller waiting.
+///
+/// A step runs hundreds of parallel loops per second, most of them short (a line search's collision check over a
+/// few hundred pairs, the vector passes of a small mesh). Started from a thread outside the pool, each one is sent
+/// to the pool and waited for, a round trip through the kernel's scheduler every time; started from a worker, it
+/// runs on that thread and the others steal from it. Same results (nothing in the engine depends on which thread
+/// computes what). On the 3.5k crumpling disk of `cargo bench --bench contact_small` (2 cores), the growth's
+/// solve took 12.2–13.4 s instead of 14.8–15.5 s, its self-contact 4.2–4.6 s instead of 6.1–6.2 s.
+pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}
+
 /// Iterations a `plbfgs` factorization serves (over all the sub-steps that reuse it) before it is refreshed at
 /// the current pose.
 /// (Measured on `examples/bench/hotspot-10k.toml`: 40 beat 80 and 200, where the stale factor made the line
@@ -1005,8 +1018,13 @@ impl Simulation {
         Ok(())
     }
 
-    /// Advances the clock by one step to `t2`: sub-steps of growth → plasticity → remesh → solve.
+    /// Advances the clock by one step to `t2`: sub-steps of growth → plasticity → remesh → solve. Runs on a
+    /// thread of rayon's pool ([`on_worker`]).
     pub fn step_to(&mut self, t2: f64) -> Result<(), EngineError> {
+        on_worker(|| self.step_to_here(t2))
+    }
+
+    fn step_to_here(&mut self, t2: f64) -> Result<(), EngineError> {
         let t1 = self.time;
         if t2 <= t1 {
             return Ok(());
@@ -1158,8 +1176,13 @@ impl Simulation {
         out
     }
 
-    /// Minimises the energy from the current pose (warm start) and stores the result.
+    /// Minimises the energy from the current pose (warm start) and stores the result. Runs on a thread of rayon's
+    /// pool ([`on_worker`]).
     pub fn solve(&mut self) -> Result<Report, EngineError> {
+        on_worker(|| self.solve_here())
+    }
+
+    fn solve_here(&mut self) -> Result<Report, EngineError> {
         let started = Instant::now();
         self.sync_model();
         let mut x = self.pose();
