@@ -1278,6 +1278,11 @@ fn rebuild_outer(
     })
 }
 
+/// The fewest list pairs a parallel job of a line search's ray or collision check takes (a few microseconds of
+/// work): a list of a few hundred pairs, as on a small folded mesh, is then done by the thread that asks instead of
+/// waking another to share it.
+const MIN_PAIRS_PER_JOB: usize = 256;
+
 /// The share of its gap a pair keeps under the continuous collision check (conservative advancement stops there).
 const CCD_SCALE: f64 = 0.1;
 
@@ -1343,11 +1348,16 @@ fn ray(
     // solver evaluated the gradient there), else from the closest points.
     let seen = &cache.seen;
     let seen = (seen.valid && seen.x == x).then_some(seen);
-    let speed: Vec<f64> = dx.par_chunks_exact(3).map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()).collect();
+    let speed: Vec<f64> = dx
+        .par_chunks_exact(3)
+        .with_min_len(16 * MIN_PAIRS_PER_JOB)
+        .map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
+        .collect();
     let loose_enough = |d0: f64, v: f64| cap * v <= (d0 - reach).min((1.0 - CCD_SCALE) * (d0 - xi));
     let pt = cache
         .pt
         .par_iter()
+        .with_min_len(MIN_PAIRS_PER_JOB)
         .enumerate()
         .map(|(k, &[v, f])| {
             let face = faces[f as usize];
@@ -1364,6 +1374,7 @@ fn ray(
     let ee = cache
         .ee
         .par_iter()
+        .with_min_len(MIN_PAIRS_PER_JOB)
         .enumerate()
         .map(|(k, &[a, b])| {
             let (ea, eb) = (edges[a as usize], edges[b as usize]);
@@ -1678,6 +1689,7 @@ fn max_step_inner(
         let pt = cache
             .pt
             .par_iter()
+            .with_min_len(MIN_PAIRS_PER_JOB)
             .zip(&ray.pt)
             .map(|(&[v, f], &bound)| {
                 if safe(bound) {
@@ -1692,6 +1704,7 @@ fn max_step_inner(
         let ee = cache
             .ee
             .par_iter()
+            .with_min_len(MIN_PAIRS_PER_JOB)
             .zip(&ray.ee)
             .map(|(&[ea, eb], &bound)| {
                 if safe(bound) {
