@@ -258,8 +258,10 @@ pub struct Simulation {
 /// few hundred pairs, the vector passes of a small mesh). Started from a thread outside the pool, each one is sent
 /// to the pool and waited for, a round trip through the kernel's scheduler every time; started from a worker, it
 /// runs on that thread and the others steal from it. Same results (nothing in the engine depends on which thread
-/// computes what). On the 3.5k crumpling disk of `cargo bench --bench contact_small` (2 cores), the growth's
-/// solve took 12.2–13.4 s instead of 14.8–15.5 s, its self-contact 4.2–4.6 s instead of 6.1–6.2 s.
+/// computes what). On the 3.5k crumpling disk of `cargo bench --bench contact_small` (2 cores, alternated), the
+/// growth's solve took 17.6–17.8 s instead of 20.9–24.0 s, its self-contact 5.5–5.7 s instead of 7.6–8.1 s; a
+/// converged step of `cargo bench --bench engine`'s hot-region sphere with `plbfgs`, 101 ms instead of 147 ms at
+/// 10k vertices (the same 17.4 iterations).
 pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     rayon::scope(|_| f())
 }
