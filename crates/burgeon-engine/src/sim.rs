@@ -1542,7 +1542,21 @@ fn name_tool(e: EngineError, who: &str) -> EngineError {
 
 #[cfg(test)]
 mod tests {
-    use super::remove_rigid_motion;
+    use super::{on_worker, remove_rigid_motion};
+
+    #[test]
+    fn on_worker_moves_to_a_pool_thread_and_stays_on_a_callers_worker() {
+        // The test harness's thread is no worker: the work moves to one of the global pool's.
+        assert_eq!(rayon::current_thread_index(), None);
+        assert!(on_worker(rayon::current_thread_index).is_some());
+        // Already on a worker (the studio's pool, a test's `install`): the same thread, in that pool.
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+        let (outer, inner) = pool.install(|| (std::thread::current().id(), on_worker(|| std::thread::current().id())));
+        assert_eq!(outer, inner);
+        // A panic inside reaches the caller.
+        let caught = std::panic::catch_unwind(|| on_worker(|| panic!("inside")));
+        assert!(caught.is_err());
+    }
 
     #[test]
     fn rigid_part_of_a_displacement_is_removed() {
