@@ -12,6 +12,7 @@ use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
 use burgeon_engine::material::Material;
 use burgeon_engine::remesh::RemeshOptions;
 use burgeon_engine::scene::{SolverName, SolverSpec};
+use burgeon_engine::sim::on_worker;
 use burgeon_engine::{SimConfig, Simulation};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 
@@ -145,18 +146,21 @@ fn remesh_pass(c: &mut Criterion) {
     let l = burgeon_mesh::geometry::mean_edge_length(hot_region_sim(s).mesh());
     let opts = RemeshOptions { l_min: 0.6 * l, l_max: 1.5 * l, flips: true };
     g.throughput(Throughput::Elements(n as u64));
+    // On a worker of rayon's pool, as a simulation step remeshes (`sim::on_worker`).
     g.bench_function(BenchmarkId::new("split_all", n), |b| {
-        b.iter_batched(
-            || {
-                let mut sim = hot_region_sim(s);
-                for v in sim.rest_len_mut() {
-                    *v *= 1.6;
-                }
-                sim
-            },
-            |mut sim| black_box(sim.remesh_now(&opts)),
-            criterion::BatchSize::LargeInput,
-        )
+        on_worker(|| {
+            b.iter_batched(
+                || {
+                    let mut sim = hot_region_sim(s);
+                    for v in sim.rest_len_mut() {
+                        *v *= 1.6;
+                    }
+                    sim
+                },
+                |mut sim| black_box(sim.remesh_now(&opts)),
+                criterion::BatchSize::LargeInput,
+            )
+        })
     });
     g.finish();
 }
@@ -184,8 +188,9 @@ fn hessian_assembly(c: &mut Criterion) {
             ("projected", HessianMode::Projected),
             ("gauss_newton", HessianMode::GaussNewton),
         ] {
+            // On a worker of rayon's pool, as a simulation step assembles it (`sim::on_worker`).
             g.bench_function(BenchmarkId::new(format!("{part}/{name}"), n), |b| {
-                b.iter(|| black_box(assemble_mode(&m, &x, mode, &pattern, &mut values)))
+                on_worker(|| b.iter(|| black_box(assemble_mode(&m, &x, mode, &pattern, &mut values))))
             });
         }
     }

@@ -988,10 +988,12 @@ pub const VERTEX_CHUNK: usize = 2048;
 /// assembly on rayon's pool; smaller ones run them in order, where waking the pool costs more than it saves. A
 /// size, independent of the thread count; both give the same bits.
 ///
-/// Measured on 2 cores (whole growth runs, `plbfgs`, where the sequential preconditioner solves take half the
-/// time): a 5,120-face sphere grew in 25.5 s on one thread against 29.9 s on two, the 20,480-face
-/// `examples/bench/hotspot-10k.toml` in 23.1 s on two against 25.7 s on one.
-pub const PARALLEL_MIN_FACES: usize = 16_384;
+/// Measured on 2 cores with a step running on a pool worker (`sim::on_worker`), alternated: the 6,936-face
+/// crumpling disk of `cargo bench --bench contact_small` grew in 11.2–14.1 s with its passes in parallel against
+/// 12.2–14.7 s in order (faster in each of five pairs), while the 5,120-face sphere of `converged_growth_step`
+/// took 20.0–28.9 ms a step in parallel against 20.5–21.6 ms in order. (Before steps ran on a worker, every pass
+/// was sent to the pool from outside and the threshold was 16,384.)
+pub const PARALLEL_MIN_FACES: usize = 6_144;
 
 /// The slot buffers of the chunked face passes ([`FaceChunks`]), kept in [`Scratch`] between evaluations.
 #[derive(Clone, Debug, Default)]
