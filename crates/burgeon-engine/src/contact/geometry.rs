@@ -176,6 +176,59 @@ pub fn accd(
     t
 }
 
+/// Continuous collision check of a point moving linearly, `p + t·v`, against a convex solid (a half-space, ball,
+/// box or capsule): the largest `t ≤ t_max` found up to which the gap `f(t) − thickness` stays at least `scale`
+/// times its value at `t = 0`, as [`accd`] promises, `0` when the point starts within `thickness`. `distance`
+/// gives the signed distance to the solid and its outward unit gradient.
+///
+/// Outside a convex set the distance `f(t)` along a line is a convex function of `t`, so it lies above each of its
+/// tangents: from a `t` with gap `g` and slope `f'(t) = n · v`, the gap stays at least `target` up to
+/// `t + (g − target) / (−f'(t))`, and for ever when `f'(t) ≥ 0`. Each step goes nearly that far, aiming half a
+/// thousandth of the starting gap above `target` so that rounding never lands below it (Newton's method from the
+/// left, which converges to the first time the gap reaches the aim), until the gap is within a thousandth of the
+/// starting gap above `target`. Where [`accd`] advances by `0.9 g / |v|`, bounding the
+/// closing speed by the whole speed, a point sliding along the solid (a cloth lying on a table) took dozens of
+/// steps per check; here it takes one.
+pub fn convex_point_ccd(
+    p: DVec3,
+    v: DVec3,
+    thickness: f64,
+    scale: f64,
+    t_max: f64,
+    distance: impl Fn(DVec3) -> (f64, DVec3),
+) -> f64 {
+    let (d0, n0) = distance(p);
+    let gap0 = d0 - thickness;
+    if !(gap0 > 0.0) {
+        return 0.0;
+    }
+    let target = scale * gap0;
+    let close_enough = 1e-3 * gap0;
+    let aim = target + 0.5 * close_enough;
+    let (mut t, mut gap, mut n) = (0.0, gap0, n0);
+    // The iteration cap only guards against rounding: Newton's method on a convex function converges fast.
+    for _ in 0..64 {
+        let slope = n.dot(v);
+        if !(slope < 0.0) {
+            return t_max;
+        }
+        if gap - target <= close_enough {
+            return t;
+        }
+        let next = t + (gap - aim) / -slope;
+        if !(next < t_max) {
+            return t_max;
+        }
+        let (d, m) = distance(p + next * v);
+        // Below the target only by rounding (convexity forbids it): stay at the last point checked.
+        if !(d - thickness >= target) {
+            return t;
+        }
+        (t, gap, n) = (next, d - thickness, m);
+    }
+    t
+}
+
 /// Whether triangles `(a0, a1, a2)` and `(b0, b1, b2)` intersect (touching counts), by the separating-axis theorem
 /// on the 11 candidate axes (the two normals and the nine edge–edge cross products) — exact up to floating-point
 /// rounding of the projections, with no tolerance. Coplanar pairs are handled by the in-plane edge normals.
@@ -268,6 +321,39 @@ mod tests {
         // Parallel, disjoint along the line.
         let d = segment_segment_distance(v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0), v(2.0, 0.0, 0.0), v(3.0, 0.0, 0.0));
         assert!((d - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn convex_point_ccd_stops_at_the_target_gap_and_frees_sliding_points() {
+        // A floor `y ≤ 0`: the point falls from y = 1 with a step to y = −1; the gap 0.9 may shrink to 0.09.
+        let floor = |q: DVec3| (q.y, DVec3::Y);
+        let (p, down) = (v(0.3, 1.0, 0.2), v(0.5, -2.0, 0.0));
+        let t = convex_point_ccd(p, down, 0.1, 0.1, 1.0, floor);
+        let y = 1.0 - 2.0 * t;
+        assert!(y > 0.19 && y < 0.19 + 1e-3, "stopped at y = {y}");
+        // Sliding along the floor or leaving it: the whole step, where `accd` needs dozens of advances.
+        let slide = v(3.0, 0.0, -2.0);
+        assert_eq!(convex_point_ccd(v(0.0, 0.11, 0.0), slide, 0.1, 0.1, 1.0, floor), 1.0);
+        assert_eq!(convex_point_ccd(p, v(0.0, 1.0, 0.0), 0.1, 0.1, 1.0, floor), 1.0);
+        // Starting within the thickness: no step.
+        assert_eq!(convex_point_ccd(v(0.0, 0.05, 0.0), down, 0.1, 0.1, 1.0, floor), 0.0);
+        // A unit ball, a point passing it by and one aimed at it: never below the target gap, and nearly at it.
+        let ball = |q: DVec3| {
+            let l = q.length();
+            (l - 1.0, q / l)
+        };
+        let (p, by) = (v(-3.0, 1.6, 0.0), v(6.0, 0.0, 0.0));
+        assert_eq!(convex_point_ccd(p, by, 0.1, 0.1, 1.0, ball), 1.0);
+        let (p, at) = (v(-3.0, 1.2, 0.0), v(6.0, -1.2, 0.0));
+        let t = convex_point_ccd(p, at, 0.1, 0.1, 1.0, ball);
+        let gap0 = p.length() - 1.1;
+        let gap = (p + t * at).length() - 1.1;
+        assert!(gap >= 0.1 * gap0 && gap < 0.1 * gap0 + 1e-3 * gap0 + 1e-12, "gap {gap} of {gap0}");
+        // Agrees with `accd`'s bound: every `t` it returns is one `accd`'s advancement also vouches for.
+        let pts = |q: &[DVec3; 4]| ball(q[0]).0;
+        let z = DVec3::ZERO;
+        let a = accd([p, z, z, z], [at, z, z, z], 1, 0.1, 0.1, 1.0, pts);
+        assert!(t >= a, "convex {t} against accd {a}");
     }
 
     #[test]

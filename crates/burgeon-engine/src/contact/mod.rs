@@ -358,6 +358,12 @@ impl Obstacle {
         &self.spec
     }
 
+    /// Whether the obstacle is a convex solid (plane, sphere, box, capsule; not a mesh), whose line searches take
+    /// the convex collision check ([`geometry::convex_point_ccd`]).
+    pub fn is_convex(&self) -> bool {
+        !matches!(self.spec, ObstacleShape::Mesh { .. })
+    }
+
     /// A lower bound of the distance from `p` to the obstacle (the distance to its bounding box; `−∞` for a
     /// plane), used to skip far vertices.
     pub fn distance_lower_bound(&self, p: DVec3) -> f64 {
@@ -1674,10 +1680,15 @@ fn max_step_inner(
             if speed == 0.0 || o.distance_lower_bound(p) - alpha * speed > xi {
                 continue;
             }
-            let dist = |q: &[DVec3; 4]| o.signed_distance(q[0]).0;
-            let pts = [p, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
-            let dxs = [d, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
-            alpha = alpha.min(geometry::accd(pts, dxs, 1, xi, CCD_SCALE, alpha, dist));
+            let t = if o.is_convex() {
+                geometry::convex_point_ccd(p, d, xi, CCD_SCALE, alpha, |q| o.signed_distance(q))
+            } else {
+                let dist = |q: &[DVec3; 4]| o.signed_distance(q[0]).0;
+                let pts = [p, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
+                let dxs = [d, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO];
+                geometry::accd(pts, dxs, 1, xi, CCD_SCALE, alpha, dist)
+            };
+            alpha = alpha.min(t);
         }
     }
     if let (true, Some(ray)) = (model.self_contact, cache.ray.as_ref()) {
