@@ -21,8 +21,9 @@
 //! # Never through
 //! An infinite energy only stops a line search at trial points that land inside; a long step could jump over a
 //! thin sheet. So every solver asks [`max_step`] before each line search (the solver crate's feasible-step
-//! bound): additive continuous collision detection ([`geometry::accd`]) over the candidate pairs returns a step
-//! along which no gap closes, and no trial goes beyond it. The minimiser therefore never accepts a state in which
+//! bound): additive continuous collision detection ([`geometry::accd`]) over the candidate pairs and against mesh
+//! obstacles, and its tangent form against convex ones ([`geometry::convex_point_ccd`]), returns a step along
+//! which no gap closes, and no trial goes beyond it. The minimiser therefore never accepts a state in which
 //! the surface passed through an obstacle or itself.
 //!
 //! # Cost
