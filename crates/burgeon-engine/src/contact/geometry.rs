@@ -186,9 +186,9 @@ pub fn accd(
 /// `t + (g − target) / (−f'(t))`, and for ever when `f'(t) ≥ 0`. Each step goes nearly that far, aiming half a
 /// thousandth of the starting gap above `target` so that rounding never lands below it (Newton's method from the
 /// left, which converges to the first time the gap reaches the aim), until the gap is within a thousandth of the
-/// starting gap above `target`. Where [`accd`] advances by `0.9 g / |v|`, bounding the
-/// closing speed by the whole speed, a point sliding along the solid (a cloth lying on a table) took dozens of
-/// steps per check; here it takes one.
+/// starting gap above `target`. Where [`accd`] advances by `0.9 g / |v|`, bounding the closing speed by the whole
+/// speed, a point sliding along the solid (a cloth lying on a table) took dozens of steps per check; here it
+/// takes one.
 pub fn convex_point_ccd(
     p: DVec3,
     v: DVec3,
@@ -349,7 +349,7 @@ mod tests {
         let gap0 = p.length() - 1.1;
         let gap = (p + t * at).length() - 1.1;
         assert!(gap >= 0.1 * gap0 && gap < 0.1 * gap0 + 1e-3 * gap0 + 1e-12, "gap {gap} of {gap0}");
-        // Agrees with `accd`'s bound: every `t` it returns is one `accd`'s advancement also vouches for.
+        // At least as far as `accd`'s cruder advancement goes on the same path.
         let pts = |q: &[DVec3; 4]| ball(q[0]).0;
         let z = DVec3::ZERO;
         let a = accd([p, z, z, z], [at, z, z, z], 1, 0.1, 0.1, 1.0, pts);
