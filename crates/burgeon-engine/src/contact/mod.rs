@@ -1290,6 +1290,10 @@ fn rebuild_outer(
 /// waking another to share it.
 const MIN_PAIRS_PER_JOB: usize = 256;
 
+/// The fewest vertices a parallel job of a ray's vertex speeds takes (a square root each: far less work than a
+/// pair's, so sixteen times as many).
+const MIN_VERTICES_PER_JOB: usize = 16 * MIN_PAIRS_PER_JOB;
+
 /// The share of its gap a pair keeps under the continuous collision check (conservative advancement stops there).
 const CCD_SCALE: f64 = 0.1;
 
@@ -1357,7 +1361,7 @@ fn ray(
     let seen = (seen.valid && seen.x == x).then_some(seen);
     let speed: Vec<f64> = dx
         .par_chunks_exact(3)
-        .with_min_len(16 * MIN_PAIRS_PER_JOB)
+        .with_min_len(MIN_VERTICES_PER_JOB)
         .map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
         .collect();
     let loose_enough = |d0: f64, v: f64| cap * v <= (d0 - reach).min((1.0 - CCD_SCALE) * (d0 - xi));
@@ -1675,13 +1679,14 @@ fn max_step_inner(
     }
     let started = std::time::Instant::now();
     for o in model.obstacles.iter() {
+        let convex = o.is_convex();
         for v in 0..n as u32 {
             let (p, d) = (pos(x, v), pos(dx, v));
             let speed = d.length();
             if speed == 0.0 || o.distance_lower_bound(p) - alpha * speed > xi {
                 continue;
             }
-            let t = if o.is_convex() {
+            let t = if convex {
                 geometry::convex_point_ccd(p, d, xi, CCD_SCALE, alpha, |q| o.signed_distance(q))
             } else {
                 let dist = |q: &[DVec3; 4]| o.signed_distance(q[0]).0;
