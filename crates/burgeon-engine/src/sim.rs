@@ -199,6 +199,7 @@ struct Columns {
     material: VertexAttr,
     frame: VertexAttr,
     displacement: VertexAttr,
+    displacement_prev: VertexAttr,
     props: Vec<(String, VertexAttr)>,
     paint: PaintColumns,
     /// Per attachment: the selection (1 held, interpolated through remeshing) and the target (3).
@@ -234,8 +235,9 @@ pub struct Simulation {
     /// Hessian pattern of the current topology and the solver's copy of it (built on first Newton solve).
     newton_pattern: Option<HessianPattern>,
     newton_workspace: NewtonWorkspace,
-    /// Whether [`DISPLACEMENT`] holds the displacement of a `plbfgs` solve.
-    has_displacement: bool,
+    /// How many of the last `plbfgs` solves' displacements are held: 0, 1 ([`DISPLACEMENT`]) or 2 (and
+    /// [`DISPLACEMENT_PREV`]).
+    displacements: u8,
     stats: Stats,
     last_report: Option<Report>,
     /// Mean edge length of the start, the force scale's length.
@@ -272,6 +274,21 @@ pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
 /// searches backtrack.)
 pub const PLBFGS_REFRESH_EVERY: usize = 40;
 
+/// Relative shift `τ0` of every `plbfgs` factorization on a surface that nothing holds
+/// (`NewtonOptions::regularization_floor`; `1e-12`, its default, with attachments and for `newton`). A free
+/// surface's energy does not see translations, and the one-ring preconditioner lumps its two-ring couplings onto
+/// differences of positions ([`HessianPattern::one_ring`]), so it does not see them either: its matrix is
+/// singular along them. Rounded to `f32`, its entries carry errors of about `10⁻⁷ s`; a shift of `10⁻¹² s` leaves
+/// the factor's pivots along the translations to that noise, and the solves then turn rounding into rigid motion
+/// (the pumpkin of gallery c1 wandered off its axis, ribless by the measure around it). `10⁻⁵ s` dominates the
+/// noise: a rough sphere grown freely for ten steps moves its centroid by `3.6 × 10⁻⁶` of its radius against
+/// `4.9 × 10⁻³` with `10⁻¹²`, and the iterations of the benchmark spheres are unchanged (the smallest elastic
+/// eigenvalues of a curved closed surface, relative to the mean diagonal `s`, are far larger). Where vertices are
+/// held the matrix is not singular, and so large a shift would slow the soft bending modes of a held sheet: the
+/// stem of gallery b3 (a drum skin held at its rim) then settles lower and its blade is no longer longer than
+/// wide (elongation 1.09 against 1.13 with the default).
+pub const PLBFGS_FREE_REGULARIZATION_FLOOR: f64 = 1e-5;
+
 /// L-BFGS correction pairs of `plbfgs` (16 measured a little faster than 4, 8 and 30 on the benchmark scene).
 pub const PLBFGS_MEMORY: usize = 16;
 
@@ -286,6 +303,9 @@ pub const FRAME: &str = "frame";
 /// Name of the vertex column holding the last `plbfgs` solve's displacement (interpolated through remeshing), the
 /// next solve's extrapolation.
 pub const DISPLACEMENT: &str = "displacement";
+/// Name of the vertex column holding the displacement of the `plbfgs` solve before the last (interpolated through
+/// remeshing), for the next solve's quadratic extrapolation.
+pub const DISPLACEMENT_PREV: &str = "displacement_prev";
 
 fn flat(p: &[DVec3]) -> Vec<f64> {
     p.iter().flat_map(|v| [v.x, v.y, v.z]).collect()
@@ -320,6 +340,7 @@ impl Simulation {
             rigidity: mesh.add_vertex_attr("paint:rigidity", 1, VertexTransfer::Interpolate, &[1.0]),
         };
         let displacement = mesh.add_vertex_attr(DISPLACEMENT, 3, VertexTransfer::Interpolate, &[0.0; 3]);
+        let displacement_prev = mesh.add_vertex_attr(DISPLACEMENT_PREV, 3, VertexTransfer::Interpolate, &[0.0; 3]);
         let mut props = Vec::new();
         for (name, values) in properties {
             if values.len() != n {
@@ -365,7 +386,17 @@ impl Simulation {
         let length_scale = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
         mesh.edge_attr_mut(rest_len)[..lengths.len()].copy_from_slice(&lengths);
         let mut sim = Self {
-            cols: Columns { rest_len, rest_curv, material, frame, displacement, props, paint, attach: Vec::new() },
+            cols: Columns {
+                rest_len,
+                rest_curv,
+                material,
+                frame,
+                displacement,
+                displacement_prev,
+                props,
+                paint,
+                attach: Vec::new(),
+            },
             model: EnergyModel::new(
                 topology,
                 &RestState { rest_len: lengths, rest_curv: vec![0.0; n] },
@@ -378,7 +409,7 @@ impl Simulation {
             workspace: Workspace::new(),
             newton_pattern: None,
             newton_workspace: NewtonWorkspace::new(),
-            has_displacement: false,
+            displacements: 0,
             stats: Stats::default(),
             last_report: None,
             length_scale,
@@ -1191,15 +1222,17 @@ impl Simulation {
         self.check_finite(&x)?;
         // Attachments at the time being solved for; hard holds start on their constraint and never leave it.
         self.model.held = self.held(self.time);
-        let d = self.mesh.vertex_attr_mut(self.cols.displacement);
         for h in self.model.held.iter().filter(|h| h.stiffness.is_none()) {
             let i = 3 * h.vertex as usize;
             let p = h.project([x[i], x[i + 1], x[i + 2]]);
             x[i..i + 3].copy_from_slice(&p);
             // The extrapolated start (plbfgs) must not move a held coordinate either.
-            let cd = crate::energy::attach::apply_c(&h.c, [d[i], d[i + 1], d[i + 2]]);
-            for a in 0..3 {
-                d[i + a] -= cd[a];
+            for col in [self.cols.displacement, self.cols.displacement_prev] {
+                let d = self.mesh.vertex_attr_mut(col);
+                let cd = crate::energy::attach::apply_c(&h.c, [d[i], d[i + 1], d[i + 2]]);
+                for a in 0..3 {
+                    d[i + a] -= cd[a];
+                }
             }
         }
         // The strength at the end of the sub-step being solved (`[pressure] activation`).
@@ -1269,6 +1302,39 @@ impl Simulation {
         Ok(())
     }
 
+    /// Moves the start `x` of a `plbfgs` solve to where the equilibrium is expected: growth goes on at a similar
+    /// pace, so the equilibrium moves on by about the last solve's displacement `d` (linear extrapolation,
+    /// `x + d`) or, with the one before, `d_prev`, as the last three equilibria's parabola would
+    /// (`x + 2d − d_prev`: on growth that speeds up, as the compounding of the benchmark sphere's hot region,
+    /// 178 iterations over its 20 steps at 10k vertices against 255 for the linear guess alone). Of `x` and the
+    /// guesses, the lowest in energy is kept (one evaluation each). With contact a guess is a step like any other,
+    /// checked by the continuous collision check: one that would close a gap (or pass through something) is not
+    /// taken; a partial one would start the solve pressed into the contact.
+    fn extrapolate(&mut self, x: &mut [f64]) {
+        let n = x.len();
+        let d = &self.mesh.vertex_attr(self.cols.displacement)[..n];
+        let mut steps = Vec::with_capacity(2);
+        if self.displacements >= 2 {
+            let p = &self.mesh.vertex_attr(self.cols.displacement_prev)[..n];
+            steps.push(d.iter().zip(p).map(|(d, p)| 2.0 * d - p).collect::<Vec<f64>>());
+        }
+        steps.push(d.to_vec());
+        let mut best = (self.model.evaluate(x, None, &mut self.scratch).total(), None);
+        for step in steps {
+            if model_max_step(&self.model, x, &step, 1.0, 1.0, &mut self.scratch.contact) < 1.0 {
+                continue;
+            }
+            let guess: Vec<f64> = x.iter().zip(&step).map(|(a, b)| a + b).collect();
+            let e = self.model.evaluate(&guess, None, &mut self.scratch).total();
+            if e.is_finite() && e < best.0 {
+                best = (e, Some(guess));
+            }
+        }
+        if let (_, Some(guess)) = best {
+            x.copy_from_slice(&guess);
+        }
+    }
+
     /// The second-order solves on the sparse PSD Hessian (`newton_hessian` mode; pattern built once per topology,
     /// symbolic factorization reused while it is unchanged), with the same stopping rules as the first-order
     /// methods:
@@ -1276,11 +1342,17 @@ impl Simulation {
     /// * `newton`: projected Newton, a factorization per iteration;
     /// * `plbfgs`: L-BFGS with the factorization as initial inverse Hessian, kept across sub-steps (refreshed after
     ///   [`PLBFGS_REFRESH_EVERY`] iterations or when a step along it fails), started from the previous
-    ///   equilibrium extrapolated by the previous sub-step's displacement when that lowers the energy.
+    ///   equilibrium extrapolated by the previous sub-steps' displacements when that lowers the energy
+    ///   ([`Simulation::extrapolate`]).
     fn solve_newton(&mut self, x: &mut [f64], options: &Options) -> Result<Report, EngineError> {
         let time = self.time;
         let err = |source| EngineError::Solver { time, source };
         let plbfgs = self.config.solver.method == SolverName::Plbfgs;
+        let start = plbfgs.then(|| x.to_vec());
+        let (dcol, pcol) = (self.cols.displacement, self.cols.displacement_prev);
+        if plbfgs && self.displacements > 0 {
+            self.extrapolate(x);
+        }
         // The preconditioner needs no exact Hessian: the one-ring pattern (lumped two-ring couplings) factors with
         // far less fill.
         let topology = &self.model.topology;
@@ -1292,29 +1364,18 @@ impl Simulation {
             NewtonHessian::GaussNewton => hessian::HessianMode::GaussNewton,
             NewtonHessian::Projected => hessian::HessianMode::Projected,
         };
-        let start = plbfgs.then(|| x.to_vec());
-        let dcol = self.cols.displacement;
-        let d_prev = (plbfgs && self.has_displacement).then(|| self.mesh.vertex_attr(dcol)[..x.len()].to_vec());
-        if let Some(d) = d_prev {
-            // Growth goes on at a similar rate, so the equilibrium moves on by about the same displacement; keep
-            // the guess only if it is lower in energy (one evaluation). With contact the jump is a step like any
-            // other, checked by the continuous collision check: a guess that would close a gap (or pass through
-            // something) is not taken; a partial one would start the solve pressed into the contact.
-            let alpha = model_max_step(&self.model, x, &d, 1.0, 1.0, &mut self.scratch.contact);
-            if alpha >= 1.0 {
-                let mut g = vec![0.0; x.len()];
-                let guess: Vec<f64> = x.iter().zip(&d).map(|(a, b)| a + b).collect();
-                let e0 = self.model.evaluate(x, Some(&mut g), &mut self.scratch).total();
-                let e1 = self.model.evaluate(&guess, Some(&mut g), &mut self.scratch).total();
-                if e1.is_finite() && e1 < e0 {
-                    x.copy_from_slice(&guess);
-                }
-            }
-        }
         let mut objective = NewtonObjective { model: &self.model, scratch: &mut self.scratch, pattern: hp, mode };
         let r = if plbfgs {
             let o = PreconditionedLbfgsOptions {
-                newton: NewtonOptions { reuse_factorization_every: PLBFGS_REFRESH_EVERY, ..newton },
+                newton: NewtonOptions {
+                    reuse_factorization_every: PLBFGS_REFRESH_EVERY,
+                    regularization_floor: if self.model.held.is_empty() {
+                        PLBFGS_FREE_REGULARIZATION_FLOOR
+                    } else {
+                        newton.regularization_floor
+                    },
+                    ..newton
+                },
                 lbfgs_memory: PLBFGS_MEMORY,
                 keep_factor: true,
                 single_precision_solves: self.config.solver.single_precision,
@@ -1327,8 +1388,10 @@ impl Simulation {
         if let Some(start) = start {
             let mut d: Vec<f64> = x.iter().zip(&start).map(|(a, b)| a - b).collect();
             remove_rigid_motion(x, &mut d);
+            let last = self.mesh.vertex_attr(dcol)[..d.len()].to_vec();
+            self.mesh.vertex_attr_mut(pcol)[..d.len()].copy_from_slice(&last);
             self.mesh.vertex_attr_mut(dcol)[..d.len()].copy_from_slice(&d);
-            self.has_displacement = true;
+            self.displacements = (self.displacements + 1).min(2);
         }
         // `Report::method` names first-order methods only; the summary takes the solver's name from the scene.
         Ok(Report {

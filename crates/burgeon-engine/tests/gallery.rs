@@ -180,8 +180,9 @@ fn a3_twisted_frame_turns_the_branch_cross_section() {
         rate.signum() * r
     };
     let rotation = crate::common::side_by_side([true, false], grow_one);
-    // Measured: 146° the frame's way with the twist, 61° (the same way) without; the scene's header says why
-    // the shell is 0.04 thick (with 0.02 the control's turn changed from 29° to 129° under a 1e-6 change of E).
+    // Measured: 110° the frame's way with the twist, 60° (the same way) without; the scene's header says why
+    // the shell is 0.05 thick (with 0.02 the control's turn changed from 29° to 129° under a 1e-6 change of E,
+    // and the turn is a bifurcation whose outcome the solver's path picks).
     assert!(rotation[0] > 90.0, "the twisted branch turned only {:.1}° the frame's way", rotation[0]);
     assert!(rotation[1].abs() < 0.6 * rotation[0], "without twist the cross-sections turn {:.1}° too", rotation[1]);
 }

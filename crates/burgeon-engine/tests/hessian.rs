@@ -492,6 +492,16 @@ fn one_ring_pattern_adds_a_psd_lumping_and_stays_psd() {
             let diff: Vec<f64> = lumped.iter().zip(&exact).map(|(a, b)| a - b).collect();
             let (lo, _) = min_eig_ratio(&diff, n);
             assert!(lo >= -1e-10 * scale, "{name} {mode:?}: lumped − exact min eigenvalue {lo:e}");
+            // The lumping acts on differences to the stencil's centre: like the exact Hessian, the one-ring matrix
+            // does not resist a translation (lumped onto the diagonals, it would: a stiffness for the smooth modes
+            // that grows as the mesh is refined).
+            for axis in 0..3 {
+                let t: Vec<f64> = (0..n).map(|i| if i % 3 == axis { 1.0 } else { 0.0 }).collect();
+                for (what, m) in [("exact", &exact), ("one-ring", &lumped)] {
+                    let r = mat_vec(m, &t).iter().map(|v| v * v).sum::<f64>().sqrt();
+                    assert!(r <= 1e-9 * scale, "{name} {mode:?}: the {what} matrix resists translation {axis}: {r:e}");
+                }
+            }
             assert!(rel_err(&lumped, &exact) > 1e-6, "{name} {mode:?}: nothing was lumped");
         }
     }

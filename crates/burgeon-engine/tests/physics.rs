@@ -373,3 +373,39 @@ fn a_non_finite_reference_state_is_a_divergence_error_naming_the_edge() {
         other => panic!("expected a divergence error, got {other:?}"),
     }
 }
+
+#[test]
+fn a_free_surface_grown_by_the_default_solver_does_not_drift() {
+    // A slightly rough sphere grown isotropically, free in space: the energy does not see rigid motions, so the
+    // preconditioner's factor is (nearly) singular along them, and in `f32` its rounding must not turn into a
+    // rigid motion of the surface (the one-ring lumping onto differences once let the pumpkin wander off its axis).
+    let mut sim = sim_of(
+        r#"
+        [shape]
+        kind = "icosphere"
+        radius = 1.0
+        subdivisions = 4
+        [initial]
+        perturb = 0.01
+        [material]
+        thickness = 0.05
+        [[growth]]
+        rate = 1.25
+        [time]
+        end = 1.0
+        "#,
+    );
+    let centroid = |sim: &burgeon_engine::Simulation| {
+        let mesh = sim.mesh();
+        let sum = mesh.vertices().fold(burgeon_mesh::DVec3::ZERO, |s, v| s + mesh.position(v));
+        sum / mesh.vertex_count() as f64
+    };
+    let c0 = centroid(&sim);
+    run_to_end(&mut sim, 1.0, 0.1);
+    let c = centroid(&sim);
+    let (lo, hi) = sim.mesh().bbox();
+    let radius = 0.25 * ((hi - lo).x + (hi - lo).y);
+    println!("centroid moved {:e} (radius {radius})", (c - c0).length());
+    assert!(radius > 1.2, "the sphere did not grow: radius {radius}");
+    assert!((c - c0).length() < 1e-4 * radius, "the centroid moved {:e}", (c - c0).length());
+}

@@ -393,7 +393,7 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
     // A long branch (length several times the spot's radius, so the matter it leaves behind keeps the
     // orientation it grew with), anisotropic D1/D2 = 2, the frame turning 50° per time unit one way, and the
     // other: the branch's cross-sections must turn the frame's way each time (the gallery's a3 test has the
-    // untwisted control). A 0.04 shell, as in a3: at 0.02 the branch twisted by itself either way (the a3
+    // untwisted control). A 0.05 shell, as in a3: at 0.02 the branch twisted by itself either way (the a3
     // scene's header has the measurements). The two runs (this file's longest) grow side by side, each on its own
     // thread (each is deterministic whatever the thread count).
     let grow = |twist_deg: f64| {
@@ -408,7 +408,7 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         };
         let mesh = burgeon_mesh::shapes::icosphere(1.0, 4).expect("icosphere");
         let config = SimConfig {
-            material: Material { thickness: 0.04, ..material() },
+            material: Material { thickness: 0.05, ..material() },
             spots: vec![spot],
             remesh: Some(remesh_for(&mesh)),
             max_growth_per_substep: 0.05,
@@ -434,7 +434,7 @@ fn twisting_hot_spot_frame_twists_the_grown_branch() {
         r
     };
     let rotation = crate::common::side_by_side([50.0, -50.0], grow);
-    // Measured: 170° and 146°, each the frame's way.
+    // Measured: 133° and 110°, each the frame's way (on the 0.05 shell of the a3 scene, whose header says why).
     for (rate, r) in [50.0, -50.0].iter().zip(rotation) {
         assert!(r > 90.0, "with the frame turning {rate}°/t the branch turned {r:.1}° its way");
     }

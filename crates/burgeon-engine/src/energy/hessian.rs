@@ -124,14 +124,50 @@ pub struct HessianPattern {
     vertex_lumped: Vec<usize>,
 }
 
-/// A pair `(li, lj)` of a bending stencil outside the one-ring pattern: its 3×3 block's Frobenius norm is added
-/// to the diagonal entries of both vertices, at `di[a]` (entry `(3v_li + a, 3v_li + a)`) and `dj[a]`.
+/// A pair `(li, lj)` of a bending stencil outside the one-ring pattern, lumped onto the differences to the
+/// stencil's centre `c` (local index 0, adjacent to both): the positions of the diagonal blocks of `i = v_li`,
+/// `j = v_lj` and `c` (`di[b]`: the entry `(3i + b, 3i + b)`, the block's column `b` following it), and of the
+/// blocks coupling `i` and `j` to `c` ([`OffBlock`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Lumped {
     li: u32,
     lj: u32,
     di: [usize; 3],
     dj: [usize; 3],
+    dc: [usize; 3],
+    ic: OffBlock,
+    jc: OffBlock,
+}
+
+/// Where the 3×3 block `(p, q)` (`p ≠ q`) lies in the lower-triangular storage: entry `(3p + a, 3q + b)` at
+/// `pos[b] + a` when `p > q`, else (`transposed`, the block `(q, p)` stored) at `pos[a] + b`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct OffBlock {
+    pos: [usize; 3],
+    transposed: bool,
+}
+
+impl OffBlock {
+    /// Adds `m` to the block `(p, q)` (and so `mᵀ` to `(q, p)`).
+    #[inline]
+    fn add(&self, values: &mut [f64], m: &[[f64; 3]; 3]) {
+        for (a, row) in m.iter().enumerate() {
+            for (b, &v) in row.iter().enumerate() {
+                let at = if self.transposed { self.pos[a] + b } else { self.pos[b] + a };
+                values[at] += v;
+            }
+        }
+    }
+}
+
+/// Adds the symmetric part of `m` to the diagonal block whose column `b` starts at `d[b]`.
+#[inline]
+fn add_diagonal(values: &mut [f64], d: &[usize; 3], m: &[[f64; 3]; 3]) {
+    for b in 0..3 {
+        for a in b..3 {
+            values[d[b] + a - b] += 0.5 * (m[a][b] + m[b][a]);
+        }
+    }
 }
 
 /// Marks a face corner without a bending element in [`HessianPattern::corner_ring`].
@@ -146,12 +182,21 @@ impl HessianPattern {
 
     /// The *one-ring* pattern of `topology`, for preconditioning: the membrane face stencils only (vertex pairs
     /// that share an edge), so the sparse Cholesky factor has far less fill than that of [`new`](Self::new)'s
-    /// two-ring pattern. The bending blocks' couplings between two vertices of a stencil that share no edge are
-    /// *lumped* by [`assemble_mode`]: the 3×3 block `B_ij` is dropped and a PSD complement added to the diagonal
-    /// blocks of `i` and `j` — `(B Bᵀ)^½` and `(Bᵀ B)^½` (closed form for the rank-one Gauss–Newton blocks), or
-    /// `‖B‖_F I` to both in the other modes — so that what is added, `[[P, −B], [−Bᵀ, Q]]`, is PSD
-    /// (`[[(BBᵀ)^½, −B], [−Bᵀ, (BᵀB)^½]] = [U; −V] Σ [U; −V]ᵀ` with `B = U Σ Vᵀ`; `‖B‖₂ ≤ ‖B‖_F`): the assembled
-    /// matrix is the element-wise one plus a PSD matrix, PSD in the PSD modes and bounding them from above.
+    /// two-ring pattern. The bending blocks' couplings between two vertices `i`, `j` of a stencil that share no
+    /// edge are *lumped* by [`assemble_mode`] onto the differences `δ_i = u_i − u_c`, `δ_j = u_j − u_c` to the
+    /// stencil's centre `c`, which shares an edge with both: with `B` the element's block `(i, j)`, what is added
+    /// is `Tᵀ [[P, −B], [−Bᵀ, Q]] T` (`T` taking `u` to `(δ_i, δ_j)`), which cancels `B` and lands on the blocks
+    /// `(i, i)`, `(j, j)`, `(c, c)`, `(i, c)` and `(j, c)`, all in the pattern. `P, Q` are `(B Bᵀ)^½` and
+    /// `(Bᵀ B)^½` (closed form for the rank-one Gauss–Newton blocks), or `‖B‖_F I` to both in the other modes, so
+    /// that `[[P, −B], [−Bᵀ, Q]]` is PSD (`[[(BBᵀ)^½, −B], [−Bᵀ, (BᵀB)^½]] = [U; −V] Σ [U; −V]ᵀ` with
+    /// `B = U Σ Vᵀ`; `‖B‖₂ ≤ ‖B‖_F`): the assembled matrix is the element-wise one plus a PSD matrix, PSD in the
+    /// PSD modes and bounding them from above. On differences the lumping adds nothing along a translation, as
+    /// the elements do not, so smooth displacements are not stiffened as they were by a lumping onto the diagonal
+    /// blocks (`P` to `(i, i)`, `Q` to `(j, j)`, which grows relative to the elastic stiffness as the mesh is
+    /// refined): on the benchmark sphere without remeshing, 178 `plbfgs` iterations over 20 steps at 10k vertices
+    /// against 197, 123 over 6 steps at 40k against 151, and on `examples/bench/hotspot-10k.toml` 281 against
+    /// 429 (with the quadratic start of the simulation in both). The price: a free surface's matrix is singular
+    /// along translations (see `sim::PLBFGS_FREE_REGULARIZATION_FLOOR`).
     pub fn one_ring(topology: &Topology) -> Self {
         Self::build(topology, true)
     }
@@ -238,6 +283,8 @@ impl HessianPattern {
                 col_ptr.push(row_idx.len());
             }
         }
+        // Where column `3J + b` holds the rows `3I..3I + 3` of `cols[J][t]`, `I > J`.
+        let off_pos = |j: usize, b: usize, t: usize| col_ptr[3 * j + b] + (3 - b) + 3 * (t - 1);
         let mut lumped = Vec::new();
         let slots_of = |st: &[u32], lumped: &mut Vec<Lumped>| -> Vec<Slot> {
             let mut out = Vec::new();
@@ -248,15 +295,29 @@ impl HessianPattern {
                     }
                     let (i, j) = (vi as usize, vj as usize);
                     let Ok(t) = cols[j].binary_search(&vi) else {
-                        // Only in the one-ring pattern: a pair outside it, lumped onto the diagonals.
+                        // Only in the one-ring pattern: a pair outside it, lumped onto the differences to the
+                        // stencil's centre, which shares an edge with both.
                         let diag = |v: usize| [0, 1, 2].map(|a| col_ptr[3 * v + a]);
-                        lumped.push(Lumped { li: li as u32, lj: lj as u32, di: diag(i), dj: diag(j) });
+                        let c = st[0] as usize;
+                        let off = |p: usize| {
+                            let (hi, lo) = (p.max(c), p.min(c));
+                            let Ok(t) = cols[lo].binary_search(&(hi as u32)) else {
+                                unreachable!("a bending stencil's centre shares an edge with its every vertex")
+                            };
+                            OffBlock { pos: [0, 1, 2].map(|b| off_pos(lo, b, t)), transposed: p < c }
+                        };
+                        lumped.push(Lumped {
+                            li: li as u32,
+                            lj: lj as u32,
+                            di: diag(i),
+                            dj: diag(j),
+                            dc: diag(c),
+                            ic: off(i),
+                            jc: off(j),
+                        });
                         continue;
                     };
-                    let pos = [0, 1, 2].map(|b| {
-                        let c = col_ptr[3 * j + b];
-                        if i == j { c } else { c + (3 - b) + 3 * (t - 1) }
-                    });
+                    let pos = [0, 1, 2].map(|b| if i == j { col_ptr[3 * j + b] } else { off_pos(j, b, t) });
                     out.push(Slot { li: li as u32, lj: lj as u32, pos });
                 }
             }
@@ -581,34 +642,38 @@ fn assemble_elements(
         }
         for l in lumped {
             let (li, lj) = (3 * l.li as usize, 3 * l.lj as usize);
-            if mode == HessianMode::GaussNewton {
+            let at = |r: usize, c: usize| -> [[f64; 3]; 3] {
+                std::array::from_fn(|a| std::array::from_fn(|b| block[(r + a) * k + c + b]))
+            };
+            let b = at(li, lj);
+            // The PSD complement `[[P, −B], [−Bᵀ, Q]]` of the dropped block `B`, on `(δ_i, δ_j)`.
+            let (p, q) = if mode == HessianMode::GaussNewton {
                 // Rank-one element block s w wᵀ: B = s w_i w_jᵀ, and with D_ii = s w_i w_iᵀ the complement is
                 // (B Bᵀ)^½ = (|w_j|/|w_i|) D_ii, (Bᵀ B)^½ = (|w_i|/|w_j|) D_jj, |w_j|/|w_i| = √(tr D_jj / tr D_ii).
-                let tr = |o: usize| (0..3).map(|a| block[(o + a) * k + o + a]).sum::<f64>();
-                let (ti, tj) = (tr(li), tr(lj));
-                if ti > 0.0 && tj > 0.0 {
-                    let ci = (tj / ti).sqrt();
-                    for b in 0..3 {
-                        for a in b..3 {
-                            values[l.di[b] + a - b] += ci * block[(li + a) * k + li + b];
-                            values[l.dj[b] + a - b] += block[(lj + a) * k + lj + b] / ci;
-                        }
-                    }
+                let (dii, djj) = (at(li, li), at(lj, lj));
+                let (ti, tj) = ((0..3).map(|a| dii[a][a]).sum::<f64>(), (0..3).map(|a| djj[a][a]).sum::<f64>());
+                if !(ti > 0.0 && tj > 0.0) {
+                    continue;
                 }
-                continue;
-            }
-            let mut f2 = 0.0;
-            for a in 0..3 {
-                for b in 0..3 {
-                    let v = block[(li + a) * k + lj + b];
-                    f2 += v * v;
-                }
-            }
-            let f = f2.sqrt();
-            for a in 0..3 {
-                values[l.di[a]] += f;
-                values[l.dj[a]] += f;
-            }
+                let ci = (tj / ti).sqrt();
+                (dii.map(|r| r.map(|v| ci * v)), djj.map(|r| r.map(|v| v / ci)))
+            } else {
+                let f = b.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+                let fi: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|c| if a == c { f } else { 0.0 }));
+                (fi, fi)
+            };
+            // With δ_i = u_i − u_c, δ_j = u_j − u_c: the (i, j) block gets −B (cancelling the element's B, which
+            // has no slot), (i, c) gets B − P, (j, c) Bᵀ − Q, (c, c) P + Q − B − Bᵀ, (i, i) P and (j, j) Q.
+            let sub = |m: &[[f64; 3]; 3], n: &[[f64; 3]; 3]| -> [[f64; 3]; 3] {
+                std::array::from_fn(|a| std::array::from_fn(|c| m[a][c] - n[a][c]))
+            };
+            let bt: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|c| b[c][a]));
+            add_diagonal(values, &l.di, &p);
+            add_diagonal(values, &l.dj, &q);
+            l.ic.add(values, &sub(&b, &p));
+            l.jc.add(values, &sub(&bt, &q));
+            let cc: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|c| p[a][c] + q[a][c] - 2.0 * b[a][c]));
+            add_diagonal(values, &l.dc, &cc);
         }
     })
 }
