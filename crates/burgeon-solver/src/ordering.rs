@@ -253,22 +253,23 @@ impl Quotient {
     }
 }
 
-/// A nested-dissection ordering of `pattern`'s graph: `fwd[i]` is the original index of the `i`-th unknown
-/// eliminated.
-///
-/// Unknowns with the same closed neighbourhood that are numbered consecutively (a vertex's coordinates) are
-/// merged first and stay together. Each part is split at a level of a breadth-first search from a
-/// pseudo-peripheral node (the far end of two searches): the level with the fewest unknowns among those leaving
-/// at least [`MIN_BALANCE`] on each side, thinned to its nodes that touch the next level. The parts are ordered
-/// first, the separator after them; disconnected parts are ordered one after another; a part of at most [`LEAF`]
-/// unknowns, or of fewer than three levels, is not split. `O(nnz log n)`, with an explicit stack.
+/// The nested-dissection ordering of `pattern`'s graph ([`nested_dissection_nodes`]) over its unknowns: `fwd[i]`
+/// is the original index of the `i`-th unknown eliminated.
 #[cfg(test)]
 pub(crate) fn nested_dissection(pattern: &SparsePattern) -> Vec<usize> {
     let q = Quotient::new(pattern);
     q.expand(&nested_dissection_nodes(&q))
 }
 
-/// [`nested_dissection`] on the quotient graph: the order of its nodes.
+/// A nested-dissection ordering of the quotient graph `q` of a pattern: the order in which its nodes are
+/// eliminated.
+///
+/// Unknowns with the same closed neighbourhood that are numbered consecutively (a vertex's coordinates) were
+/// merged into its nodes ([`Quotient`]), so they stay together. Each part is split at a level of a breadth-first
+/// search from a pseudo-peripheral node (the far end of two searches): the level with the fewest unknowns among
+/// those leaving at least [`MIN_BALANCE`] on each side, thinned to its nodes that touch the next level. The
+/// parts are ordered first, the separator after them; disconnected parts are ordered one after another; a part of
+/// at most [`LEAF`] unknowns, or of fewer than three levels, is not split. `O(nnz log n)`, with an explicit stack.
 fn nested_dissection_nodes(q: &Quotient) -> Vec<usize> {
     let cn = q.len();
     if cn == 0 {
