@@ -6,11 +6,12 @@
 //! them last — fills less than minimum degree, and its elimination tree splits near the root into two subtrees of
 //! about equal work, which the triangular solves of [`crate::trisolve`] run in parallel. Measured on icospheres'
 //! one-ring patterns: 4.19 million factor values against AMD's 5.30 million at 10k vertices (−21 %), 20.0 against
-//! 26.1 million at 40k (−23 %). Its breadth-first level separators suit closed surfaces; on open sheets they run
-//! along the levels around a corner, longer than a straight cut, and AMD usually fills less (triangulated grids
-//! of 40 × 40 to 70 × 70 vertices: 6–14 % less than this nested dissection; strips far less). On graphs it suits
-//! badly the AMD ordering is kept, so the choice never fills more than faer's default. [`symbolic_cholesky`]
-//! makes that choice, on a large pattern first on the vertex graph.
+//! 26.1 million at 40k (−23 %). Its breadth-first level separators suit closed surfaces; on open sheets AMD
+//! usually fills less (triangulated squares of 25 × 25 to 70 × 70 vertices: 6–10 % less than this nested
+//! dissection, 1 % at 100 × 100; a 40 × 150 sheet 9 %; strips far less; the share of each side a separator must
+//! leave, [`MIN_BALANCE`], changed none of that by more than 3 % between 0.2 and 0.45). On graphs it suits badly
+//! the AMD ordering is kept, so the choice never fills more than faer's default. [`symbolic_cholesky`] makes that
+//! choice, on a large pattern first on the vertex graph.
 //!
 //! Everything here is sequential and order-fixed: one pattern always gives one permutation.
 
