@@ -1,4 +1,5 @@
-//! Engine benchmarks: energy+gradient per vertex, one converged growth step, one remesh pass.
+//! Engine benchmarks: energy+gradient per vertex, one converged growth step, one remesh pass, the Hessian (its
+//! pattern and its assembly).
 //!
 //! Run with `cargo bench -p burgeon-engine --bench engine`. Figures are reported per vertex where that is the
 //! natural unit (criterion's throughput in elements = vertices). `converged_growth_step` skips its configurations
@@ -175,6 +176,10 @@ fn hessian_assembly(c: &mut Criterion) {
     let pattern = HessianPattern::new(&model.topology);
     let mut values = vec![0.0; pattern.nnz()];
     g.throughput(Throughput::Elements(n as u64));
+    // The pattern `plbfgs` builds at every change of topology.
+    g.bench_function(BenchmarkId::new("pattern/one_ring", n), |b| {
+        b.iter(|| black_box(HessianPattern::one_ring(black_box(&model.topology))))
+    });
     let stiff = model.stiffness;
     for (part, stiffness) in [
         ("total", stiff),

@@ -199,23 +199,19 @@ impl Quotient {
         }
         let cn = first.len();
         first.push(n);
-        // Quotient graph adjacency.
-        let mut cxadj = vec![0usize];
+        // Quotient graph adjacency: a node's unknowns share their closed neighbourhood, so its first unknown's
+        // (sorted) neighbours, mapped to their nodes (`node_of` never decreases), give its neighbours in order.
+        let mut cxadj = Vec::with_capacity(cn + 1);
+        cxadj.push(0);
         let mut cadj = Vec::new();
         for s in 0..cn {
-            let start = cadj.len();
-            for v in first[s]..first[s + 1] {
-                cadj.extend(adj[xadj[v]..xadj[v + 1]].iter().map(|&u| node_of[u]).filter(|&t| t != s));
-            }
-            cadj[start..].sort_unstable();
-            let mut w = start;
-            for r in start..cadj.len() {
-                if r == start || cadj[r] != cadj[w - 1] {
-                    cadj[w] = cadj[r];
-                    w += 1;
+            let v = first[s];
+            for &u in &adj[xadj[v]..xadj[v + 1]] {
+                let t = node_of[u];
+                if t != s && cadj[cxadj[s]..].last() != Some(&t) {
+                    cadj.push(t);
                 }
             }
-            cadj.truncate(w);
             cxadj.push(cadj.len());
         }
         Self { first, cxadj, cadj }
@@ -538,6 +534,42 @@ mod tests {
         let p = SparsePattern::from_entries(m + 2, entries)?;
         let q = Quotient::new(&p);
         assert_eq!(quotient_choice(&q, &nested_dissection_nodes(&q))?, None);
+        Ok(())
+    }
+
+    /// The quotient graph of mesh-like patterns (and of a pattern with unknowns of one, two and three per node)
+    /// is the set-wise one: every node's neighbours are the nodes of its unknowns' neighbours, sorted, without
+    /// itself, and its unknowns are a maximal run with equal closed neighbourhoods.
+    #[test]
+    fn the_quotient_graph_merges_the_runs_of_equal_neighbourhoods() -> Result<(), SolverError> {
+        use std::collections::BTreeSet;
+        let mut mixed: Vec<(usize, usize)> = vec![(1, 0), (2, 0), (2, 1), (3, 2), (4, 3), (5, 3), (5, 4), (6, 5)];
+        mixed.extend([(7, 6), (8, 7)]);
+        let patterns =
+            [mesh_grid(7, 9, false, false), mesh_grid(6, 6, true, true), SparsePattern::from_entries(9, mixed)?];
+        for p in &patterns {
+            let n = p.dim();
+            let mut near: Vec<BTreeSet<usize>> = (0..n).map(|i| BTreeSet::from([i])).collect();
+            for j in 0..n {
+                for &i in &p.row_idx()[p.col_ptr()[j]..p.col_ptr()[j + 1]] {
+                    near[i].insert(j);
+                    near[j].insert(i);
+                }
+            }
+            let q = Quotient::new(p);
+            assert_eq!(q.first[q.len()], n);
+            for s in 0..q.len() {
+                let unknowns = q.first[s]..q.first[s + 1];
+                assert!(unknowns.clone().all(|v| near[v] == near[q.first[s]]), "node {s}: unequal neighbourhoods");
+                if s > 0 {
+                    assert_ne!(near[q.first[s] - 1], near[q.first[s]], "node {s} should extend node {}", s - 1);
+                }
+                let node_of = |u: usize| q.first.partition_point(|&f| f <= u) - 1;
+                let expected: BTreeSet<usize> =
+                    unknowns.flat_map(|v| near[v].iter().map(|&u| node_of(u))).filter(|&t| t != s).collect();
+                assert_eq!(q.neighbours(s), expected.into_iter().collect::<Vec<_>>().as_slice(), "node {s}");
+            }
+        }
         Ok(())
     }
 }

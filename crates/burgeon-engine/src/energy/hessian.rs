@@ -204,25 +204,39 @@ impl HessianPattern {
     fn build(topology: &Topology, one_ring: bool) -> Self {
         let n = topology.vertex_count;
         let faces = &topology.faces;
-        let mut vertex_faces: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for (fi, f) in faces.iter().enumerate() {
+        // The faces around each vertex, in face order (CSR: vertex `v`'s are `vf[vf_ptr[v]..vf_ptr[v + 1]]`).
+        let mut vf_ptr = vec![0usize; n + 1];
+        for f in faces {
             for &c in f {
-                vertex_faces[c as usize].push(fi as u32);
+                vf_ptr[c as usize + 1] += 1;
             }
         }
-        // Bending stencils and their ring faces.
-        let mut vertices = Vec::new();
-        let mut stencil: Vec<u32> = Vec::new();
-        let mut ring = Vec::new();
-        let mut corner_ring = vec![[NO_RING; 3]; faces.len()];
-        let mut ring_elem = Vec::new();
         for v in 0..n {
-            if topology.boundary.get(v).copied().unwrap_or(true) || vertex_faces[v].is_empty() {
+            vf_ptr[v + 1] += vf_ptr[v];
+        }
+        let mut vf = vec![0u32; vf_ptr[n]];
+        let mut next = vf_ptr.clone();
+        for (fi, f) in faces.iter().enumerate() {
+            for &c in f {
+                vf[next[c as usize]] = fi as u32;
+                next[c as usize] += 1;
+            }
+        }
+        let vertex_faces = |v: usize| &vf[vf_ptr[v]..vf_ptr[v + 1]];
+        // Bending stencils and their ring faces.
+        let mut vertices = Vec::with_capacity(n);
+        let mut stencil: Vec<u32> = Vec::with_capacity(8 * n);
+        let mut ring = Vec::with_capacity(vf.len());
+        let mut corner_ring = vec![[NO_RING; 3]; faces.len()];
+        let mut ring_elem = Vec::with_capacity(vf.len());
+        let mut nb: Vec<u32> = Vec::new();
+        for v in 0..n {
+            if topology.boundary.get(v).copied().unwrap_or(true) || vertex_faces(v).is_empty() {
                 continue;
             }
             let start = stencil.len();
-            let mut nb: Vec<u32> =
-                vertex_faces[v].iter().flat_map(|&f| faces[f as usize]).filter(|&w| w as usize != v).collect();
+            nb.clear();
+            nb.extend(vertex_faces(v).iter().flat_map(|&f| faces[f as usize]).filter(|&w| w as usize != v));
             nb.sort_unstable();
             nb.dedup();
             stencil.push(v as u32);
@@ -230,7 +244,7 @@ impl HessianPattern {
             let local =
                 |w: u32| -> u32 { if w as usize == v { 0 } else { 1 + nb.binary_search(&w).map_or(0, |i| i) as u32 } };
             let ring_start = ring.len();
-            for &f in &vertex_faces[v] {
+            for &f in vertex_faces(v) {
                 let fv = faces[f as usize];
                 if let Some(c) = fv.iter().position(|&w| w as usize == v) {
                     corner_ring[f as usize][c] = ring.len() as u32;
@@ -286,8 +300,7 @@ impl HessianPattern {
         // Where column `3J + b` holds the rows `3I..3I + 3` of `cols[J][t]`, `I > J`.
         let off_pos = |j: usize, b: usize, t: usize| col_ptr[3 * j + b] + (3 - b) + 3 * (t - 1);
         let mut lumped = Vec::new();
-        let slots_of = |st: &[u32], lumped: &mut Vec<Lumped>| -> Vec<Slot> {
-            let mut out = Vec::new();
+        let slots_of = |st: &[u32], out: &mut Vec<Slot>, lumped: &mut Vec<Lumped>| {
             for (li, &vi) in st.iter().enumerate() {
                 for (lj, &vj) in st.iter().enumerate() {
                     if vi < vj || (vi == vj && li != lj) {
@@ -321,20 +334,20 @@ impl HessianPattern {
                     out.push(Slot { li: li as u32, lj: lj as u32, pos });
                 }
             }
-            out
         };
-        let mut face_slot_ptr = vec![0];
-        let mut face_slots = Vec::new();
+        let mut face_slot_ptr = Vec::with_capacity(faces.len() + 1);
+        face_slot_ptr.push(0);
+        let mut face_slots = Vec::with_capacity(6 * faces.len());
         for f in faces {
-            face_slots.extend(slots_of(f, &mut lumped));
+            slots_of(f, &mut face_slots, &mut lumped);
             face_slot_ptr.push(face_slots.len());
         }
         let mut vertex_slots = Vec::new();
-        let mut vertex_lumped = vec![0];
+        let mut vertex_lumped = Vec::with_capacity(vertices.len() + 1);
+        vertex_lumped.push(0);
         for e in &mut vertices {
-            let s = slots_of(&stencil[e.stencil.clone()], &mut lumped);
             let start = vertex_slots.len();
-            vertex_slots.extend(s);
+            slots_of(&stencil[e.stencil.clone()], &mut vertex_slots, &mut lumped);
             e.slots = start..vertex_slots.len();
             vertex_lumped.push(lumped.len());
         }
