@@ -637,6 +637,9 @@ impl RebuildCauses {
 enum Rebuild {
     /// Only when it is stale (another mesh, or moved beyond what it vouches for).
     IfStale,
+    /// [`Rebuild::IfStale`], the pose being known to be on the last line search's ray (`true`, see [`on_ray`])
+    /// or not.
+    IfStaleOnRay(bool),
     /// Always: room for a line search's first trial ([`RebuildCauses::room`]).
     Room,
     /// Always: asked for ([`RebuildCauses::asked`]).
@@ -836,12 +839,16 @@ fn energy_inner(
         }
     }
     if model.self_contact {
-        refresh(cache, faces, edges, x, reach, margin_of(model), model.affine_validity, Rebuild::IfStale);
+        // Whether `x` is a point of the last line search's ray, asked once for the list's validity and the pairs.
+        let on = on_ray(cache, x);
+        let when = Rebuild::IfStaleOnRay(on.is_some());
+        let rebuilt = refresh(cache, faces, edges, x, reach, margin_of(model), model.affine_validity, when);
         let want = grad.is_some();
         // On the line search's ray, a pair that cannot have closed to the reach is skipped at once, and the others
         // go straight to the closest points (the bounding spheres of a pair the ray's bound did not clear nearly
         // always overlap); off the ray, the bounding-sphere test skips most of the list before the closest points.
-        let along = on_ray(cache, x).zip(cache.ray.as_ref());
+        // (A rebuild drops the ray.)
+        let along = on.filter(|_| !rebuilt).zip(cache.ray.as_ref());
         // `Err(bound)`: the pair is surely beyond the reach, at least `bound` apart.
         let far = |bounds: fn(&Ray) -> &[[f64; 2]], k: usize| {
             along.and_then(|(alpha, ray)| {
@@ -1182,16 +1189,19 @@ fn refresh(
     let cause = match when {
         Rebuild::Asked => &mut cache.causes.asked,
         Rebuild::Room => &mut cache.causes.room,
-        Rebuild::IfStale if mesh => &mut cache.causes.mesh,
-        Rebuild::IfStale => {
+        Rebuild::IfStale | Rebuild::IfStaleOnRay(_) if mesh => &mut cache.causes.mesh,
+        Rebuild::IfStale | Rebuild::IfStaleOnRay(_) => {
             let lim = 0.25 * cache.margin * cache.margin;
             let moved = x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
                 let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
                 d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
             });
-            let kept = !moved
-                || on_ray(cache, x).is_some()
-                || (affine && cache.patches.bound(&cache.x_ref, x, None, 0.0).slack >= 0.0);
+            let on = moved
+                && match when {
+                    Rebuild::IfStaleOnRay(on) => on,
+                    _ => on_ray(cache, x).is_some(),
+                };
+            let kept = !moved || on || (affine && cache.patches.bound(&cache.x_ref, x, None, 0.0).slack >= 0.0);
             if kept {
                 return false;
             }
@@ -1320,6 +1330,8 @@ struct Ray {
     /// The largest coordinate of `x0` and of `d`, for the rounding allowance of trial points off the exact ray.
     x0_max: f64,
     d_max: f64,
+    /// The coordinate that moves most along `d` (the last of equals), from which [`on_ray`] recovers `α`.
+    steepest: usize,
 }
 
 /// How fast the distance between the primitive of points `ids[..split]` and that of `ids[split..]` can shrink
@@ -1338,7 +1350,7 @@ fn closing_speed(dx: &[f64], ids: [u32; 4], split: usize) -> f64 {
 }
 
 /// The ray `x + α dx`, `α ≤ cap`, with the distance and closing speed of every list pair (in parallel, in list
-/// order). `xi` is the thickness `ξ` and `reach` `ξ + ŝ`.
+/// order). `xi` is the thickness `ξ` and `reach` `ξ + ŝ`; `storage` is a previous ray, whose vectors are reused.
 ///
 /// The speed is the absolute bound (the two primitives' fastest points, from per-vertex speeds computed once)
 /// when that already keeps the pair beyond the reach and clear of the collision check along the whole ray, which
@@ -1354,6 +1366,7 @@ fn ray(
     cap: f64,
     xi: f64,
     reach: f64,
+    storage: Option<Ray>,
 ) -> Ray {
     // The distances start from the last energy evaluation's bounds when it was at `x` (it usually was: the
     // solver evaluated the gradient there), else from the closest points.
@@ -1400,7 +1413,15 @@ fn ray(
         })
         .collect();
     let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, a| m.max(a.abs()));
-    Ray { x0: x.to_vec(), d: dx.to_vec(), cap, pt, ee, x0_max: largest(x), d_max: largest(dx) }
+    // The last of the largest `|d_j|`, as `Iterator::max_by` picks it.
+    let steepest = dx.iter().enumerate().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).map_or(0, |(j, _)| j);
+    // The previous ray's storage, when there is one.
+    let (mut x0, mut d) = storage.map_or_else(Default::default, |r| (r.x0, r.d));
+    x0.clear();
+    x0.extend_from_slice(x);
+    d.clear();
+    d.extend_from_slice(dx);
+    Ray { x0, d, cap, pt, ee, x0_max: largest(x), d_max: largest(dx), steepest }
 }
 
 /// The `α` for which `x` is the point `x0 + α d` of the cache's ray (to rounding: the line search computes its
@@ -1408,10 +1429,10 @@ fn ray(
 fn on_ray(cache: &Cache, x: &[f64]) -> Option<f64> {
     let ray = cache.ray.as_ref()?;
     let (x0, d) = (&ray.x0, &ray.d);
-    if x0.len() != x.len() {
+    if x0.len() != x.len() || x.is_empty() {
         return None;
     }
-    let (j, dj) = d.iter().enumerate().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))?;
+    let (j, dj) = (ray.steepest, &d[ray.steepest]);
     if *dj == 0.0 {
         return None;
     }
@@ -1422,15 +1443,15 @@ fn on_ray(cache: &Cache, x: &[f64]) -> Option<f64> {
         return None;
     }
     let alpha = alpha.clamp(0.0, ray.cap);
-    x.iter()
-        .zip(x0)
-        .zip(d)
-        .all(|((xi, ai), di)| {
-            let step = alpha * di;
-            (xi - (ai + step)).abs() <= 8.0 * f64::EPSILON * (ai.abs() + step.abs()) + 2.0 * slop * di.abs()
-        })
-        .then_some(alpha)
+    let on = |((xi, ai), di): ((&f64, &f64), &f64)| {
+        let step = alpha * di;
+        (xi - (ai + step)).abs() <= 8.0 * f64::EPSILON * (ai.abs() + step.abs()) + 2.0 * slop * di.abs()
+    };
+    x.par_iter().with_min_len(ON_RAY_COORDINATES_PER_JOB).zip(x0).zip(d).all(on).then_some(alpha)
 }
+
+/// The fewest coordinates a parallel job of [`on_ray`]'s check takes (a few microseconds of work).
+const ON_RAY_COORDINATES_PER_JOB: usize = 8192;
 
 /// `max_v |x_v − x_ref,v|`: how far the pose has moved from the list's reference.
 fn largest_motion(cache: &Cache, x: &[f64]) -> f64 {
@@ -1675,7 +1696,8 @@ fn max_step_inner(
             capped = cap(cache).0;
         }
         alpha = capped;
-        cache.ray = Some(ray(cache, faces, edges, x, dx, alpha, xi, reach));
+        let storage = cache.ray.take();
+        cache.ray = Some(ray(cache, faces, edges, x, dx, alpha, xi, reach, storage));
     }
     let started = std::time::Instant::now();
     for o in model.obstacles.iter() {

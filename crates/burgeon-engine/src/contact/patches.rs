@@ -353,37 +353,35 @@ impl Patches {
         (&p.members[r.clone()], &self.offsets[r])
     }
 
+    /// Patch `c`'s fit of the field `w` (per vertex).
+    #[inline]
+    fn fit(&self, c: usize, w: impl Fn(u32) -> DVec3) -> Fit {
+        let (m, offsets) = self.members(c);
+        let b = m.iter().map(|&v| w(v)).sum::<DVec3>() / m.len() as f64;
+        let mut cross = DMat3::ZERO;
+        for (&v, &d) in m.iter().zip(offsets) {
+            let dw = w(v) - b;
+            cross += DMat3::from_cols(dw * d.x, dw * d.y, dw * d.z);
+        }
+        let a = cross * self.inverse_moment[c];
+        let (mut residual, mut largest) = (0.0f64, 0.0f64);
+        for (&v, &d) in m.iter().zip(offsets) {
+            let wv = w(v);
+            residual = residual.max((wv - (a * d + b)).length_squared());
+            largest = largest.max(wv.length_squared());
+        }
+        // `‖(A + Aᵀ)/2‖_F`: diagonal terms, and each off-diagonal pair's mean twice.
+        let (xy, xz, yz) =
+            (0.5 * (a.y_axis.x + a.x_axis.y), 0.5 * (a.z_axis.x + a.x_axis.z), 0.5 * (a.z_axis.y + a.y_axis.z));
+        let norm =
+            (a.x_axis.x.powi(2) + a.y_axis.y.powi(2) + a.z_axis.z.powi(2) + 2.0 * (xy * xy + xz * xz + yz * yz)).sqrt();
+        Fit { a, b, residual: residual.sqrt(), largest: largest.sqrt(), norm }
+    }
+
     /// Every patch's fit of the field `w` (per vertex, length `3n`), patches in parallel.
     fn fits(&self, w: &[f64]) -> Vec<Fit> {
         use rayon::prelude::*;
-        (0..self.centre.len())
-            .into_par_iter()
-            .map(|c| {
-                let (m, offsets) = self.members(c);
-                let b = m.iter().map(|&v| pos(w, v)).sum::<DVec3>() / m.len() as f64;
-                let mut cross = DMat3::ZERO;
-                for (&v, &d) in m.iter().zip(offsets) {
-                    let dw = pos(w, v) - b;
-                    cross += DMat3::from_cols(dw * d.x, dw * d.y, dw * d.z);
-                }
-                let a = cross * self.inverse_moment[c];
-                let (mut residual, mut largest) = (0.0f64, 0.0f64);
-                for (&v, &d) in m.iter().zip(offsets) {
-                    let wv = pos(w, v);
-                    residual = residual.max((wv - (a * d + b)).length_squared());
-                    largest = largest.max(wv.length_squared());
-                }
-                // `‖(A + Aᵀ)/2‖_F`: diagonal terms, and each off-diagonal pair's mean twice.
-                let (xy, xz, yz) =
-                    (0.5 * (a.y_axis.x + a.x_axis.y), 0.5 * (a.z_axis.x + a.x_axis.z), 0.5 * (a.z_axis.y + a.y_axis.z));
-                let norm = (a.x_axis.x.powi(2)
-                    + a.y_axis.y.powi(2)
-                    + a.z_axis.z.powi(2)
-                    + 2.0 * (xy * xy + xz * xz + yz * yz))
-                    .sqrt();
-                Fit { a, b, residual: residual.sqrt(), largest: largest.sqrt(), norm }
-            })
-            .collect()
+        (0..self.centre.len()).into_par_iter().map(|c| self.fit(c, |v| pos(w, v))).collect()
     }
 
     /// `max |(f − g)(q)|` over the corners `q` of patch `d`'s box, for the fits `f` of patch `c` and `g` of `d`
@@ -427,34 +425,41 @@ impl Patches {
         let ud = fd.as_ref().map_or(0.0, |f| f.iter().map(|f| f.largest).fold(0.0, f64::max));
         let far = self.horizon - self.reach - 2.0 * u0;
         let upper = alpha_max.min(step(far, 2.0 * ud));
+        let enough = if fd.is_some() { 0.5 * (self.limit - self.reach) } else { 0.0 };
+        // Each patch's largest motion and largest step (zero without a step), side by side: most patch pairs need
+        // nothing else.
+        let largest: Vec<[f64; 2]> = match &fd {
+            Some(fd) => f0.iter().zip(fd).map(|(f, g)| [f.largest, g.largest]).collect(),
+            None => f0.iter().map(|f| [f.largest, 0.0]).collect(),
+        };
+        let pair = |c: usize, d: usize, m: f64| {
+            let ([c0, cd], [d0, dd]) = (largest[c], largest[d]);
+            // The zero map on both sides, and the fitted maps.
+            let z0 = m - self.reach - c0 - d0;
+            let z1 = cd + dd;
+            // Enough on its own (most patch pairs, those farther apart than the motion): the fits are not
+            // needed, and the slack reported only has to say "valid, with half the margin left" when it is.
+            if z0 >= enough && step(z0, z1) >= upper {
+                return (z0, upper);
+            }
+            let (c0, d0) = (&f0[c], &f0[d]);
+            let delta0 = if c == d { 0.0 } else { self.delta(c, d, c0, d0) };
+            let s0 = (1.0 - c0.norm) * m - delta0 - c0.residual - d0.residual - self.reach;
+            let slack = z0.max(s0);
+            let Some(fd) = &fd else { return (slack, alpha_max) };
+            // Slopes along the step (the fits of `dx`).
+            let (cs, ds) = (&fd[c], &fd[d]);
+            let deltad = if c == d { 0.0 } else { self.delta(c, d, cs, ds) };
+            let s1 = cs.norm * m + deltad + cs.residual + ds.residual;
+            // `σ = 1 − ‖S‖` must stay non-negative along the step too.
+            let fitted = step(s0, s1).min(step(1.0 - c0.norm, cs.norm));
+            (slack, step(z0, z1).max(fitted))
+        };
         let (near_slack, near_cap) = self
             .near
             .par_iter()
             .zip(&self.near_m)
-            .map(|(&[c, d], &m)| {
-                let (c, d) = (c as usize, d as usize);
-                let (c0, d0) = (&f0[c], &f0[d]);
-                // The zero map on both sides, and the fitted maps.
-                let z0 = m - self.reach - c0.largest - d0.largest;
-                let z1 = fd.as_ref().map_or(0.0, |f| f[c].largest + f[d].largest);
-                // Enough on its own (most patch pairs, those farther apart than the motion): the fits are not
-                // needed, and the slack reported only has to say "valid, with half the margin left" when it is.
-                let enough = if fd.is_some() { 0.5 * (self.limit - self.reach) } else { 0.0 };
-                if z0 >= enough && step(z0, z1) >= upper {
-                    return (z0, upper);
-                }
-                let delta0 = if c == d { 0.0 } else { self.delta(c, d, c0, d0) };
-                let s0 = (1.0 - c0.norm) * m - delta0 - c0.residual - d0.residual - self.reach;
-                let slack = z0.max(s0);
-                let Some(fd) = &fd else { return (slack, alpha_max) };
-                // Slopes along the step (the fits of `dx`).
-                let (cs, ds) = (&fd[c], &fd[d]);
-                let deltad = if c == d { 0.0 } else { self.delta(c, d, cs, ds) };
-                let s1 = cs.norm * m + deltad + cs.residual + ds.residual;
-                // `σ = 1 − ‖S‖` must stay non-negative along the step too.
-                let fitted = step(s0, s1).min(step(1.0 - c0.norm, cs.norm));
-                (slack, step(z0, z1).max(fitted))
-            })
+            .map(|(&[c, d], &m)| pair(c as usize, d as usize, m))
             .reduce(|| (f64::INFINITY, f64::INFINITY), |a, b| (a.0.min(b.0), a.1.min(b.1)));
         let slack = far.min(near_slack);
         let cap = alpha_max.min(step(far, 2.0 * ud)).min(near_cap);
