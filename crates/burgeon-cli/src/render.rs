@@ -41,7 +41,7 @@ pub struct RenderArgs {
     /// frames the mesh automatically. Default 35,30.
     #[arg(long, allow_hyphen_values = true)]
     pub view: Option<String>,
-    /// Background colour: #rrggbb, #rrggbbaa, R,G,B[,A] (0-255), white, black or transparent.
+    /// Background colour: #rrggbb, #rrggbbaa, R,G,B or R,G,B,A (0-255), white, black or transparent.
     #[arg(long)]
     pub background: Option<String>,
     /// Leave the colour map's legend out.

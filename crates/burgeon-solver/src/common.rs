@@ -1,4 +1,4 @@
-//! Pieces shared by the three drivers — [`minimize`](crate::minimize),
+//! Pieces shared by the three drivers — [`minimize`](fn@crate::minimize),
 //! [`minimize_newton`](crate::minimize_newton) and
 //! [`minimize_lbfgs_preconditioned`](crate::minimize_lbfgs_preconditioned):
 //! the start and stopping tests of [`StopCriteria`], the steepest-descent
@@ -160,7 +160,7 @@ pub(crate) fn second_order_search<O: SecondOrderObjective + ?Sized>(
 /// [`LineFunction::record_best`], so whichever point the search returns is
 /// available without re-evaluation.
 pub(crate) struct Ray<'a, F> {
-    /// Energy and gradient, as the closure of [`minimize`](crate::minimize).
+    /// Energy and gradient, as the closure of [`minimize`](fn@crate::minimize).
     pub(crate) f: F,
     pub(crate) x0: &'a [f64],
     pub(crate) d: &'a [f64],

@@ -13,7 +13,7 @@
 //! `x: &mut [f64]` (for a mesh: vertex positions, xyz interleaved) and a
 //! closure `f(x, grad) -> energy` that returns the energy and writes its
 //! gradient, both computed in one call because they share almost all of
-//! their work. [`minimize`] updates `x` in place.
+//! their work. [`minimize`](fn@minimize) updates `x` in place.
 //!
 //! * Methods ([`Method`]): nonlinear conjugate gradient (Polak–Ribière+, the
 //!   paper's choice) and L-BFGS (the default), both driven by a strong-Wolfe

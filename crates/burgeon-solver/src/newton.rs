@@ -24,14 +24,14 @@ use crate::vector::{dot, norm2};
 use crate::{LineSearchOptions, Method, Options, SolverError, SparsePattern, StopCriteria, StopReason};
 
 /// A twice-differentiable objective for [`minimize_newton`]: the
-/// energy+gradient of [`minimize`](crate::minimize) plus Hessian values on a
+/// energy+gradient of [`minimize`](fn@crate::minimize) plus Hessian values on a
 /// fixed [`SparsePattern`].
 ///
 /// Also implemented for a pair of closures `(energy_gradient, hessian)` with
 /// the signatures of the two methods.
 pub trait SecondOrderObjective {
     /// Returns `E(x)` and writes `∇E(x)` into `grad` (same length as `x`),
-    /// exactly as the closure of [`minimize`](crate::minimize). Non-finite
+    /// exactly as the closure of [`minimize`](fn@crate::minimize). Non-finite
     /// values at trial points only shorten the line-search step.
     fn energy_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> f64;
 
@@ -90,12 +90,12 @@ where
 /// steepest-descent step instead.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NewtonOptions {
-    /// Stopping rules, the same as for [`minimize`](crate::minimize)
+    /// Stopping rules, the same as for [`minimize`](fn@crate::minimize)
     /// (iterations count Newton steps). Default [`StopCriteria::default`].
     pub stop: StopCriteria,
     /// Strong-Wolfe line-search parameters. Newton directions start from
     /// `α = 1` (capped by `max_step`); steepest-descent fallback steps start
-    /// from `α = initial_step / ‖g‖∞` as in [`minimize`](crate::minimize).
+    /// from `α = initial_step / ‖g‖∞` as in [`minimize`](fn@crate::minimize).
     /// Default [`LineSearchOptions::for_method`]`(Method::Lbfgs)` (`c2 = 0.9`):
     /// the Newton step is a good step length already, so the loose curvature
     /// test usually accepts it with one evaluation.
@@ -184,11 +184,11 @@ impl NewtonOptions {
 /// Outcome of [`minimize_newton`]; `x` holds the final point.
 ///
 /// The fields mirror [`Report`](crate::Report) (which names a [`Method`],
-/// and Newton is not one of [`minimize`](crate::minimize)'s methods) plus the
+/// and Newton is not one of [`minimize`](fn@crate::minimize)'s methods) plus the
 /// second-order work counts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NewtonReport {
-    /// Why it stopped (same rules as [`minimize`](crate::minimize)).
+    /// Why it stopped (same rules as [`minimize`](fn@crate::minimize)).
     pub reason: StopReason,
     /// Accepted iterations (line searches that moved `x`).
     pub iterations: usize,
@@ -541,7 +541,7 @@ pub(crate) fn solve_in_place(factor: &mut Factor, v: &mut [f64], stack: &mut Mem
 ///    the factor was a reused one); a steepest-descent step that finds none
 ///    ends the solve with [`StopReason::LineSearchFailed`].
 /// 4. the stopping tests of [`StopCriteria`], in the same order as
-///    [`minimize`](crate::minimize).
+///    [`minimize`](fn@crate::minimize).
 ///
 /// faer runs sequentially (`Par::Seq`), so results do not depend on the thread count.
 ///

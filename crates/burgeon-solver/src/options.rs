@@ -3,7 +3,7 @@
 
 use crate::SolverError;
 
-/// Which minimiser [`minimize`](crate::minimize) runs.
+/// Which minimiser [`minimize`](fn@crate::minimize) runs.
 ///
 /// Both methods need only energies and gradients, use `O(n)` memory
 /// (`O(m n)` for L-BFGS) and share the same strong-Wolfe line search.
@@ -123,7 +123,7 @@ impl Default for StopCriteria {
     }
 }
 
-/// Everything [`minimize`](crate::minimize) needs to know besides the
+/// Everything [`minimize`](fn@crate::minimize) needs to know besides the
 /// problem itself.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Options {
@@ -150,7 +150,7 @@ impl Options {
     }
 
     /// Checks every parameter for a problem of dimension `dimension`;
-    /// [`minimize`](crate::minimize) calls this first.
+    /// [`minimize`](fn@crate::minimize) calls this first.
     ///
     /// # Errors
     /// [`SolverError::InvalidOptions`] naming the first offending field.

@@ -2,7 +2,7 @@
 
 use crate::Method;
 
-/// Why [`minimize`](crate::minimize) stopped. Only genuine misuse is an
+/// Why [`minimize`](fn@crate::minimize) stopped. Only genuine misuse is an
 /// error ([`SolverError`]); every way an iteration can end is a reason.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StopReason {

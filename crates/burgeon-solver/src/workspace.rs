@@ -1,6 +1,6 @@
-//! Reusable buffers for [`minimize`](crate::minimize).
+//! Reusable buffers for [`minimize`](fn@crate::minimize).
 
-/// Scratch memory for [`minimize`](crate::minimize): gradients, search
+/// Scratch memory for [`minimize`](fn@crate::minimize): gradients, search
 /// direction, line-search trial points and the L-BFGS correction pairs.
 ///
 /// Buffers grow to the largest dimension (and L-BFGS memory) seen and are

@@ -363,10 +363,10 @@ impl StudioApp {
     /// The app as eframe creates it: sets up the 3D view for the window's renderer ([`View3d::for_window`])
     /// and starts the simulation thread.
     ///
-    /// Panels are left unfilled and the window is cleared with their colour instead ([`StudioApp::clear_color`]
-    /// below): the same picture, but a software rasteriser no longer shades every panel pixel through egui's
-    /// shader (on llvmpipe the idle 10k frame went from 88 to 51 ms through wgpu, from 25.5 to 21.1 ms through
-    /// glow).
+    /// Panels are left unfilled and the window is cleared with their colour instead ([`eframe::App::clear_color`],
+    /// as implemented below): the same picture, but a software rasteriser no longer shades every panel pixel
+    /// through egui's shader (on llvmpipe the idle 10k frame went from 88 to 51 ms through wgpu, from 25.5 to
+    /// 21.1 ms through glow).
     pub fn create(
         cc: &eframe::CreationContext<'_>,
         session: burgeon_engine::session::Session,
