@@ -1412,16 +1412,24 @@ fn ray(
             }
         })
         .collect();
-    let largest = |v: &[f64]| v.iter().fold(0.0f64, |m, a| m.max(a.abs()));
-    // The last of the largest `|d_j|`, as `Iterator::max_by` picks it.
-    let steepest = dx.iter().enumerate().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).map_or(0, |(j, _)| j);
+    // Maxima are exact in any order: coordinates in parallel.
+    let x0_max = x.par_iter().with_min_len(ON_RAY_COORDINATES_PER_JOB).map(|a| a.abs()).reduce(|| 0.0, f64::max);
+    // The largest `|d_j|` (NaN ignored) and the last coordinate of the largest in `f64::total_cmp`'s order (the
+    // one `Iterator::max_by` picks): of two runs, the later one's unless it is smaller, so the same in any split.
+    let later = |a: (usize, f64), b: (usize, f64)| if b.1.total_cmp(&a.1).is_lt() { a } else { b };
+    let ((steepest, _), d_max) = dx
+        .par_iter()
+        .with_min_len(ON_RAY_COORDINATES_PER_JOB)
+        .enumerate()
+        .map(|(j, a)| ((j, a.abs()), a.abs()))
+        .reduce(|| ((0, f64::NEG_INFINITY), 0.0), |(sa, ma), (sb, mb)| (later(sa, sb), ma.max(mb)));
     // The previous ray's storage, when there is one.
     let (mut x0, mut d) = storage.map_or_else(Default::default, |r| (r.x0, r.d));
     x0.clear();
     x0.extend_from_slice(x);
     d.clear();
     d.extend_from_slice(dx);
-    Ray { x0, d, cap, pt, ee, x0_max: largest(x), d_max: largest(dx), steepest }
+    Ray { x0, d, cap, pt, ee, x0_max, d_max, steepest }
 }
 
 /// The `α` for which `x` is the point `x0 + α d` of the cache's ray (to rounding: the line search computes its
@@ -1455,10 +1463,16 @@ const ON_RAY_COORDINATES_PER_JOB: usize = 8192;
 
 /// `max_v |x_v − x_ref,v|`: how far the pose has moved from the list's reference.
 fn largest_motion(cache: &Cache, x: &[f64]) -> f64 {
-    let d2 = x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).fold(0.0, |m: f64, (a, b)| {
-        let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-        m.max(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    });
+    // A maximum is exact in any order: vertices in parallel.
+    let d2 = x
+        .par_chunks_exact(3)
+        .with_min_len(MIN_VERTICES_PER_JOB)
+        .zip(cache.x_ref.par_chunks_exact(3))
+        .map(|(a, b)| {
+            let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        })
+        .reduce(|| 0.0, f64::max);
     d2.sqrt()
 }
 
@@ -1466,23 +1480,27 @@ fn largest_motion(cache: &Cache, x: &[f64]) -> f64 {
 /// reference pose (0 when a vertex of `x` is already outside).
 fn ball_cap(cache: &Cache, x: &[f64], dx: &[f64], radius: f64, alpha: f64) -> f64 {
     let r2 = radius * radius;
-    let mut cap = alpha;
-    for ((p, q), d) in x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).zip(dx.chunks_exact(3)) {
-        let r = DVec3::new(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
-        let d = DVec3::new(d[0], d[1], d[2]);
-        let dd = d.length_squared();
-        if dd == 0.0 {
-            if r.length_squared() > r2 {
-                return 0.0;
+    // Per vertex, the largest step keeping it inside (`None`: a still vertex already outside, which allows no
+    // step at all); a minimum is exact in any order, so vertices go in parallel.
+    let caps = x
+        .par_chunks_exact(3)
+        .with_min_len(MIN_VERTICES_PER_JOB)
+        .zip(cache.x_ref.par_chunks_exact(3))
+        .zip(dx.par_chunks_exact(3))
+        .map(|((p, q), d)| {
+            let r = DVec3::new(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
+            let d = DVec3::new(d[0], d[1], d[2]);
+            let dd = d.length_squared();
+            if dd == 0.0 {
+                return if r.length_squared() > r2 { None } else { Some(f64::INFINITY) };
             }
-            continue;
-        }
-        // |r + α d|² = r2: the positive root (0 when the vertex starts outside).
-        let rd = r.dot(d);
-        let disc = (rd * rd - dd * (r.length_squared() - r2)).max(0.0);
-        cap = cap.min(((-rd + disc.sqrt()) / dd).max(0.0));
-    }
-    cap
+            // |r + α d|² = r2: the positive root (0 when the vertex starts outside).
+            let rd = r.dot(d);
+            let disc = (rd * rd - dd * (r.length_squared() - r2)).max(0.0);
+            Some(((-rd + disc.sqrt()) / dd).max(0.0))
+        })
+        .try_reduce(|| f64::INFINITY, |a, b| Some(a.min(b)));
+    caps.map_or(0.0, |c| alpha.min(c))
 }
 
 /// The Gauss–Newton blocks of every active pair at `x`, lumped onto its vertices, per vertex (`[xx, xy, xz, yy,
@@ -1666,8 +1684,8 @@ fn max_step_inner(
     let xi = model.thickness;
     let n = x.len() / 3;
     let mut alpha = alpha_max;
-    let longest = (0..n as u32).map(|v| pos(dx, v).length()).fold(0.0, f64::max);
-    if !(longest > 0.0) {
+    // Nothing moves (no vertex has a step of positive length).
+    if !(0..n as u32).any(|v| pos(dx, v).length_squared() > 0.0) {
         return alpha;
     }
     if model.self_contact {
