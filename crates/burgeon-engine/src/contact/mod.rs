@@ -1192,13 +1192,10 @@ fn refresh(
         Rebuild::IfStale | Rebuild::IfStaleOnRay(_) if mesh => &mut cache.causes.mesh,
         Rebuild::IfStale | Rebuild::IfStaleOnRay(_) => {
             let lim = 0.25 * cache.margin * cache.margin;
-            let moved =
-                x.par_chunks_exact(3).with_min_len(MIN_VERTICES_PER_JOB).zip(cache.x_ref.par_chunks_exact(3)).any(
-                    |(a, b)| {
-                        let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-                        d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
-                    },
-                );
+            let moved = x.chunks_exact(3).zip(cache.x_ref.chunks_exact(3)).any(|(a, b)| {
+                let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+                d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
+            });
             let on = moved
                 && match when {
                     Rebuild::IfStaleOnRay(on) => on,
