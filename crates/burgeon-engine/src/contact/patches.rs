@@ -353,35 +353,37 @@ impl Patches {
         (&p.members[r.clone()], &self.offsets[r])
     }
 
-    /// Patch `c`'s fit of the field `w` (per vertex).
-    #[inline]
-    fn fit(&self, c: usize, w: impl Fn(u32) -> DVec3) -> Fit {
-        let (m, offsets) = self.members(c);
-        let b = m.iter().map(|&v| w(v)).sum::<DVec3>() / m.len() as f64;
-        let mut cross = DMat3::ZERO;
-        for (&v, &d) in m.iter().zip(offsets) {
-            let dw = w(v) - b;
-            cross += DMat3::from_cols(dw * d.x, dw * d.y, dw * d.z);
-        }
-        let a = cross * self.inverse_moment[c];
-        let (mut residual, mut largest) = (0.0f64, 0.0f64);
-        for (&v, &d) in m.iter().zip(offsets) {
-            let wv = w(v);
-            residual = residual.max((wv - (a * d + b)).length_squared());
-            largest = largest.max(wv.length_squared());
-        }
-        // `‖(A + Aᵀ)/2‖_F`: diagonal terms, and each off-diagonal pair's mean twice.
-        let (xy, xz, yz) =
-            (0.5 * (a.y_axis.x + a.x_axis.y), 0.5 * (a.z_axis.x + a.x_axis.z), 0.5 * (a.z_axis.y + a.y_axis.z));
-        let norm =
-            (a.x_axis.x.powi(2) + a.y_axis.y.powi(2) + a.z_axis.z.powi(2) + 2.0 * (xy * xy + xz * xz + yz * yz)).sqrt();
-        Fit { a, b, residual: residual.sqrt(), largest: largest.sqrt(), norm }
-    }
-
     /// Every patch's fit of the field `w` (per vertex, length `3n`), patches in parallel.
     fn fits(&self, w: &[f64]) -> Vec<Fit> {
         use rayon::prelude::*;
-        (0..self.centre.len()).into_par_iter().map(|c| self.fit(c, |v| pos(w, v))).collect()
+        (0..self.centre.len())
+            .into_par_iter()
+            .map(|c| {
+                let (m, offsets) = self.members(c);
+                let b = m.iter().map(|&v| pos(w, v)).sum::<DVec3>() / m.len() as f64;
+                let mut cross = DMat3::ZERO;
+                for (&v, &d) in m.iter().zip(offsets) {
+                    let dw = pos(w, v) - b;
+                    cross += DMat3::from_cols(dw * d.x, dw * d.y, dw * d.z);
+                }
+                let a = cross * self.inverse_moment[c];
+                let (mut residual, mut largest) = (0.0f64, 0.0f64);
+                for (&v, &d) in m.iter().zip(offsets) {
+                    let wv = pos(w, v);
+                    residual = residual.max((wv - (a * d + b)).length_squared());
+                    largest = largest.max(wv.length_squared());
+                }
+                // `‖(A + Aᵀ)/2‖_F`: diagonal terms, and each off-diagonal pair's mean twice.
+                let (xy, xz, yz) =
+                    (0.5 * (a.y_axis.x + a.x_axis.y), 0.5 * (a.z_axis.x + a.x_axis.z), 0.5 * (a.z_axis.y + a.y_axis.z));
+                let norm = (a.x_axis.x.powi(2)
+                    + a.y_axis.y.powi(2)
+                    + a.z_axis.z.powi(2)
+                    + 2.0 * (xy * xy + xz * xz + yz * yz))
+                    .sqrt();
+                Fit { a, b, residual: residual.sqrt(), largest: largest.sqrt(), norm }
+            })
+            .collect()
     }
 
     /// `max |(f − g)(q)|` over the corners `q` of patch `d`'s box, for the fits `f` of patch `c` and `g` of `d`
