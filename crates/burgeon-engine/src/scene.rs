@@ -554,6 +554,13 @@ pub struct SolverSpec {
     /// changes the rounding of the path to an equilibrium, so a scene whose shape hangs on a bifurcation (the
     /// gallery's twisted branch, a3) can settle differently with it on or off.
     pub single_precision: bool,
+    /// `plbfgs` only: start each solve from the previous one's L-BFGS correction pairs while the topology is
+    /// unchanged (`PreconditionedLbfgsOptions::keep_history`), so that the sub-steps of a growth share what they
+    /// learnt of the curvature that the kept factorization misses. Default `true`: on the hot-region benchmark
+    /// (`converged_growth_step`) 8.4 iterations a step against 10.6 at 10k vertices and 12.9 against 18.6 at 40k.
+    /// It changes the path to each equilibrium, so a scene whose shape hangs on a bifurcation (the gallery's leaf,
+    /// b3) can settle differently with it on or off.
+    pub keep_pairs: bool,
 }
 
 /// The PSD Hessian used by [`SolverName::Newton`] and [`SolverName::Plbfgs`].
@@ -576,6 +583,7 @@ impl Default for SolverSpec {
             max_stress: 1e-6,
             newton_hessian: NewtonHessian::GaussNewton,
             single_precision: true,
+            keep_pairs: true,
         }
     }
 }

@@ -289,8 +289,15 @@ pub const PLBFGS_REFRESH_EVERY: usize = 40;
 /// wide (elongation 1.09 against 1.13 with the default).
 pub const PLBFGS_FREE_REGULARIZATION_FLOOR: f64 = 1e-5;
 
-/// L-BFGS correction pairs of `plbfgs` (16 measured a little faster than 4, 8 and 30 on the benchmark scene).
-pub const PLBFGS_MEMORY: usize = 16;
+/// L-BFGS correction pairs of `plbfgs`, kept from one sub-step's solve to the next while the topology is unchanged
+/// (`PreconditionedLbfgsOptions::keep_history`). Measured on the hot-region benchmark (`converged_growth_step`, the
+/// ten steps after the first, iterations a step at 2.5k / 10k / 40k vertices): 16 pairs 8.3 / 7.9 / 16.0, 24 pairs
+/// 8.9 / 8.4 / 12.9, 32 pairs 9.3 / 8.1 / 11.3 (without the kept pairs 10.4 / 10.6 / 18.6, where 16 had measured a
+/// little faster than 4, 8 and 30). Each pair adds four passes over the unknowns to an iteration; the fastest steps
+/// (alternated, best of five at 2.5k and 10k, of three at 40k) were 16's at 2.5k and 10k (14.2 and 70.5 ms against
+/// 15.1 and 81.6 ms with 24) and 24's at 40k (0.51 s against 0.67 s with 16 and 0.53 s with 32). 24 loses a little on the small meshes and gains
+/// a quarter on the large ones.
+pub const PLBFGS_MEMORY: usize = 24;
 
 /// Name of the rest-length edge column (`l̄_e`).
 pub const REST_LEN: &str = "rest_len";
@@ -1341,7 +1348,8 @@ impl Simulation {
     ///
     /// * `newton`: projected Newton, a factorization per iteration;
     /// * `plbfgs`: L-BFGS with the factorization as initial inverse Hessian, kept across sub-steps (refreshed after
-    ///   [`PLBFGS_REFRESH_EVERY`] iterations or when a step along it fails), started from the previous
+    ///   [`PLBFGS_REFRESH_EVERY`] iterations or when a step along it fails) with its [`PLBFGS_MEMORY`] correction
+    ///   pairs (both dropped when the topology changes), started from the previous
     ///   equilibrium extrapolated by the previous sub-steps' displacements when that lowers the energy
     ///   ([`Simulation::extrapolate`]).
     fn solve_newton(&mut self, x: &mut [f64], options: &Options) -> Result<Report, EngineError> {
@@ -1378,6 +1386,7 @@ impl Simulation {
                 },
                 lbfgs_memory: PLBFGS_MEMORY,
                 keep_factor: true,
+                keep_history: self.config.solver.keep_pairs,
                 single_precision_solves: self.config.solver.single_precision,
             };
             minimize_lbfgs_preconditioned(x, &mut objective, hp.sparse(), &o, &mut self.newton_workspace)

@@ -383,9 +383,10 @@ fn b3_leaf_grows_an_ovate_blade_on_a_round_stalk() {
     };
     let shapes = crate::common::side_by_side([true, false], shape);
     let (leaf, paddle) = (&shapes[0], &shapes[1]);
-    // Measured: the blade 0.84 wide at 0.95 over a neck of 0.67 x 0.67 at 0.6, up to 2.6 times wider than thick,
-    // 1.21 times longer than wide, 0.45 of its width a tenth of its length below the tip (top 1.62). Without the
-    // curve: a paddle 1.0 wide, 0.89 times as long as wide, still 0.75 of its width near its rounded top (1.28).
+    // Measured (2026-12-25, the scene's solver keeping no pairs between sub-steps, 24 of them within one): the blade
+    // 0.90 wide at 0.85 over a neck of 0.68 x 0.62 at 0.55, up to 2.8 times wider than thick, 1.13 times longer than
+    // wide, 0.41 of its width a tenth of its length below the tip (top 1.57). Without the curve: a paddle 0.99 wide,
+    // 0.94 times as long as wide, still 0.78 of its width near its rounded top (1.29).
     assert!(leaf.flatness > 2.0, "the blade is not flat: {leaf:?}");
     assert!(leaf.neck.1 < 1.25 * leaf.neck.2, "the stalk under the blade is not round: {leaf:?}");
     assert!(leaf.blade.0 > 1.15 * leaf.neck.1, "the blade is not wider than its stalk: {leaf:?}");

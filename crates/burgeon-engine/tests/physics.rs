@@ -409,3 +409,43 @@ fn a_free_surface_grown_by_the_default_solver_does_not_drift() {
     assert!(radius > 1.2, "the sphere did not grow: radius {radius}");
     assert!((c - c0).length() < 1e-4 * radius, "the centroid moved {:e}", (c - c0).length());
 }
+
+#[test]
+fn plbfgs_keeping_its_pairs_between_sub_steps_takes_fewer_iterations_to_the_same_shape() {
+    use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
+    use burgeon_engine::material::Material;
+    use burgeon_engine::scene::SolverSpec;
+    use burgeon_engine::{SimConfig, Simulation};
+    // The hot-region benchmark on a 2.5k-vertex sphere (2 % growth a step, no remeshing), six steps after the
+    // first, one at a time as the benchmark times them, with and without `[solver] keep_pairs`.
+    let grow = |keep_pairs: bool| {
+        let mesh = burgeon_mesh::shapes::icosphere(1.0, 4).expect("icosphere");
+        let config = SimConfig {
+            sources: vec![GrowthSource {
+                region: Region::Sphere { center: [0.0, 1.0, 0.0], radius: 0.4, falloff: 0.2 },
+                tensor: Tensor::isotropic(1.02),
+                activation: Activation::default(),
+            }],
+            material: Material { thickness: 0.02, ..Material::default() },
+            solver: SolverSpec { keep_pairs, ..SolverSpec::default() },
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
+        sim.step_to(1.0).expect("first step");
+        let before = sim.stats().iterations_total;
+        for t in 2..=7 {
+            sim.step_to(f64::from(t)).expect("step");
+        }
+        let top = sim.mesh().positions().iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        (sim.stats().iterations_total - before, top, sim.stats().unconverged_solves)
+    };
+    let (kept, kept_top, kept_unconverged) = grow(true);
+    let (fresh, fresh_top, fresh_unconverged) = grow(false);
+    assert_eq!((kept_unconverged, fresh_unconverged), (0, 0));
+    // Measured: 55 iterations against 64 (the tops 2 × 10⁻⁶ apart). Not every schedule gains: stepping to t = 7 in one
+    // call, in eight sub-steps of 1.5 % each from extrapolated starts, both took 65.
+    assert!(kept < fresh, "{kept} iterations with the pairs kept against {fresh} without");
+    // The same bulge, to the solver's tolerance.
+    assert!((kept_top - fresh_top).abs() < 1e-4, "tops {kept_top} and {fresh_top}");
+    assert!(kept_top > 1.05, "the bulge did not grow ({kept_top})");
+}

@@ -215,6 +215,7 @@ impl<F: FnMut(&[f64], &mut [f64]) -> f64> LineFunction for Ray<'_, F> {
 
 /// L-BFGS correction pairs stored as a ring buffer in the workspace
 /// (`memory` rows of `n` in `s` and `y`, `1 / s·y` in `rho`).
+#[derive(Clone, Copy, Debug)]
 pub(crate) struct History {
     /// Slot of the oldest pair.
     pub(crate) head: usize,

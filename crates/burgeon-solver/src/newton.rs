@@ -16,7 +16,7 @@ use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::{Conj, MatMut, Par, Side};
 
 use crate::common::{
-    SecondOrderCounts, check_pattern, check_start, initial_stop, is_descent, progress_stop, refresh_factor,
+    History, SecondOrderCounts, check_pattern, check_start, initial_stop, is_descent, progress_stop, refresh_factor,
     second_order_search, steepest_descent,
 };
 use crate::trisolve::SupernodalSolve;
@@ -270,6 +270,10 @@ pub struct NewtonWorkspace {
     /// Iterations since the factor was computed, across solves (for
     /// [`PreconditionedLbfgsOptions::keep_factor`](crate::PreconditionedLbfgsOptions::keep_factor)).
     pub(crate) factor_age: usize,
+    /// The L-BFGS history of the last preconditioned solve and the memory it was kept with, for
+    /// [`PreconditionedLbfgsOptions::keep_history`](crate::PreconditionedLbfgsOptions::keep_history) (its pairs
+    /// are `s`, `y` and `rho`).
+    pub(crate) history: Option<(History, usize)>,
     symbolic_factorizations: usize,
 }
 
@@ -339,6 +343,7 @@ impl Clone for NewtonWorkspace {
             rho: self.rho.clone(),
             coef: self.coef.clone(),
             factor_age: self.factor_age,
+            history: self.history,
             symbolic_factorizations: self.symbolic_factorizations,
         }
     }

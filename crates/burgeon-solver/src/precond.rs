@@ -31,6 +31,15 @@ pub struct PreconditionedLbfgsOptions {
     /// every solve since it was computed, and it is refreshed when that age reaches `reuse_factorization_every`
     /// or when a step along its direction finds no decrease. Default `false`.
     pub keep_factor: bool,
+    /// Start from the L-BFGS correction pairs the previous solve left in the workspace, when it kept its factor
+    /// ([`keep_factor`](Self::keep_factor) with an equal pattern) and used the same
+    /// [`lbfgs_memory`](Self::lbfgs_memory), instead of an empty history. The pairs `(s, y)` of nearby problems
+    /// describe nearly the same curvature, which the factor, computed some iterations before, no longer does; a
+    /// new solve that begins with them takes fewer iterations (Burgeon's hot-region benchmark, 2 % growth per
+    /// sub-step: 10.6 → 8.4 iterations a step at 10k vertices, 18.6 → 12.9 at 40k, with 24 pairs). Every kept
+    /// pair passed the curvature test when it was stored, so the two-loop recursion's operator stays positive
+    /// definite; a line search that fails with them drops them as it drops any history. Default `false`.
+    pub keep_history: bool,
     /// Factorize and solve in `f32`: faer's supernodal Cholesky factorizes the shifted Hessian rounded to `f32`
     /// (39–41 ms against 64–67 ms in `f64` for the preconditioner of Burgeon's 10k benchmark scene), and the
     /// solves stream that factor, half the memory of the `f64` one (4.2 million values, 34 MB in `f64`, more than
@@ -52,6 +61,7 @@ impl Default for PreconditionedLbfgsOptions {
             newton: NewtonOptions { reuse_factorization_every: 10, ..NewtonOptions::default() },
             lbfgs_memory: 8,
             keep_factor: false,
+            keep_history: false,
             single_precision_solves: true,
         }
     }
@@ -88,7 +98,9 @@ impl PreconditionedLbfgsOptions {
 /// decrease ends with [`StopReason::LineSearchFailed`]. The trial step is
 /// `α = 1`, capped by `line_search.max_step`. With
 /// [`keep_factor`](PreconditionedLbfgsOptions::keep_factor) the first
-/// iterations reuse the previous solve's factor.
+/// iterations reuse the previous solve's factor, and with
+/// [`keep_history`](PreconditionedLbfgsOptions::keep_history) also its
+/// correction pairs.
 ///
 /// # Errors
 /// As [`minimize_newton`](crate::minimize_newton), plus
@@ -133,8 +145,11 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
         rho,
         coef,
         factor_age: kept_age,
+        history: kept_history,
         ..
     } = workspace;
+    // The previous solve's pairs, where they belong to this pattern (the factor was kept) and ring size.
+    let carried = kept_history.take().filter(|&(_, m)| kept && options.keep_history && m == memory);
     let (Some(factor), Some((buffer, _))) = (factor.as_mut(), stack.as_mut()) else {
         unreachable!("prepare sets the factor and the stack");
     };
@@ -150,11 +165,11 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
     let initial_energy = energy;
     let mut gnorm = norm2(g);
 
+    let mut history = carried.map_or_else(History::new, |(h, _)| h);
     let reason = 'solve: {
         if let Some(reason) = initial_stop(stop, g, gnorm) {
             break 'solve reason;
         }
-        let mut history = History::new();
         let mut factor_age = if kept { *kept_age } else { usize::MAX };
         let mut force_steepest = false;
         loop {
@@ -217,6 +232,7 @@ pub fn minimize_lbfgs_preconditioned<O: SecondOrderObjective + ?Sized>(
             }
         }
     };
+    *kept_history = Some((history, memory));
 
     Ok(counts.report(reason, initial_energy, energy, g, gnorm, stop))
 }

@@ -162,3 +162,133 @@ fn keep_factor_reuses_the_previous_solves_factorization() {
         assert!(d < 1e-5, "step {step}: kept and fresh solves differ by {d:e}");
     }
 }
+
+/// `E = ½ xᵀ A x + ½ Σ_r (u_rᵀ x)² − bᵀ x`: `A` the stiff chain's Laplacian plus `10⁻² I`, and four smooth
+/// dense modes `u_r` that [`SecondOrderObjective::hessian`] leaves out, so the factor is the Hessian's `A` only:
+/// a preconditioner that misses the same rank-four stiffening in every solve, as the factor of a growing surface,
+/// computed sub-steps before, misses the change of its bending since.
+struct MissingModes {
+    chain: StiffChain,
+    modes: Vec<Vec<f64>>,
+}
+
+impl MissingModes {
+    fn new(n: usize) -> Self {
+        let modes = (1..=4)
+            .map(|r| {
+                (0..n).map(|i| 3.0 * (std::f64::consts::PI * r as f64 * (i as f64 + 0.5) / n as f64).sin()).collect()
+            })
+            .collect();
+        Self { chain: StiffChain::new(n), modes }
+    }
+}
+
+impl SecondOrderObjective for MissingModes {
+    fn energy_gradient(&mut self, x: &[f64], g: &mut [f64]) -> f64 {
+        let mut e = 0.0;
+        for i in 0..x.len() {
+            e += 0.5e-2 * x[i] * x[i] - self.chain.b[i] * x[i];
+            g[i] = 1e-2 * x[i] - self.chain.b[i];
+        }
+        for (i, k) in self.chain.k.iter().enumerate() {
+            let d = x[i] - x[i + 1];
+            e += 0.5 * k * d * d;
+            g[i] += k * d;
+            g[i + 1] -= k * d;
+        }
+        for u in &self.modes {
+            let ux: f64 = u.iter().zip(x).map(|(a, b)| a * b).sum();
+            e += 0.5 * ux * ux;
+            for (gi, ui) in g.iter_mut().zip(u) {
+                *gi += ux * ui;
+            }
+        }
+        e
+    }
+
+    fn hessian(&mut self, _x: &[f64], h: &mut [f64]) {
+        h.fill(0.0);
+        let p = &self.chain.pattern;
+        for i in 0..self.chain.b.len() {
+            h[p.index_of(i, i).expect("diagonal")] += 1e-2;
+        }
+        for (i, k) in self.chain.k.iter().enumerate() {
+            for (r, c, v) in [(i, i, *k), (i + 1, i + 1, *k), (i + 1, i, -k)] {
+                h[p.index_of(r, c).expect("chain entry")] += v;
+            }
+        }
+    }
+}
+
+#[test]
+fn keep_history_carries_the_correction_pairs_into_the_next_solve() {
+    // A drifting sequence of problems (the load grows 2 % a solve) on the factor of the first solve, solved with
+    // and without the previous solve's pairs.
+    let n = 300;
+    let mut problem = MissingModes::new(n);
+    let pattern = problem.chain.pattern.clone();
+    let mut options = PreconditionedLbfgsOptions { keep_factor: true, lbfgs_memory: 16, ..Default::default() };
+    options.newton.stop.gradient_norm = 1e-8;
+    options.newton.stop.rel_energy_change = 0.0;
+    options.newton.reuse_factorization_every = 1000;
+    let b0 = problem.chain.b.clone();
+    let solve_all = |opts: &PreconditionedLbfgsOptions, problem: &mut MissingModes, ws: &mut NewtonWorkspace| {
+        let mut x = vec![0.0; n];
+        let mut out = Vec::new();
+        for step in 0..6 {
+            for (b, b0) in problem.chain.b.iter_mut().zip(&b0) {
+                *b = b0 * (1.0 + 0.02 * step as f64);
+            }
+            let r = minimize_lbfgs_preconditioned(&mut x, problem, &pattern, opts, ws).expect("solve");
+            assert_eq!(r.reason, StopReason::GradientNorm, "step {step}: {r:?}");
+            out.push((r.iterations, r.factorizations, x.clone()));
+        }
+        out
+    };
+    let fresh = solve_all(&options, &mut problem, &mut NewtonWorkspace::new());
+    let carry = PreconditionedLbfgsOptions { keep_history: true, ..options.clone() };
+    let carried = solve_all(&carry, &mut problem, &mut NewtonWorkspace::new());
+    let iterations = |runs: &[(usize, usize, Vec<f64>)]| runs.iter().map(|r| r.0).collect::<Vec<_>>();
+    // The first solve has nothing to carry: the same iterations, the same bits.
+    assert_eq!(fresh[0].0, carried[0].0);
+    assert_eq!(fresh[0].2, carried[0].2);
+    // Each later one starts with pairs that know the missing modes and needs fewer iterations, on the one factor
+    // of the first, and ends at the same point (to the tolerance).
+    for (step, (f, c)) in fresh.iter().zip(&carried).enumerate().skip(1) {
+        assert!(
+            c.0 < f.0,
+            "step {step}: carried {:?} against fresh {:?} iterations",
+            iterations(&carried),
+            iterations(&fresh)
+        );
+        assert_eq!(c.1, 0, "step {step}: the kept factor was not reused");
+        let d = f.2.iter().zip(&c.2).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(d < 1e-6, "step {step}: carried and fresh solves differ by {d:e}");
+    }
+    problem.chain.b = b0.iter().map(|b| 1.05 * b).collect();
+    // Pairs of another ring size, or without a kept factor, are not carried: those solves are the fresh ones.
+    for other in [
+        PreconditionedLbfgsOptions { lbfgs_memory: 12, ..carry.clone() },
+        PreconditionedLbfgsOptions { keep_factor: false, ..carry.clone() },
+    ] {
+        let mut ws = NewtonWorkspace::new();
+        let mut x = vec![0.0; n];
+        minimize_lbfgs_preconditioned(&mut x, &mut problem, &pattern, &carry, &mut ws).expect("first solve");
+        let (mut y, mut z) = (x.clone(), x.clone());
+        let mut ws2 = ws.clone();
+        let alone = PreconditionedLbfgsOptions { keep_history: false, ..other.clone() };
+        let a = minimize_lbfgs_preconditioned(&mut y, &mut problem, &pattern, &other, &mut ws).expect("carry");
+        let b = minimize_lbfgs_preconditioned(&mut z, &mut problem, &pattern, &alone, &mut ws2).expect("no carry");
+        assert_eq!((a.iterations, &y), (b.iterations, &z), "{other:?}");
+    }
+    // A copy of the workspace carries the same pairs: the next solve gives the same bits as the original's.
+    let mut ws = NewtonWorkspace::new();
+    let mut x = vec![0.0; n];
+    minimize_lbfgs_preconditioned(&mut x, &mut problem, &pattern, &carry, &mut ws).expect("first solve");
+    problem.chain.b = b0.iter().map(|b| 1.1 * b).collect();
+    let mut copy = ws.clone();
+    let (mut y, mut z) = (x.clone(), x.clone());
+    let a = minimize_lbfgs_preconditioned(&mut y, &mut problem, &pattern, &carry, &mut ws).expect("original");
+    let b = minimize_lbfgs_preconditioned(&mut z, &mut problem, &pattern, &carry, &mut copy).expect("copy");
+    assert_eq!((a.iterations, &y), (b.iterations, &z));
+}
