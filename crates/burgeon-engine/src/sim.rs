@@ -295,8 +295,8 @@ pub const PLBFGS_FREE_REGULARIZATION_FLOOR: f64 = 1e-5;
 /// 8.9 / 8.4 / 12.9, 32 pairs 9.3 / 8.1 / 11.3 (without the kept pairs 10.4 / 10.6 / 18.6, where 16 had measured a
 /// little faster than 4, 8 and 30). Each pair adds four passes over the unknowns to an iteration; the fastest steps
 /// (alternated, best of five at 2.5k and 10k, of three at 40k) were 16's at 2.5k and 10k (14.2 and 70.5 ms against
-/// 15.1 and 81.6 ms with 24) and 24's at 40k (0.51 s against 0.67 s with 16 and 0.53 s with 32). 24 loses a little on the small meshes and gains
-/// a quarter on the large ones.
+/// 15.1 and 81.6 ms with 24) and 24's at 40k (0.51 s against 0.67 s with 16 and 0.53 s with 32). 24 loses a little
+/// on the small meshes and gains a quarter on the large ones.
 pub const PLBFGS_MEMORY: usize = 24;
 
 /// Name of the rest-length edge column (`l̄_e`).
