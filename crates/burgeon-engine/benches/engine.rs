@@ -8,14 +8,16 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
+use burgeon_engine::Simulation;
 use burgeon_engine::energy::{EnergyModel, RestState, Scratch, Topology};
-use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
 use burgeon_engine::material::Material;
 use burgeon_engine::remesh::RemeshOptions;
 use burgeon_engine::scene::{SolverName, SolverSpec};
 use burgeon_engine::sim::on_worker;
-use burgeon_engine::{SimConfig, Simulation};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+
+#[path = "../tests/common/hot_region.rs"]
+mod hot_region;
 
 fn sphere_model(subdivisions: u32) -> (EnergyModel, Vec<f64>) {
     let mesh = burgeon_mesh::shapes::icosphere(1.0, subdivisions).expect("icosphere");
@@ -53,18 +55,7 @@ fn hot_region_sim(subdivisions: u32) -> Simulation {
 }
 
 fn hot_region_sim_with(subdivisions: u32, method: SolverName) -> Simulation {
-    let mesh = burgeon_mesh::shapes::icosphere(1.0, subdivisions).expect("icosphere");
-    let config = SimConfig {
-        sources: vec![GrowthSource {
-            region: Region::Sphere { center: [0.0, 1.0, 0.0], radius: 0.4, falloff: 0.2 },
-            tensor: Tensor::isotropic(1.02),
-            activation: Activation::default(),
-        }],
-        material: Material { thickness: 0.02, ..Material::default() },
-        solver: SolverSpec { method, ..SolverSpec::default() },
-        ..SimConfig::default()
-    };
-    Simulation::new(mesh, Vec::new(), config).expect("simulation")
+    hot_region::hot_region_sphere(subdivisions, SolverSpec { method, ..SolverSpec::default() })
 }
 
 /// Whether a configuration of [`growth_step`] runs: the ones estimated at more than about five minutes on two

@@ -412,25 +412,12 @@ fn a_free_surface_grown_by_the_default_solver_does_not_drift() {
 
 #[test]
 fn plbfgs_keeping_its_pairs_between_sub_steps_takes_fewer_iterations_to_the_same_shape() {
-    use burgeon_engine::growth::{Activation, GrowthSource, Region, Tensor};
-    use burgeon_engine::material::Material;
     use burgeon_engine::scene::SolverSpec;
-    use burgeon_engine::{SimConfig, Simulation};
     // The hot-region benchmark on a 2.5k-vertex sphere (2 % growth a step, no remeshing), six steps after the
     // first, one at a time as the benchmark times them, with and without `[solver] keep_pairs`.
     let grow = |keep_pairs: bool| {
-        let mesh = burgeon_mesh::shapes::icosphere(1.0, 4).expect("icosphere");
-        let config = SimConfig {
-            sources: vec![GrowthSource {
-                region: Region::Sphere { center: [0.0, 1.0, 0.0], radius: 0.4, falloff: 0.2 },
-                tensor: Tensor::isotropic(1.02),
-                activation: Activation::default(),
-            }],
-            material: Material { thickness: 0.02, ..Material::default() },
-            solver: SolverSpec { keep_pairs, ..SolverSpec::default() },
-            ..SimConfig::default()
-        };
-        let mut sim = Simulation::new(mesh, Vec::new(), config).expect("simulation");
+        let mut sim =
+            crate::common::hot_region::hot_region_sphere(4, SolverSpec { keep_pairs, ..SolverSpec::default() });
         sim.step_to(1.0).expect("first step");
         let before = sim.stats().iterations_total;
         for t in 2..=7 {

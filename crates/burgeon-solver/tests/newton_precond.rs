@@ -206,17 +206,9 @@ impl SecondOrderObjective for MissingModes {
         e
     }
 
-    fn hessian(&mut self, _x: &[f64], h: &mut [f64]) {
-        h.fill(0.0);
-        let p = &self.chain.pattern;
-        for i in 0..self.chain.b.len() {
-            h[p.index_of(i, i).expect("diagonal")] += 1e-2;
-        }
-        for (i, k) in self.chain.k.iter().enumerate() {
-            for (r, c, v) in [(i, i, *k), (i + 1, i + 1, *k), (i + 1, i, -k)] {
-                h[p.index_of(r, c).expect("chain entry")] += v;
-            }
-        }
+    fn hessian(&mut self, x: &[f64], h: &mut [f64]) {
+        // The chain's Hessian at 0 is `A` (its quartic term's `3 x_i²` vanishes there).
+        self.chain.hessian(&vec![0.0; x.len()], h);
     }
 }
 

@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod crumple;
+pub mod hot_region;
 
 use burgeon_engine::energy::{EnergyModel, RestState, Topology};
 use burgeon_engine::material::Stiffness;
